@@ -1,0 +1,90 @@
+//! The contract every acceleration structure meets, and the brute-force reference that every
+//! structure is tested against.
+
+mod brute_force;
+
+pub use brute_force::BruteForce;
+
+use std::sync::Arc;
+
+use bevy_ecs::resource::Resource;
+
+use crate::geometry::{Aabb, Hit, Ray};
+
+/// What one traversal did, counted into a local and added once per ray (pbrt-v4's
+/// `bvhNodesVisited`), so the counters stay on in release builds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TraversalStats {
+    /// Rays traced.
+    pub rays: u64,
+    /// Inner or leaf nodes popped and tested.
+    pub nodes_visited: u64,
+    /// Ray–box slab tests.
+    pub ray_box_tests: u64,
+    /// Ray–triangle tests.
+    pub ray_tri_tests: u64,
+    /// Top-level instances entered (the ray moved into object space).
+    pub instances_entered: u64,
+}
+
+impl TraversalStats {
+    /// Adds another set of counts into this one.
+    pub fn add(&mut self, other: &TraversalStats) {
+        self.rays += other.rays;
+        self.nodes_visited += other.nodes_visited;
+        self.ray_box_tests += other.ray_box_tests;
+        self.ray_tri_tests += other.ray_tri_tests;
+        self.instances_entered += other.instances_entered;
+    }
+}
+
+/// Size and quality of a structure, for `FrameStats` and `kinetrace info`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AccelStats {
+    /// Nodes (inner and leaf) of all levels.
+    pub nodes: usize,
+    /// Primitives referenced by leaves (triangles, or instances for a top level).
+    pub primitives: usize,
+    /// Bytes held by nodes and primitive arrays.
+    pub bytes: usize,
+    /// SAH cost of the tree (lower is better), where the structure defines one.
+    pub sah_cost: f32,
+}
+
+/// An acceleration structure that rays can be traced through.
+///
+/// `intersect` returns the closest hit with `tnear < t <= tfar`; `occluded` answers whether
+/// any such hit exists and may stop at the first one. Both add what they did to `stats`.
+pub trait Intersector: Send + Sync {
+    /// Closest hit.
+    fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit>;
+
+    /// Any hit.
+    fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool;
+
+    /// Closest hits for many rays; the default traces them one by one.
+    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+            *hit = self.intersect(ray, stats);
+        }
+    }
+
+    /// Any-hit answers for many rays; the default traces them one by one.
+    fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+        for (ray, occ) in rays.iter().zip(occluded.iter_mut()) {
+            *occ = self.occluded(ray, stats);
+        }
+    }
+
+    /// World-space bounds of everything the structure holds.
+    fn bounds(&self) -> Aabb;
+
+    /// Size and quality.
+    fn stats(&self) -> AccelStats;
+}
+
+/// The structure the trace stage shoots rays into, published by whichever accel plugin
+/// updated it this frame. `None` until the first update; an empty scene publishes an empty
+/// structure, not `None`.
+#[derive(Resource, Default, Clone)]
+pub struct SceneAccel(pub Option<Arc<dyn Intersector>>);

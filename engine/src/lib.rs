@@ -1,0 +1,22 @@
+//! kinetrace's contract: the geometry every structure speaks (rays, hits, boxes, triangle
+//! tests), the scene components and resources, the ordered frame schedule, and the traits an
+//! acceleration structure implements. Every plugin crate depends on this one and on nothing
+//! else of the workspace.
+
+pub mod accel;
+pub mod geometry;
+pub mod scene;
+pub mod schedule;
+
+pub use accel::{AccelStats, BruteForce, Intersector, SceneAccel, TraversalStats};
+pub use geometry::{Aabb, Hit, Ray, Triangle};
+pub use scene::*;
+pub use schedule::{EnginePlugin, EngineSystems, FrameClock, Stage};
+
+/// The types a host or a plugin usually needs.
+pub mod prelude {
+    pub use crate::accel::{AccelStats, BruteForce, Intersector, SceneAccel, TraversalStats};
+    pub use crate::geometry::{Aabb, Hit, Ray, Triangle};
+    pub use crate::scene::*;
+    pub use crate::schedule::{EnginePlugin, EngineSystems, FrameClock, Stage};
+}

@@ -1,0 +1,220 @@
+//! Scene components and resources. Transforms are bevy_transform's (`Transform`,
+//! `GlobalTransform`, `ChildOf`); everything else a ray tracer needs to know about an entity
+//! or a frame lives here.
+
+use std::sync::Arc;
+
+use bevy_ecs::prelude::*;
+use glam::{Vec3, Vec4};
+
+use crate::accel::TraversalStats;
+use crate::geometry::{Aabb, Hit, Triangle};
+
+/// Triangle geometry in object space, shared by every instance that draws it.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct TriangleMesh {
+    /// Name, for messages and `info`.
+    pub name: String,
+    /// Vertex positions.
+    pub positions: Vec<Vec3>,
+    /// Per-vertex normals, when the source had them.
+    pub normals: Option<Vec<Vec3>>,
+    /// Triangles as vertex indices, each `< positions.len()`.
+    pub indices: Vec<[u32; 3]>,
+}
+
+impl TriangleMesh {
+    /// Triangle `i`'s corners.
+    #[inline]
+    pub fn triangle(&self, i: usize) -> Triangle {
+        self.indices[i].map(|k| self.positions[k as usize])
+    }
+
+    /// All triangles' corners.
+    pub fn triangles(&self) -> Vec<Triangle> {
+        (0..self.indices.len()).map(|i| self.triangle(i)).collect()
+    }
+
+    /// The box around all vertices.
+    pub fn bounds(&self) -> Aabb {
+        Aabb::from_points(self.positions.iter().copied())
+    }
+
+    /// The unit geometric normal of triangle `i` (zero for a degenerate triangle).
+    pub fn face_normal(&self, i: usize) -> Vec3 {
+        let [a, b, c] = self.triangle(i);
+        (b - a).cross(c - a).normalize_or_zero()
+    }
+}
+
+/// An entity's triangle geometry. Entities that share one `Arc` are instances of one mesh
+/// and share one object-space acceleration structure.
+#[derive(Component, Debug, Clone)]
+pub struct Mesh(pub Arc<TriangleMesh>);
+
+impl Mesh {
+    /// A mesh component owning `mesh`.
+    pub fn new(mesh: TriangleMesh) -> Self {
+        Self(Arc::new(mesh))
+    }
+
+    /// An identifier equal for all instances of the same geometry.
+    pub fn key(&self) -> usize {
+        Arc::as_ptr(&self.0) as usize
+    }
+}
+
+/// Surface description (glTF metallic-roughness, of which kinetrace uses the base colour).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Linear RGBA base colour factor.
+    pub base_color: Vec4,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            base_color: Vec4::ONE,
+        }
+    }
+}
+
+/// A perspective camera looking down its entity's local -Z with +Y up.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self { yfov: 0.8 }
+    }
+}
+
+/// A point light at its entity's world position (`KHR_lights_punctual` `point`).
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct PointLight {
+    /// Linear RGB colour.
+    pub color: Vec3,
+    /// Intensity in candela.
+    pub intensity: f32,
+    /// Range beyond which the light has no effect, if any.
+    pub range: Option<f32>,
+}
+
+impl Default for PointLight {
+    fn default() -> Self {
+        Self {
+            color: Vec3::ONE,
+            intensity: 1.0,
+            range: None,
+        }
+    }
+}
+
+/// Marks a light that kinetrace added because the scene had none: it follows the camera.
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct Headlight;
+
+/// Frame size and tracing options.
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct RenderSettings {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Screen tile edge in pixels: the unit of parallel work.
+    pub tile: u32,
+    /// Trace shadow rays toward the point light.
+    pub shadows: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            width: 1024,
+            height: 1024,
+            tile: 16,
+            shadows: true,
+        }
+    }
+}
+
+/// What the trace stage found for each pixel, row 0 at the top.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct TraceResult {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Primary hit per pixel.
+    pub primary: Vec<Option<Hit>>,
+    /// Shadow-ray answer per pixel (false where the primary ray missed).
+    pub occluded: Vec<bool>,
+    /// World position of the light the shadow rays aimed at.
+    pub light: Option<Vec3>,
+    /// Camera position of the primary rays.
+    pub eye: Vec3,
+    /// Primary ray direction per pixel (world space, unit length).
+    pub dirs: Vec<Vec3>,
+}
+
+/// The shaded image, RGBA8, row 0 at the top.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct Framebuffer {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Pixels, `width * height` of them.
+    pub pixels: Vec<[u8; 4]>,
+}
+
+/// What a frame cost and did: the literature's counters and the milliseconds per stage.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct FrameStats {
+    /// The frame these stats are for.
+    pub frame: u64,
+    /// Animation sampling and posing.
+    pub animate_ms: f64,
+    /// From the start of the frame to the end of `Stage::Update` (animate, propagation,
+    /// acceleration-structure updates): the protocol's `update`.
+    pub update_ms: f64,
+    /// Acceleration-structure work alone (builds, refits, top level).
+    pub accel_ms: f64,
+    /// Primary rays.
+    pub primary_ms: f64,
+    /// Shadow rays.
+    pub shadow_ms: f64,
+    /// Shading into the framebuffer.
+    pub shade_ms: f64,
+    /// Handing the frame on (image files).
+    pub output_ms: f64,
+    /// Primary rays that hit.
+    pub hits: u64,
+    /// Sum of primary hit distances in pixel order.
+    pub sum_t: f64,
+    /// Shadow rays that hit something.
+    pub occluded: u64,
+    /// Counters of the primary pass.
+    pub primary: TraversalStats,
+    /// Counters of the shadow pass.
+    pub shadow: TraversalStats,
+    /// Object-space structures built this frame.
+    pub blas_builds: u64,
+    /// Object-space structures refitted this frame.
+    pub blas_refits: u64,
+    /// Top-level rebuilds this frame.
+    pub tlas_builds: u64,
+    /// Instances in the top level.
+    pub instances: u64,
+}
+
+/// Warnings collected while loading or running a scene (a default camera, a headlight, ...),
+/// for a host to print.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct Diagnostics {
+    /// Human-readable warnings.
+    pub warnings: Vec<String>,
+}

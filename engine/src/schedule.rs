@@ -1,0 +1,134 @@
+//! The order of a frame. kinetrace's stages run in `PostUpdate`, around bevy_transform's
+//! propagation as bevy_animation does: `Animate` before `TransformSystems::Propagate`, then
+//! `Update → Trace → Shade → Output` after it. Plugins add systems into these sets only.
+
+use std::time::Instant;
+
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_transform::TransformSystems;
+
+use crate::scene::{Diagnostics, FrameStats, Framebuffer, RenderSettings, TraceResult};
+
+/// The stages of a frame, in order. Propagation (bevy_transform) runs between `Animate` and
+/// `Update`.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub enum Stage {
+    /// Sample clips into local transforms and weights; pose deforming vertices.
+    Animate,
+    /// Bring acceleration structures up to date with what changed.
+    Update,
+    /// Primary and shadow rays.
+    Trace,
+    /// Shade hits into the framebuffer.
+    Shade,
+    /// Hand the frame on; record stats.
+    Output,
+}
+
+/// The engine's own bookkeeping around the stages.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub enum EngineSystems {
+    /// Starts the frame's clock and clears its stats, before `Stage::Animate`.
+    BeginFrame,
+    /// Closes the `update` interval, between `Stage::Update` and `Stage::Trace`.
+    EndUpdate,
+}
+
+/// The animation clock: frame `f` samples every clip at `t = f / fps` seconds.
+///
+/// A host that drives frames itself sets [`FrameClock::frame`] before `app.update()`; left
+/// alone, the clock advances by one frame after each update.
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct FrameClock {
+    /// The frame being computed.
+    pub frame: u64,
+    /// Frames per second of animation time (the protocol's 30).
+    pub fps: f64,
+    /// Advance `frame` by one at the end of each update.
+    pub auto_advance: bool,
+    /// Hold animation time still (a paused clip causes no animation work).
+    pub paused: bool,
+}
+
+impl Default for FrameClock {
+    fn default() -> Self {
+        Self {
+            frame: 0,
+            fps: 30.0,
+            auto_advance: true,
+            paused: false,
+        }
+    }
+}
+
+impl FrameClock {
+    /// Animation time of the current frame, in seconds.
+    pub fn seconds(&self) -> f64 {
+        self.frame as f64 / self.fps
+    }
+}
+
+/// When the current frame started, for `FrameStats::update_ms`.
+#[derive(Resource, Debug, Clone, Copy)]
+struct FrameStart(Instant);
+
+/// Adds bevy_transform, the ordered stage sets and the engine's resources.
+pub struct EnginePlugin;
+
+impl Plugin for EnginePlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(bevy_transform::TransformPlugin)
+            .init_resource::<FrameClock>()
+            .init_resource::<FrameStats>()
+            .init_resource::<RenderSettings>()
+            .init_resource::<TraceResult>()
+            .init_resource::<Framebuffer>()
+            .init_resource::<Diagnostics>()
+            .init_resource::<crate::accel::SceneAccel>()
+            .insert_resource(FrameStart(Instant::now()))
+            .configure_sets(
+                PostUpdate,
+                (EngineSystems::BeginFrame, Stage::Animate)
+                    .chain()
+                    .before(TransformSystems::Propagate),
+            )
+            .configure_sets(
+                PostUpdate,
+                (
+                    Stage::Update,
+                    EngineSystems::EndUpdate,
+                    Stage::Trace,
+                    Stage::Shade,
+                    Stage::Output,
+                )
+                    .chain()
+                    .after(TransformSystems::Propagate),
+            )
+            .add_systems(PostUpdate, begin_frame.in_set(EngineSystems::BeginFrame))
+            .add_systems(PostUpdate, end_update.in_set(EngineSystems::EndUpdate))
+            .add_systems(Last, advance_clock);
+    }
+}
+
+fn begin_frame(
+    mut start: ResMut<FrameStart>,
+    mut stats: ResMut<FrameStats>,
+    clock: Res<FrameClock>,
+) {
+    start.0 = Instant::now();
+    *stats = FrameStats {
+        frame: clock.frame,
+        ..FrameStats::default()
+    };
+}
+
+fn end_update(start: Res<FrameStart>, mut stats: ResMut<FrameStats>) {
+    stats.update_ms = start.0.elapsed().as_secs_f64() * 1e3;
+}
+
+fn advance_clock(mut clock: ResMut<FrameClock>) {
+    if clock.auto_advance {
+        clock.frame += 1;
+    }
+}
