@@ -156,8 +156,6 @@ pub struct TraceResult {
     pub light: Option<Vec3>,
     /// Camera position of the primary rays.
     pub eye: Vec3,
-    /// Primary ray direction per pixel (world space, unit length).
-    pub dirs: Vec<Vec3>,
 }
 
 /// The shaded image, RGBA8, row 0 at the top.

@@ -1,0 +1,93 @@
+//! `ShadePlugin`: shading in `Stage::Shade`, PNG frames in `Stage::Output`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use bevy_app::prelude::*;
+use bevy_ecs::entity::EntityHashMap;
+use bevy_ecs::prelude::*;
+use bevy_transform::components::GlobalTransform;
+use kinetrace_engine::{FrameClock, FrameStats, Framebuffer, Material, Mesh, PointLight, Stage, TraceResult};
+
+use crate::{ShadeError, ShadeObject, ShadingParams, shade_pixels, write_png};
+
+/// Shades the trace stage's hits into the [`Framebuffer`] and, when a [`PngOutput`]
+/// resource exists, writes each frame to a PNG file.
+pub struct ShadePlugin;
+
+impl Plugin for ShadePlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<ShadingSettings>()
+            .add_systems(PostUpdate, shade_frame.in_set(Stage::Shade))
+            .add_systems(PostUpdate, write_frame.in_set(Stage::Output).run_if(resource_exists::<PngOutput>));
+    }
+}
+
+/// Shading constants, as a resource.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct ShadingSettings(pub ShadingParams);
+
+/// Where frames go: `pattern` with `{frame}` replaced by the zero-padded frame number (or,
+/// without `{frame}`, the same file every frame). Files written and the first error are
+/// recorded here for the host to report.
+#[derive(Resource, Debug, Default)]
+pub struct PngOutput {
+    /// File name pattern.
+    pub pattern: String,
+    /// Files written so far.
+    pub written: Vec<PathBuf>,
+    /// The first failure, if any; no more files are written after it.
+    pub error: Option<ShadeError>,
+}
+
+impl PngOutput {
+    /// An output writing to `pattern`.
+    pub fn new(pattern: impl Into<String>) -> Self {
+        Self { pattern: pattern.into(), ..Self::default() }
+    }
+
+    /// The file for `frame`.
+    pub fn path_for(&self, frame: u64) -> PathBuf {
+        PathBuf::from(self.pattern.replace("{frame}", &format!("{frame:04}")))
+    }
+}
+
+fn shade_frame(
+    result: Res<TraceResult>,
+    objects: Query<(Entity, &Mesh, &GlobalTransform, Option<&Material>)>,
+    lights: Query<&PointLight>,
+    settings: Res<ShadingSettings>,
+    mut fb: ResMut<Framebuffer>,
+    mut stats: ResMut<FrameStats>,
+) {
+    let start = Instant::now();
+    let map: EntityHashMap<ShadeObject> = objects
+        .iter()
+        .map(|(e, m, g, mat)| {
+            let base = mat.copied().unwrap_or_default().base_color;
+            (e, ShadeObject::new(m.0.clone(), g.affine(), base))
+        })
+        .collect();
+    let mut params = settings.0;
+    if let Some(l) = lights.iter().next() {
+        params.light_color = l.color;
+    }
+    let fb = &mut *fb;
+    fb.width = result.width;
+    fb.height = result.height;
+    shade_pixels(&result, &map, &params, &mut fb.pixels);
+    stats.shade_ms = start.elapsed().as_secs_f64() * 1e3;
+}
+
+fn write_frame(fb: Res<Framebuffer>, clock: Res<FrameClock>, mut out: ResMut<PngOutput>, mut stats: ResMut<FrameStats>) {
+    if out.error.is_some() {
+        return;
+    }
+    let start = Instant::now();
+    let path = out.path_for(clock.frame);
+    match write_png(&fb, &path) {
+        Ok(()) => out.written.push(path),
+        Err(e) => out.error = Some(e),
+    }
+    stats.output_ms = start.elapsed().as_secs_f64() * 1e3;
+}

@@ -1,0 +1,63 @@
+//! `TracePlugin`: the primary and shadow passes in `Stage::Trace`.
+
+use std::time::Instant;
+
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_transform::components::GlobalTransform;
+use kinetrace_engine::{Aabb, Camera, FrameStats, PointLight, RenderSettings, SceneAccel, Stage, TraceResult};
+
+use crate::bounds::{VertexBounds, insert_vertex_bounds, update_vertex_bounds};
+use crate::{View, shadow_tnear, summarize, trace_primary, trace_shadow};
+
+/// Traces the protocol's primary rays from the first camera and shadow rays toward the
+/// first point light, into [`TraceResult`], recording counts and times in [`FrameStats`].
+pub struct TracePlugin;
+
+impl Plugin for TracePlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(
+            PostUpdate,
+            (insert_vertex_bounds, update_vertex_bounds, trace_frame).chain().in_set(Stage::Trace),
+        );
+    }
+}
+
+fn trace_frame(
+    accel: Res<SceneAccel>,
+    settings: Res<RenderSettings>,
+    cameras: Query<(&Camera, &GlobalTransform)>,
+    lights: Query<&GlobalTransform, With<PointLight>>,
+    bounds: Query<&VertexBounds>,
+    mut result: ResMut<TraceResult>,
+    mut stats: ResMut<FrameStats>,
+) {
+    let (w, h) = (settings.width, settings.height);
+    let pixels = w as usize * h as usize;
+    let result = &mut *result;
+    result.width = w;
+    result.height = h;
+    result.primary.clear();
+    result.primary.resize(pixels, None);
+    result.occluded.clear();
+    result.occluded.resize(pixels, false);
+    let (Some(accel), Some((camera, cam_world))) = (accel.0.as_deref(), cameras.iter().next()) else {
+        return;
+    };
+    let view = View::new(&cam_world.affine(), camera.yfov, w, h);
+    result.eye = view.origin;
+
+    let start = Instant::now();
+    stats.primary = trace_primary(accel, &view, settings.tile, &mut result.primary);
+    stats.primary_ms = start.elapsed().as_secs_f64() * 1e3;
+
+    result.light = lights.iter().next().map(|l| l.translation());
+    if let (true, Some(light)) = (settings.shadows, result.light) {
+        let scene = bounds.iter().fold(Aabb::EMPTY, |b, v| b.union(v.0));
+        let tnear = shadow_tnear(&scene);
+        let start = Instant::now();
+        stats.shadow = trace_shadow(accel, &view, &result.primary, light, tnear, settings.tile, &mut result.occluded);
+        stats.shadow_ms = start.elapsed().as_secs_f64() * 1e3;
+    }
+    (stats.hits, stats.sum_t, stats.occluded) = summarize(&result.primary, &result.occluded);
+}

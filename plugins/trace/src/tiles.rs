@@ -1,0 +1,81 @@
+//! Screen tiles, the unit of parallel work, and the primary pass over them.
+
+use kinetrace_engine::{Hit, Intersector, TraversalStats};
+use rayon::prelude::*;
+
+use crate::View;
+
+/// A rectangle of pixels `[x0, x1) x [y0, y1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tile {
+    /// First column.
+    pub x0: u32,
+    /// First row.
+    pub y0: u32,
+    /// One past the last column.
+    pub x1: u32,
+    /// One past the last row.
+    pub y1: u32,
+}
+
+/// The tiles of edge `tile` covering a `width x height` image, row-major; the last row and
+/// column of tiles are clipped to the image.
+pub fn tiles(width: u32, height: u32, tile: u32) -> Vec<Tile> {
+    let tile = tile.max(1);
+    let mut out = Vec::new();
+    for y0 in (0..height).step_by(tile as usize) {
+        for x0 in (0..width).step_by(tile as usize) {
+            out.push(Tile { x0, y0, x1: (x0 + tile).min(width), y1: (y0 + tile).min(height) });
+        }
+    }
+    out
+}
+
+/// Traces one closest-hit ray per pixel into `out` (row-major, row 0 at the top), one band
+/// of `tile` rows per rayon task and tile by tile inside a band, and returns the summed
+/// counters.
+pub fn trace_primary(accel: &dyn Intersector, view: &View, tile: u32, out: &mut [Option<Hit>]) -> TraversalStats {
+    let width = view.width as usize;
+    assert_eq!(out.len(), view.pixels(), "one hit slot per pixel");
+    let tile = tile.max(1);
+    out.par_chunks_mut(width * tile as usize)
+        .enumerate()
+        .map(|(band, rows)| {
+            let y0 = band as u32 * tile;
+            let y1 = y0 + (rows.len() / width) as u32;
+            let mut stats = TraversalStats::default();
+            for x0 in (0..view.width).step_by(tile as usize) {
+                let x1 = (x0 + tile).min(view.width);
+                for y in y0..y1 {
+                    let row = &mut rows[(y - y0) as usize * width..][..width];
+                    for x in x0..x1 {
+                        row[x as usize] = accel.intersect(&view.ray(x, y), &mut stats);
+                    }
+                }
+            }
+            stats
+        })
+        .reduce(TraversalStats::default, |mut a, b| {
+            a.add(&b);
+            a
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_cover_every_pixel_once() {
+        let (w, h) = (37, 21);
+        let mut seen = vec![0u8; (w * h) as usize];
+        for t in tiles(w, h, 8) {
+            for y in t.y0..t.y1 {
+                for x in t.x0..t.x1 {
+                    seen[(y * w + x) as usize] += 1;
+                }
+            }
+        }
+        assert!(seen.iter().all(|&n| n == 1));
+    }
+}
