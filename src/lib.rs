@@ -1,1 +1,92 @@
-//! kinetrace
+//! kinetrace: real-time CPU ray tracing of animated scenes, as `bevy_app` plugins.
+//!
+//! A Bevy game adds [`DefaultPlugins`] (or the plugins it wants) like any other plugin; any
+//! other host builds an [`App`](bevy_app::App), spawns a scene with [`load_scene`] and calls
+//! `app.update()` once a frame. Each frame runs
+//! `animate → propagate transforms → update acceleration structures → trace → shade → output`
+//! (see [`engine::Stage`]).
+//!
+//! ```no_run
+//! use kinetrace::prelude::*;
+//!
+//! let mut app = kinetrace::scene_app(std::path::Path::new("assets/toys.glb"), RenderSettings::default(), true)?;
+//! for frame in 0..3 {
+//!     app.app.world_mut().resource_mut::<FrameClock>().frame = frame;
+//!     app.app.update();
+//!     let stats = app.app.world().resource::<FrameStats>();
+//!     println!("frame {frame}: {} hits, {:.1} ms primary", stats.hits, stats.primary_ms);
+//! }
+//! # Ok::<(), kinetrace::Error>(())
+//! ```
+
+use std::path::Path;
+
+use bevy_app::{App, PluginGroup, PluginGroupBuilder};
+
+pub use kinetrace_animation as animation;
+pub use kinetrace_bvh as bvh;
+pub use kinetrace_engine as engine;
+pub use kinetrace_gltf as gltf;
+pub use kinetrace_shade as shade;
+pub use kinetrace_trace as trace;
+
+/// The types a host usually needs.
+pub mod prelude {
+    pub use crate::{DefaultPlugins, SceneApp, scene_app};
+    pub use kinetrace_engine::prelude::*;
+}
+
+/// Every kinetrace plugin: engine schedule, animation, BVH, trace and shade.
+pub struct DefaultPlugins;
+
+impl PluginGroup for DefaultPlugins {
+    fn build(self) -> PluginGroupBuilder {
+        PluginGroupBuilder::start::<Self>()
+            .add(kinetrace_engine::EnginePlugin)
+            .add(kinetrace_animation::AnimationPlugin)
+            .add(kinetrace_bvh::BvhPlugin)
+            .add(kinetrace_trace::TracePlugin)
+            .add(kinetrace_shade::ShadePlugin)
+    }
+}
+
+/// What can go wrong running kinetrace from a file.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The scene could not be loaded.
+    #[error(transparent)]
+    Gltf(#[from] kinetrace_gltf::GltfError),
+    /// A frame could not be written.
+    #[error(transparent)]
+    Shade(#[from] kinetrace_shade::ShadeError),
+    /// An argument is wrong.
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// An [`App`] with a scene spawned into it, and what was loaded.
+pub struct SceneApp {
+    /// The app: call `update()` once a frame.
+    pub app: App,
+    /// The loaded scene (summary, clips, counts).
+    pub scene: kinetrace_gltf::GltfScene,
+    /// Milliseconds spent reading and parsing the file.
+    pub load_ms: f64,
+}
+
+/// Loads the glTF file at `path` and spawns it into a new app with every kinetrace plugin
+/// (`shade = false` leaves out shading and output, for benchmarks).
+pub fn scene_app(path: &Path, settings: kinetrace_engine::RenderSettings, shade: bool) -> Result<SceneApp, Error> {
+    let start = std::time::Instant::now();
+    let scene = kinetrace_gltf::load(path)?;
+    let load_ms = start.elapsed().as_secs_f64() * 1e3;
+    let mut app = App::new();
+    if shade {
+        app.add_plugins(DefaultPlugins);
+    } else {
+        app.add_plugins(DefaultPlugins.build().disable::<kinetrace_shade::ShadePlugin>());
+    }
+    app.insert_resource(settings);
+    scene.spawn(app.world_mut());
+    Ok(SceneApp { app, scene, load_ms })
+}

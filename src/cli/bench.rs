@@ -1,0 +1,207 @@
+//! `kinetrace bench`: the benchmark protocol (`bench/PROTOCOL.md`). Frame `f` samples every
+//! clip at `f / 30` s; each frame is updated, then 1024² primary rays and one shadow ray per
+//! hit are traced. One untimed warm-up pass over the sequence precedes the timed pass; rows
+//! are per frame, then one summary with the medians.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use kinetrace::Error;
+use kinetrace::prelude::*;
+use serde::Serialize;
+
+/// Arguments of `bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// The glTF 2.0 file (.glb or .gltf).
+    pub scene: PathBuf,
+    /// Frames 0..N-1 (default: 60 for an animated scene, else 1).
+    #[arg(long)]
+    pub frames: Option<u64>,
+    /// Image edge in pixels (the protocol's is 1024; others are for quick checks).
+    #[arg(long, default_value_t = 1024)]
+    pub size: u32,
+    /// Screen tile edge per parallel task.
+    #[arg(long, default_value_t = 16)]
+    pub tile: u32,
+    /// Skip the untimed warm-up pass.
+    #[arg(long)]
+    pub no_warmup: bool,
+    /// One JSON object per line instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One frame's row.
+#[derive(Serialize, Debug, Clone)]
+struct Row {
+    scene: String,
+    frame: u64,
+    t: f64,
+    hits: u64,
+    sum_t: f64,
+    occluded: u64,
+    update_ms: f64,
+    accel_ms: f64,
+    primary_ms: f64,
+    shadow_ms: f64,
+    mrays_primary: f64,
+    mrays_shadow: f64,
+    box_tests_per_ray: f64,
+    tri_tests_per_ray: f64,
+    blas_builds: u64,
+    tlas_builds: u64,
+}
+
+/// The summary line: medians over the timed frames.
+#[derive(Serialize, Debug)]
+struct Summary {
+    summary: bool,
+    scene: String,
+    frames: u64,
+    triangles: u64,
+    load_ms: f64,
+    initial_build_ms: f64,
+    update_ms: f64,
+    primary_ms: f64,
+    shadow_ms: f64,
+    total_ms: f64,
+    mrays_primary: f64,
+    mrays_shadow: f64,
+    threads: usize,
+    size: u32,
+    tile: u32,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
+    let rays = (s.primary.rays + s.shadow.rays).max(1) as f64;
+    let mrays = |n: u64, ms: f64| if ms > 0.0 { n as f64 / (ms * 1e3) } else { 0.0 };
+    Row {
+        scene: scene.to_owned(),
+        frame: s.frame,
+        t: s.frame as f64 / fps,
+        hits: s.hits,
+        sum_t: s.sum_t,
+        occluded: s.occluded,
+        update_ms: s.update_ms,
+        accel_ms: s.accel_ms,
+        primary_ms: s.primary_ms,
+        shadow_ms: s.shadow_ms,
+        mrays_primary: mrays(pixels, s.primary_ms),
+        mrays_shadow: mrays(s.hits, s.shadow_ms),
+        box_tests_per_ray: (s.primary.ray_box_tests + s.shadow.ray_box_tests) as f64 / rays,
+        tri_tests_per_ray: (s.primary.ray_tri_tests + s.shadow.ray_tri_tests) as f64 / rays,
+        blas_builds: s.blas_builds,
+        tlas_builds: s.tlas_builds,
+    }
+}
+
+/// Runs the protocol.
+pub fn run(args: &BenchArgs) -> Result<(), Error> {
+    if args.size == 0 || args.size > 16384 {
+        return Err(Error::Usage(format!("--size {}: must be 1 to 16384", args.size)));
+    }
+    let name = args.scene.file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let settings = RenderSettings { width: args.size, height: args.size, tile: args.tile, shadows: true };
+    let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
+    super::render::print_warnings(&sa);
+    let frames = args.frames.unwrap_or(if sa.scene.is_animated() { 60 } else { 1 });
+    if frames == 0 {
+        return Err(Error::Usage("--frames must be at least 1".into()));
+    }
+    let pixels = u64::from(args.size) * u64::from(args.size);
+    let fps = sa.app.world().resource::<FrameClock>().fps;
+    let mut initial_build_ms = None;
+    let mut run_pass = |sa: &mut kinetrace::SceneApp| -> Vec<Row> {
+        (0..frames)
+            .map(|f| {
+                sa.app.world_mut().resource_mut::<FrameClock>().frame = f;
+                sa.app.update();
+                let s = sa.app.world().resource::<FrameStats>();
+                initial_build_ms.get_or_insert(s.accel_ms);
+                row(&name, s, fps, pixels)
+            })
+            .collect()
+    };
+    if !args.no_warmup {
+        run_pass(&mut sa);
+    }
+    let rows = run_pass(&mut sa);
+    let summary = Summary {
+        summary: true,
+        scene: name.clone(),
+        frames,
+        triangles: sa.scene.summary().drawn_triangles as u64,
+        load_ms: sa.load_ms,
+        initial_build_ms: initial_build_ms.unwrap_or(0.0),
+        update_ms: median(rows.iter().map(|r| r.update_ms).collect()),
+        primary_ms: median(rows.iter().map(|r| r.primary_ms).collect()),
+        shadow_ms: median(rows.iter().map(|r| r.shadow_ms).collect()),
+        total_ms: median(rows.iter().map(|r| r.update_ms + r.primary_ms + r.shadow_ms).collect()),
+        mrays_primary: median(rows.iter().map(|r| r.mrays_primary).collect()),
+        mrays_shadow: median(rows.iter().map(|r| r.mrays_shadow).collect()),
+        threads: rayon::current_num_threads(),
+        size: args.size,
+        tile: args.tile,
+    };
+    if args.json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r).expect("rows serialise"));
+        }
+        println!("{}", serde_json::to_string(&summary).expect("summary serialises"));
+    } else {
+        print_table(&rows, &summary);
+    }
+    Ok(())
+}
+
+fn print_table(rows: &[Row], s: &Summary) {
+    println!(
+        "{:>5} {:>8} {:>16} {:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}",
+        "frame", "hits", "sum_t", "occluded", "update", "primary", "shadow", "Mray/s", "Mray/s", "box/ray", "tri/ray"
+    );
+    println!(
+        "{:>5} {:>8} {:>16} {:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}",
+        "", "", "", "", "ms", "ms", "ms", "primary", "shadow", "", ""
+    );
+    for r in rows {
+        println!(
+            "{:>5} {:>8} {:>16.3} {:>8} {:>9.2} {:>9.2} {:>9.2} {:>8.2} {:>8.2} {:>7.1} {:>7.1}",
+            r.frame,
+            r.hits,
+            r.sum_t,
+            r.occluded,
+            r.update_ms,
+            r.primary_ms,
+            r.shadow_ms,
+            r.mrays_primary,
+            r.mrays_shadow,
+            r.box_tests_per_ray,
+            r.tri_tests_per_ray
+        );
+    }
+    println!(
+        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms",
+        s.frames,
+        s.scene,
+        s.triangles,
+        s.threads,
+        s.update_ms,
+        s.primary_ms,
+        s.mrays_primary,
+        s.shadow_ms,
+        s.mrays_shadow,
+        s.total_ms,
+        s.load_ms,
+        s.initial_build_ms
+    );
+}

@@ -1,0 +1,96 @@
+//! Argument parsing and the subcommands.
+
+mod bench;
+mod info;
+mod render;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+use kinetrace::Error;
+
+/// Real-time CPU ray tracing of animated glTF scenes.
+#[derive(Parser, Debug)]
+#[command(name = "kinetrace", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do; with none, renders the bundled demo scene to `out/`.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Worker threads for building and tracing (default: all cores).
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render frames of a scene to PNG files.
+    Render(render::RenderArgs),
+    /// Run the benchmark protocol (bench/PROTOCOL.md) on a scene.
+    Bench(bench::BenchArgs),
+    /// Print what a scene holds.
+    Info {
+        /// The glTF 2.0 file (.glb or .gltf).
+        scene: PathBuf,
+    },
+}
+
+/// The bundled demo scene, relative to the repository root.
+pub const DEMO_SCENE: &str = "assets/toys.glb";
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<(), Error> {
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Error::Usage(format!("--threads {n}: {e}")))?;
+    }
+    match cli.command {
+        Some(Command::Render(args)) => render::run(&args),
+        Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Info { scene }) => info::run(&scene),
+        None => render::demo(),
+    }
+}
+
+/// Parses `WxH`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("size {s:?} is not WxH"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("size {s:?}: width is not a number"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("size {s:?}: height is not a number"))?;
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("size {s:?}: each side must be 1 to 16384"));
+    }
+    Ok((w, h))
+}
+
+/// Parses `A..B` (B excluded) or `A..=B` (B included) into `[A, B)`.
+pub fn parse_frames(s: &str) -> Result<std::ops::Range<u64>, String> {
+    let num = |t: &str| t.trim().parse::<u64>().map_err(|_| format!("frames {s:?}: {t:?} is not a frame number"));
+    let range = if let Some((a, b)) = s.split_once("..=") {
+        num(a)?..num(b)? + 1
+    } else if let Some((a, b)) = s.split_once("..") {
+        num(a)?..num(b)?
+    } else {
+        return Err(format!("frames {s:?} is not A..B"));
+    };
+    if range.is_empty() {
+        return Err(format!("frames {s:?} is empty"));
+    }
+    Ok(range)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_ranges_parse_and_reject_nonsense() {
+        assert_eq!(parse_size("640x480"), Ok((640, 480)));
+        assert!(parse_size("0x10").is_err() && parse_size("ax3").is_err() && parse_size("12").is_err());
+        assert_eq!(parse_frames("3..7"), Ok(3..7));
+        assert_eq!(parse_frames("0..=59"), Ok(0..60));
+        assert!(parse_frames("5..5").is_err() && parse_frames("x..2").is_err() && parse_frames("4").is_err());
+    }
+}
