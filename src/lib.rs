@@ -76,7 +76,11 @@ pub struct SceneApp {
 
 /// Loads the glTF file at `path` and spawns it into a new app with every kinetrace plugin
 /// (`shade = false` leaves out shading and output, for benchmarks).
-pub fn scene_app(path: &Path, settings: kinetrace_engine::RenderSettings, shade: bool) -> Result<SceneApp, Error> {
+pub fn scene_app(
+    path: &Path,
+    settings: kinetrace_engine::RenderSettings,
+    shade: bool,
+) -> Result<SceneApp, Error> {
     let start = std::time::Instant::now();
     let scene = kinetrace_gltf::load(path)?;
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -84,9 +88,17 @@ pub fn scene_app(path: &Path, settings: kinetrace_engine::RenderSettings, shade:
     if shade {
         app.add_plugins(DefaultPlugins);
     } else {
-        app.add_plugins(DefaultPlugins.build().disable::<kinetrace_shade::ShadePlugin>());
+        app.add_plugins(
+            DefaultPlugins
+                .build()
+                .disable::<kinetrace_shade::ShadePlugin>(),
+        );
     }
     app.insert_resource(settings);
     scene.spawn(app.world_mut());
-    Ok(SceneApp { app, scene, load_ms })
+    Ok(SceneApp {
+        app,
+        scene,
+        load_ms,
+    })
 }

@@ -24,7 +24,10 @@ fn stages_run_in_order_and_the_schedule_has_no_ambiguities() {
     app.add_plugins(kinetrace::DefaultPlugins);
     app.init_resource::<Order>();
     app.add_systems(PostUpdate, push("animate").in_set(Stage::Animate));
-    app.add_systems(PostUpdate, push("update").in_set(Stage::Update).after(push_marker));
+    app.add_systems(
+        PostUpdate,
+        push("update").in_set(Stage::Update).after(push_marker),
+    );
     app.add_systems(PostUpdate, push_marker.in_set(Stage::Update));
     app.add_systems(PostUpdate, push("trace").in_set(Stage::Trace));
     app.add_systems(PostUpdate, push("shade").in_set(Stage::Shade));
@@ -36,10 +39,15 @@ fn stages_run_in_order_and_the_schedule_has_no_ambiguities() {
         });
     });
     // Initialising reports an ambiguity as an error (a panic here).
-    app.world_mut().schedule_scope(PostUpdate, |w, s| s.initialize(w)).unwrap();
+    app.world_mut()
+        .schedule_scope(PostUpdate, |w, s| s.initialize(w))
+        .unwrap();
     app.update();
     let order = &app.world().resource::<Order>().0;
-    assert_eq!(order.as_slice(), ["animate", "update", "trace", "shade", "output"]);
+    assert_eq!(
+        order.as_slice(),
+        ["animate", "update", "trace", "shade", "output"]
+    );
 }
 
 fn push_marker() {}
@@ -51,13 +59,28 @@ fn a_moved_instance_is_seen_moved_in_the_same_frame() {
     app.update();
     let first = centre_hit(&app).expect("square in front of the camera");
     assert!((first.t - 5.0).abs() < 1e-4, "t = {}", first.t);
-    app.world_mut().get_mut::<Transform>(e).unwrap().translation.z = 2.0;
+    app.world_mut()
+        .get_mut::<Transform>(e)
+        .unwrap()
+        .translation
+        .z = 2.0;
     app.update();
     let moved = centre_hit(&app).expect("still in front");
-    assert!((moved.t - 3.0).abs() < 1e-4, "the move must show in this frame, t = {}", moved.t);
-    app.world_mut().get_mut::<Transform>(e).unwrap().translation.x = 10.0;
+    assert!(
+        (moved.t - 3.0).abs() < 1e-4,
+        "the move must show in this frame, t = {}",
+        moved.t
+    );
+    app.world_mut()
+        .get_mut::<Transform>(e)
+        .unwrap()
+        .translation
+        .x = 10.0;
     app.update();
-    assert!(centre_hit(&app).is_none(), "moved out of view in this frame");
+    assert!(
+        centre_hit(&app).is_none(),
+        "moved out of view in this frame"
+    );
 }
 
 #[test]
@@ -73,7 +96,11 @@ fn a_despawned_instance_disappears_in_that_frame_and_a_spawned_one_appears() {
     assert!((h.t - 5.0).abs() < 1e-4);
     let nearer = spawn_square(&mut app, Vec3::new(0.0, 0.0, 2.0));
     app.update();
-    assert_eq!(centre_hit(&app).map(|h| h.entity), Some(nearer), "spawned this frame, seen this frame");
+    assert_eq!(
+        centre_hit(&app).map(|h| h.entity),
+        Some(nearer),
+        "spawned this frame, seen this frame"
+    );
 }
 
 #[test]
@@ -83,11 +110,19 @@ fn static_frames_build_nothing() {
     spawn_square(&mut app, Vec3::new(0.3, 0.0, -1.0));
     app.update();
     let s = app.world().resource::<FrameStats>();
-    assert_eq!((s.blas_builds, s.tlas_builds), (1, 1), "two instances of one mesh share one BLAS");
+    assert_eq!(
+        (s.blas_builds, s.tlas_builds),
+        (1, 1),
+        "two instances of one mesh share one BLAS"
+    );
     app.update();
     app.update();
     let s = app.world().resource::<FrameStats>();
-    assert_eq!((s.blas_builds, s.tlas_builds), (0, 0), "nothing moved: no BVH work");
+    assert_eq!(
+        (s.blas_builds, s.tlas_builds),
+        (0, 0),
+        "nothing moved: no BVH work"
+    );
     assert!(s.hits > 0);
 }
 
@@ -97,14 +132,35 @@ fn the_shadow_of_a_square_falls_on_the_one_behind() {
     // A small occluder between the light (1, 2, 5) and the big back square.
     let back = app
         .world_mut()
-        .spawn((square(), Material::default(), Transform::from_xyz(0.0, 0.0, -1.0).with_scale(Vec3::splat(8.0))))
+        .spawn((
+            square(),
+            Material::default(),
+            Transform::from_xyz(0.0, 0.0, -1.0).with_scale(Vec3::splat(8.0)),
+        ))
         .id();
-    app.world_mut().spawn((square(), Material::default(), Transform::from_xyz(0.5, 1.0, 2.0).with_scale(Vec3::splat(0.5))));
+    app.world_mut().spawn((
+        square(),
+        Material::default(),
+        Transform::from_xyz(0.5, 1.0, 2.0).with_scale(Vec3::splat(0.5)),
+    ));
     app.update();
     let r = app.world().resource::<TraceResult>();
-    let lit_back = r.primary.iter().zip(&r.occluded).filter(|(h, o)| h.is_some_and(|h| h.entity == back) && !**o).count();
-    let dark_back = r.primary.iter().zip(&r.occluded).filter(|(h, o)| h.is_some_and(|h| h.entity == back) && **o).count();
-    assert!(lit_back > 0 && dark_back > 0, "lit {lit_back}, shadowed {dark_back}");
+    let lit_back = r
+        .primary
+        .iter()
+        .zip(&r.occluded)
+        .filter(|(h, o)| h.is_some_and(|h| h.entity == back) && !**o)
+        .count();
+    let dark_back = r
+        .primary
+        .iter()
+        .zip(&r.occluded)
+        .filter(|(h, o)| h.is_some_and(|h| h.entity == back) && **o)
+        .count();
+    assert!(
+        lit_back > 0 && dark_back > 0,
+        "lit {lit_back}, shadowed {dark_back}"
+    );
     let fb = app.world().resource::<Framebuffer>();
     assert_eq!(fb.pixels.len(), 64 * 64);
 }

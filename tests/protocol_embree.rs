@@ -15,7 +15,10 @@ struct Reference {
 }
 
 fn references(scene: &str) -> Vec<Reference> {
-    let path = format!("{}/tests/fixtures/embree/{scene}.jsonl", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/tests/fixtures/embree/{scene}.jsonl",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     text.lines()
         .map(|l| {
@@ -31,19 +34,48 @@ fn references(scene: &str) -> Vec<Reference> {
 }
 
 fn check(scene: &str) {
-    let mut sa = kinetrace::scene_app(&common::asset(&format!("{scene}.glb")), RenderSettings::default(), false).unwrap();
+    let mut sa = kinetrace::scene_app(
+        &common::asset(&format!("{scene}.glb")),
+        RenderSettings::default(),
+        false,
+    )
+    .unwrap();
     let pixels = 1024.0 * 1024.0;
     for r in references(scene) {
         sa.app.world_mut().resource_mut::<FrameClock>().frame = r.frame;
         sa.app.update();
         let s = sa.app.world().resource::<FrameStats>();
         let tol = (1e-4 * pixels) as i64;
-        let (dh, d_occ) = (s.hits as i64 - r.hits as i64, s.occluded as i64 - r.occluded as i64);
+        let (dh, d_occ) = (
+            s.hits as i64 - r.hits as i64,
+            s.occluded as i64 - r.occluded as i64,
+        );
         let dt = (s.sum_t - r.sum_t).abs() / r.sum_t;
-        println!("{scene} frame {}: hits {} ({dh:+}), occluded {} ({d_occ:+}), sum_t rel {dt:.2e}", r.frame, s.hits, s.occluded);
-        assert!(dh.abs() <= tol, "{scene} frame {}: hits {} vs Embree {}", r.frame, s.hits, r.hits);
-        assert!(d_occ.abs() <= tol, "{scene} frame {}: occluded {} vs Embree {}", r.frame, s.occluded, r.occluded);
-        assert!(dt <= 1e-4, "{scene} frame {}: sum_t {} vs Embree {}", r.frame, s.sum_t, r.sum_t);
+        println!(
+            "{scene} frame {}: hits {} ({dh:+}), occluded {} ({d_occ:+}), sum_t rel {dt:.2e}",
+            r.frame, s.hits, s.occluded
+        );
+        assert!(
+            dh.abs() <= tol,
+            "{scene} frame {}: hits {} vs Embree {}",
+            r.frame,
+            s.hits,
+            r.hits
+        );
+        assert!(
+            d_occ.abs() <= tol,
+            "{scene} frame {}: occluded {} vs Embree {}",
+            r.frame,
+            s.occluded,
+            r.occluded
+        );
+        assert!(
+            dt <= 1e-4,
+            "{scene} frame {}: sum_t {} vs Embree {}",
+            r.frame,
+            s.sum_t,
+            r.sum_t
+        );
     }
 }
 

@@ -79,7 +79,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
@@ -108,13 +112,26 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
 /// Runs the protocol.
 pub fn run(args: &BenchArgs) -> Result<(), Error> {
     if args.size == 0 || args.size > 16384 {
-        return Err(Error::Usage(format!("--size {}: must be 1 to 16384", args.size)));
+        return Err(Error::Usage(format!(
+            "--size {}: must be 1 to 16384",
+            args.size
+        )));
     }
-    let name = args.scene.file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-    let settings = RenderSettings { width: args.size, height: args.size, tile: args.tile, shadows: true };
+    let name = args
+        .scene
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let settings = RenderSettings {
+        width: args.size,
+        height: args.size,
+        tile: args.tile,
+        shadows: true,
+    };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
     super::render::print_warnings(&sa);
-    let frames = args.frames.unwrap_or(if sa.scene.is_animated() { 60 } else { 1 });
+    let frames = args
+        .frames
+        .unwrap_or(if sa.scene.is_animated() { 60 } else { 1 });
     if frames == 0 {
         return Err(Error::Usage("--frames must be at least 1".into()));
     }
@@ -146,7 +163,11 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         update_ms: median(rows.iter().map(|r| r.update_ms).collect()),
         primary_ms: median(rows.iter().map(|r| r.primary_ms).collect()),
         shadow_ms: median(rows.iter().map(|r| r.shadow_ms).collect()),
-        total_ms: median(rows.iter().map(|r| r.update_ms + r.primary_ms + r.shadow_ms).collect()),
+        total_ms: median(
+            rows.iter()
+                .map(|r| r.update_ms + r.primary_ms + r.shadow_ms)
+                .collect(),
+        ),
         mrays_primary: median(rows.iter().map(|r| r.mrays_primary).collect()),
         mrays_shadow: median(rows.iter().map(|r| r.mrays_shadow).collect()),
         threads: rayon::current_num_threads(),
@@ -157,7 +178,10 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         for r in &rows {
             println!("{}", serde_json::to_string(r).expect("rows serialise"));
         }
-        println!("{}", serde_json::to_string(&summary).expect("summary serialises"));
+        println!(
+            "{}",
+            serde_json::to_string(&summary).expect("summary serialises")
+        );
     } else {
         print_table(&rows, &summary);
     }
@@ -167,7 +191,17 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
 fn print_table(rows: &[Row], s: &Summary) {
     println!(
         "{:>5} {:>8} {:>16} {:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}",
-        "frame", "hits", "sum_t", "occluded", "update", "primary", "shadow", "Mray/s", "Mray/s", "box/ray", "tri/ray"
+        "frame",
+        "hits",
+        "sum_t",
+        "occluded",
+        "update",
+        "primary",
+        "shadow",
+        "Mray/s",
+        "Mray/s",
+        "box/ray",
+        "tri/ray"
     );
     println!(
         "{:>5} {:>8} {:>16} {:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}",

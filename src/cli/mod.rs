@@ -56,9 +56,17 @@ pub fn run(cli: Cli) -> Result<(), Error> {
 
 /// Parses `WxH`.
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("size {s:?} is not WxH"))?;
-    let w: u32 = w.trim().parse().map_err(|_| format!("size {s:?}: width is not a number"))?;
-    let h: u32 = h.trim().parse().map_err(|_| format!("size {s:?}: height is not a number"))?;
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("size {s:?} is not WxH"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("size {s:?}: width is not a number"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("size {s:?}: height is not a number"))?;
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
         return Err(format!("size {s:?}: each side must be 1 to 16384"));
     }
@@ -67,7 +75,11 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 /// Parses `A..B` (B excluded) or `A..=B` (B included) into `[A, B)`.
 pub fn parse_frames(s: &str) -> Result<std::ops::Range<u64>, String> {
-    let num = |t: &str| t.trim().parse::<u64>().map_err(|_| format!("frames {s:?}: {t:?} is not a frame number"));
+    let num = |t: &str| {
+        t.trim()
+            .parse::<u64>()
+            .map_err(|_| format!("frames {s:?}: {t:?} is not a frame number"))
+    };
     let range = if let Some((a, b)) = s.split_once("..=") {
         num(a)?..num(b)? + 1
     } else if let Some((a, b)) = s.split_once("..") {
@@ -88,9 +100,15 @@ mod tests {
     #[test]
     fn sizes_and_ranges_parse_and_reject_nonsense() {
         assert_eq!(parse_size("640x480"), Ok((640, 480)));
-        assert!(parse_size("0x10").is_err() && parse_size("ax3").is_err() && parse_size("12").is_err());
+        assert!(
+            parse_size("0x10").is_err() && parse_size("ax3").is_err() && parse_size("12").is_err()
+        );
         assert_eq!(parse_frames("3..7"), Ok(3..7));
         assert_eq!(parse_frames("0..=59"), Ok(0..60));
-        assert!(parse_frames("5..5").is_err() && parse_frames("x..2").is_err() && parse_frames("4").is_err());
+        assert!(
+            parse_frames("5..5").is_err()
+                && parse_frames("x..2").is_err()
+                && parse_frames("4").is_err()
+        );
     }
 }

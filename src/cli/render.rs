@@ -40,10 +40,18 @@ pub fn run(args: &RenderArgs) -> Result<(), Error> {
 /// Renders the bundled demo scene's first 60 frames at 512x512 to `out/`.
 pub fn demo() -> Result<(), Error> {
     let scene = Path::new(super::DEMO_SCENE);
-    eprintln!("no command given: rendering the demo {} to out/ (see `kinetrace --help`)", scene.display());
+    eprintln!(
+        "no command given: rendering the demo {} to out/ (see `kinetrace --help`)",
+        scene.display()
+    );
     std::fs::create_dir_all("out").map_err(|e| Error::Usage(format!("creating out/: {e}")))?;
     let written = render(scene, 0..60, (512, 512), Path::new("out/demo_{frame}.png"))?;
-    eprintln!("wrote {} frames, {} .. {}", written.len(), written[0].display(), written[written.len() - 1].display());
+    eprintln!(
+        "wrote {} frames, {} .. {}",
+        written.len(),
+        written[0].display(),
+        written[written.len() - 1].display()
+    );
     Ok(())
 }
 
@@ -54,23 +62,46 @@ fn pattern_for(out: &Path, several: bool) -> String {
     }
     match (out.file_stem(), out.extension()) {
         (Some(stem), Some(ext)) => out
-            .with_file_name(format!("{}_{{frame}}.{}", stem.to_string_lossy(), ext.to_string_lossy()))
+            .with_file_name(format!(
+                "{}_{{frame}}.{}",
+                stem.to_string_lossy(),
+                ext.to_string_lossy()
+            ))
             .to_string_lossy()
             .into_owned(),
         _ => format!("{s}_{{frame}}.png"),
     }
 }
 
-fn render(scene: &Path, frames: std::ops::Range<u64>, (width, height): (u32, u32), out: &Path) -> Result<Vec<PathBuf>, Error> {
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
-        return Err(Error::Usage(format!("{}: output folder {} does not exist", out.display(), dir.display())));
+fn render(
+    scene: &Path,
+    frames: std::ops::Range<u64>,
+    (width, height): (u32, u32),
+    out: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    if let Some(dir) = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty() && !d.exists())
+    {
+        return Err(Error::Usage(format!(
+            "{}: output folder {} does not exist",
+            out.display(),
+            dir.display()
+        )));
     }
-    let settings = RenderSettings { width, height, ..RenderSettings::default() };
+    let settings = RenderSettings {
+        width,
+        height,
+        ..RenderSettings::default()
+    };
     let mut sa = kinetrace::scene_app(scene, settings, true)?;
     print_warnings(&sa);
     let pattern = pattern_for(out, frames.end - frames.start > 1);
     sa.app.insert_resource(PngOutput::new(pattern));
-    println!("{:>6} {:>10} {:>10} {:>10} {:>10} {:>10}", "frame", "update_ms", "primary_ms", "shadow_ms", "shade_ms", "output_ms");
+    println!(
+        "{:>6} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "frame", "update_ms", "primary_ms", "shadow_ms", "shade_ms", "output_ms"
+    );
     for frame in frames {
         sa.app.world_mut().resource_mut::<FrameClock>().frame = frame;
         sa.app.update();
@@ -84,7 +115,9 @@ fn render(scene: &Path, frames: std::ops::Range<u64>, (width, height): (u32, u32
             frame, s.update_ms, s.primary_ms, s.shadow_ms, s.shade_ms, s.output_ms
         );
     }
-    Ok(std::mem::take(&mut sa.app.world_mut().resource_mut::<PngOutput>().written))
+    Ok(std::mem::take(
+        &mut sa.app.world_mut().resource_mut::<PngOutput>().written,
+    ))
 }
 
 /// Prints the warnings the loader collected (default camera, headlight, ...).

@@ -43,7 +43,10 @@ pub struct AnimationLibrary {
 impl AnimationLibrary {
     /// All `clips`, all playing.
     pub fn new(clips: Vec<ClipInfo>) -> Self {
-        Self { clips, active: None }
+        Self {
+            clips,
+            active: None,
+        }
     }
 
     /// True when there is anything to animate.

@@ -228,7 +228,11 @@ impl<T: Keyframe> Sampler<T> {
             return self.value(n - 1, c).finish();
         }
         // k with times[k] <= t < times[k + 1]; both ends are excluded above, so 0 <= k <= n - 2.
-        let k = self.times.partition_point(|&x| f64::from(x) <= t).clamp(1, n - 1) - 1;
+        let k = self
+            .times
+            .partition_point(|&x| f64::from(x) <= t)
+            .clamp(1, n - 1)
+            - 1;
         let (t0, t1) = (f64::from(self.times[k]), f64::from(self.times[k + 1]));
         let dt = t1 - t0;
         let u = (t - t0) / dt;

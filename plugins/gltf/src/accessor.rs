@@ -1,0 +1,200 @@
+//! Checked accessor reads. Before the gltf crate's readers run, each accessor is checked for
+//! the element type its use allows, a non-zero count, a stride no smaller than one element,
+//! and byte ranges inside its buffer view and buffer (with overflow-free arithmetic), because
+//! the readers' own arithmetic and `unreachable!`s assume a valid file.
+
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use gltf::accessor::{self, Accessor, DataType, Dimensions, Item};
+use gltf::animation::util::{MorphTargetWeights, Rotations};
+use gltf::buffer;
+
+use crate::GltfError;
+
+/// Reads accessors of one document against its loaded buffers.
+#[derive(Clone, Copy)]
+pub(crate) struct Reader<'s> {
+    pub path: &'s Path,
+    pub buffers: &'s [buffer::Data],
+}
+
+impl<'s> Reader<'s> {
+    /// `VEC3` floats (positions, normals, translations, scales).
+    pub fn vec3(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<Vec3>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Vec3, &[DataType::F32])?;
+        let items = self.items::<[f32; 3]>(&accessor, used_as)?;
+        Ok(items.map(Vec3::from).collect())
+    }
+
+    /// `SCALAR` unsigned integers of 8, 16 or 32 bits (vertex indices).
+    pub fn indices(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<u32>, GltfError> {
+        let types = [DataType::U8, DataType::U16, DataType::U32];
+        self.check(&accessor, used_as, Dimensions::Scalar, &types)?;
+        Ok(match accessor.data_type() {
+            DataType::U8 => self
+                .items::<u8>(&accessor, used_as)?
+                .map(u32::from)
+                .collect(),
+            DataType::U16 => self
+                .items::<u16>(&accessor, used_as)?
+                .map(u32::from)
+                .collect(),
+            _ => self.items::<u32>(&accessor, used_as)?.collect(),
+        })
+    }
+
+    /// `SCALAR` floats (key times).
+    pub fn floats(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<f32>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Scalar, &[DataType::F32])?;
+        Ok(self.items::<f32>(&accessor, used_as)?.collect())
+    }
+
+    /// `VEC4` rotations, float or normalised integers, as (not renormalised) quaternions.
+    pub fn rotations(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<Quat>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Vec4, &NORMALIZED_OR_FLOAT)?;
+        let a = &accessor;
+        let rotations = match accessor.data_type() {
+            DataType::I8 => Rotations::I8(self.items(a, used_as)?),
+            DataType::U8 => Rotations::U8(self.items(a, used_as)?),
+            DataType::I16 => Rotations::I16(self.items(a, used_as)?),
+            DataType::U16 => Rotations::U16(self.items(a, used_as)?),
+            _ => Rotations::F32(self.items(a, used_as)?),
+        };
+        Ok(rotations.into_f32().map(Quat::from_array).collect())
+    }
+
+    /// `SCALAR` morph weights, float or normalised integers.
+    pub fn weights(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<f32>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Scalar, &NORMALIZED_OR_FLOAT)?;
+        let a = &accessor;
+        let weights = match accessor.data_type() {
+            DataType::I8 => MorphTargetWeights::I8(self.items(a, used_as)?),
+            DataType::U8 => MorphTargetWeights::U8(self.items(a, used_as)?),
+            DataType::I16 => MorphTargetWeights::I16(self.items(a, used_as)?),
+            DataType::U16 => MorphTargetWeights::U16(self.items(a, used_as)?),
+            _ => MorphTargetWeights::F32(self.items(a, used_as)?),
+        };
+        Ok(weights.into_f32().collect())
+    }
+
+    /// The gltf crate's iterator over a checked accessor.
+    fn items<T: Item>(
+        &self,
+        accessor: &Accessor<'_>,
+        used_as: &str,
+    ) -> Result<accessor::Iter<'s, T>, GltfError> {
+        let buffers = self.buffers;
+        accessor::Iter::new(accessor.clone(), move |b: buffer::Buffer<'_>| {
+            buffers.get(b.index()).map(|data| data.0.as_slice())
+        })
+        .ok_or_else(|| self.fail(accessor, used_as, "has no data".to_owned()))
+    }
+
+    fn check(
+        &self,
+        accessor: &Accessor<'_>,
+        used_as: &str,
+        dimensions: Dimensions,
+        types: &[DataType],
+    ) -> Result<(), GltfError> {
+        let fail = |problem: String| self.fail(accessor, used_as, problem);
+        let (found_dims, found_type) = (accessor.dimensions(), accessor.data_type());
+        if found_dims != dimensions || !types.contains(&found_type) {
+            return Err(fail(format!(
+                "is {found_dims:?} of {found_type:?}, expected {dimensions:?} of {types:?}"
+            )));
+        }
+        let count = accessor.count();
+        if count == 0 {
+            return Err(fail("has count 0".to_owned()));
+        }
+        let size = accessor.size();
+        match accessor.view() {
+            Some(view) => self
+                .check_range(&view, accessor.offset(), size, count)
+                .map_err(fail)?,
+            // All zeros but the sparse values: nothing bounds the count but this.
+            None if count > MAX_VIEWLESS_COUNT => {
+                return Err(fail(format!(
+                    "has count {count} without a buffer view (at most {MAX_VIEWLESS_COUNT})"
+                )));
+            }
+            None => {}
+        }
+        if let Some(sparse) = accessor.sparse() {
+            let n = sparse.count();
+            if n == 0 || n > count {
+                return Err(fail(format!("has {n} sparse values for {count} elements")));
+            }
+            let indices = sparse.indices();
+            let index_size = indices.index_type().size();
+            self.check_range(&indices.view(), indices.offset(), index_size, n)
+                .map_err(fail)?;
+            let values = sparse.values();
+            self.check_range(&values.view(), values.offset(), size, n)
+                .map_err(fail)?;
+        }
+        Ok(())
+    }
+
+    /// `count` elements of `size` bytes from `offset` in `view` lie inside the view, and the
+    /// view inside its buffer.
+    fn check_range(
+        &self,
+        view: &buffer::View<'_>,
+        offset: usize,
+        size: usize,
+        count: usize,
+    ) -> Result<(), String> {
+        let stride = view.stride().unwrap_or(size);
+        if stride < size {
+            return Err(format!(
+                "buffer view {} has byteStride {stride} < element size {size}",
+                view.index()
+            ));
+        }
+        let end = stride
+            .checked_mul(count - 1)
+            .and_then(|n| n.checked_add(offset))
+            .and_then(|n| n.checked_add(size));
+        if end.is_none_or(|end| end > view.length()) {
+            return Err(format!(
+                "reads past the end of buffer view {}",
+                view.index()
+            ));
+        }
+        let buffer = view.buffer().index();
+        let view_end = view.offset().checked_add(view.length());
+        let buffer_len = self.buffers.get(buffer).map_or(0, |data| data.len());
+        if view_end.is_none_or(|end| end > buffer_len) {
+            return Err(format!(
+                "buffer view {} reads past the end of buffer {buffer}",
+                view.index()
+            ));
+        }
+        Ok(())
+    }
+
+    fn fail(&self, accessor: &Accessor<'_>, used_as: &str, problem: String) -> GltfError {
+        GltfError::Accessor {
+            path: self.path.to_owned(),
+            accessor: accessor.index(),
+            used_as: used_as.to_owned(),
+            problem,
+        }
+    }
+}
+
+/// Largest element count of an accessor without a buffer view (sparse values on zeros),
+/// whose memory no file size bounds.
+const MAX_VIEWLESS_COUNT: usize = 1 << 26;
+
+/// What glTF allows for rotation and weights outputs.
+const NORMALIZED_OR_FLOAT: [DataType; 5] = [
+    DataType::F32,
+    DataType::I8,
+    DataType::U8,
+    DataType::I16,
+    DataType::U16,
+];

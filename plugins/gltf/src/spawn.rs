@@ -1,0 +1,199 @@
+//! A [`GltfScene`] into a bevy `World`: one entity per scene node (bevy_transform `Transform`
+//! and `ChildOf`), one child entity per mesh primitive (`Mesh`, `Material`), the camera and
+//! point light (made up, with a warning, when the file has none), the animation components
+//! and the [`AnimationLibrary`](kinetrace_animation::AnimationLibrary) resource.
+
+use bevy_ecs::prelude::*;
+use bevy_transform::components::Transform;
+use glam::{Affine3A, Vec3};
+use kinetrace_animation::{AnimatedNode, MorphWeights};
+use kinetrace_engine::{Camera, Diagnostics, Headlight, Mesh, PointLight};
+
+use crate::GltfScene;
+
+/// Field of view of the camera made for a scene that has none.
+const DEFAULT_YFOV: f32 = 0.8;
+
+/// A node's (or a made-up entity's) name, for messages and tools.
+#[derive(Component, Clone, Debug, Default, PartialEq, Eq, Hash)]
+pub struct NodeName(pub String);
+
+/// The entities [`GltfScene::spawn`] made.
+#[derive(Clone, Debug)]
+pub struct SpawnedScene {
+    /// The entity with the `Camera`.
+    pub camera: Entity,
+    /// The entity with the `PointLight`.
+    pub light: Entity,
+    /// The scene's root nodes.
+    pub roots: Vec<Entity>,
+    /// Per glTF node, its entity (`None` for nodes outside the scene).
+    pub nodes: Vec<Option<Entity>>,
+    /// The mesh entities, depth-first from the roots, primitives in mesh order.
+    pub primitives: Vec<Entity>,
+    /// True when the camera was made up because the file has none.
+    pub default_camera: bool,
+    /// True when the light is a made-up [`Headlight`].
+    pub headlight: bool,
+}
+
+impl GltfScene {
+    /// Spawns the scene into `world` and inserts its `AnimationLibrary` (all clips playing).
+    /// Load warnings and the made-up camera or light are reported in the `Diagnostics`
+    /// resource when the world has it.
+    pub fn spawn(&self, world: &mut World) -> SpawnedScene {
+        let mut warnings = self.warnings.clone();
+        let (nodes, primitives) = self.spawn_nodes(world);
+        let roots = self.roots.iter().filter_map(|&r| nodes[r]).collect();
+        let (camera, camera_world) = self.spawn_camera(world, &nodes, &mut warnings);
+        let default_camera = camera_world.is_none();
+        let camera_world = camera_world.unwrap_or_else(|| {
+            world
+                .get::<Transform>(camera)
+                .map_or(Affine3A::IDENTITY, Transform::compute_affine)
+        });
+        let light_node = self.light_node().and_then(|n| Some((n, nodes[n]?)));
+        let (light, headlight) = match light_node {
+            Some((n, entity)) => {
+                world
+                    .entity_mut(entity)
+                    .insert(self.nodes[n].light.unwrap_or_default());
+                (entity, false)
+            }
+            None => {
+                warnings.push(format!(
+                    "{}: no point light; a headlight follows the camera",
+                    self.file_name()
+                ));
+                (self.spawn_headlight(world, camera, &camera_world), true)
+            }
+        };
+        world.insert_resource(self.animation_library());
+        if let Some(mut diagnostics) = world.get_resource_mut::<Diagnostics>() {
+            diagnostics.warnings.extend(warnings);
+        }
+        SpawnedScene {
+            camera,
+            light,
+            roots,
+            nodes,
+            primitives,
+            default_camera,
+            headlight,
+        }
+    }
+
+    /// The camera entity, and its rest world transform when it is a scene node (`None` when
+    /// it was made up, with a warning).
+    fn spawn_camera(
+        &self,
+        world: &mut World,
+        nodes: &[Option<Entity>],
+        warnings: &mut Vec<String>,
+    ) -> (Entity, Option<Affine3A>) {
+        if let Some((n, entity)) = self.camera_node().and_then(|n| Some((n, nodes[n]?))) {
+            let yfov = self.nodes[n].camera.unwrap_or(DEFAULT_YFOV);
+            world.entity_mut(entity).insert(Camera { yfov });
+            let rest = self.rest_world()[n].unwrap_or_default();
+            return (entity, Some(rest));
+        }
+        warnings.push(format!(
+            "{}: no perspective camera; a default camera frames the scene",
+            self.file_name()
+        ));
+        (self.spawn_default_camera(world), None)
+    }
+
+    /// Node entities (parents first) and their mesh children, depth-first.
+    fn spawn_nodes(&self, world: &mut World) -> (Vec<Option<Entity>>, Vec<Entity>) {
+        let mut entities = vec![None; self.nodes.len()];
+        let mut primitives = Vec::new();
+        for (n, parent) in self.depth_first() {
+            let node = &self.nodes[n];
+            let mut entity = world.spawn((node.transform, NodeName(node.name.clone())));
+            if let Some(parent) = parent.and_then(|p| entities[p]) {
+                entity.insert(ChildOf(parent));
+            }
+            if !node.tracks.is_empty() {
+                entity.insert(AnimatedNode {
+                    tracks: node.tracks.clone(),
+                    rest: node.transform,
+                });
+            }
+            if !node.weights.is_empty() {
+                entity.insert(MorphWeights(node.weights.clone()));
+            }
+            let id = entity.id();
+            entities[n] = Some(id);
+            for primitive in node
+                .mesh
+                .and_then(|m| self.meshes.get(m))
+                .into_iter()
+                .flatten()
+            {
+                let child = world.spawn((
+                    Mesh(primitive.mesh.clone()),
+                    primitive.material,
+                    Transform::IDENTITY,
+                    NodeName(primitive.mesh.name.clone()),
+                    ChildOf(id),
+                ));
+                primitives.push(child.id());
+            }
+        }
+        (entities, primitives)
+    }
+
+    /// A camera on the +Z side of the rest bounds, looking at their centre (down -Z), far
+    /// enough that their bounding sphere fills the vertical field of view.
+    fn spawn_default_camera(&self, world: &mut World) -> Entity {
+        let (center, radius) = if self.bounds.is_empty() {
+            (Vec3::ZERO, 1.0)
+        } else {
+            let radius = 0.5 * self.bounds.diagonal();
+            (
+                self.bounds.center(),
+                if radius > 0.0 { radius } else { 1.0 },
+            )
+        };
+        let distance = radius / (0.5 * DEFAULT_YFOV).sin();
+        let transform = Transform::from_translation(center + Vec3::Z * distance);
+        world
+            .spawn((
+                transform,
+                Camera { yfov: DEFAULT_YFOV },
+                NodeName("default camera".to_owned()),
+            ))
+            .id()
+    }
+
+    /// A white point light at the camera, as its child, bright enough to give irradiance 1 at
+    /// the centre of the scene (intensity = distance², inverse-square falloff).
+    fn spawn_headlight(
+        &self,
+        world: &mut World,
+        camera: Entity,
+        camera_world: &Affine3A,
+    ) -> Entity {
+        let center = if self.bounds.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.bounds.center()
+        };
+        let distance = Vec3::from(camera_world.translation)
+            .distance(center)
+            .max(1e-3);
+        world
+            .spawn((
+                PointLight {
+                    intensity: distance * distance,
+                    ..PointLight::default()
+                },
+                Headlight,
+                Transform::IDENTITY,
+                NodeName("headlight".to_owned()),
+                ChildOf(camera),
+            ))
+            .id()
+    }
+}

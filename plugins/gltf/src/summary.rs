@@ -1,0 +1,181 @@
+//! What `kinetrace info` prints about a scene: counts of meshes, primitives and triangles
+//! (unique and as drawn), instances, clips, skins, morph targets, the camera and the light.
+
+use std::collections::BTreeSet;
+use std::fmt;
+
+use kinetrace_animation::ClipInfo;
+use kinetrace_engine::{Aabb, PointLight};
+
+use crate::GltfScene;
+
+/// Counts and facts about a loaded scene. `Display` writes a readable multi-line report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneSummary {
+    /// The file name.
+    pub file: String,
+    /// glTF meshes in the file.
+    pub meshes: usize,
+    /// Primitives over all meshes of the file.
+    pub primitives: usize,
+    /// Triangles of the distinct meshes the scene draws, each counted once.
+    pub unique_triangles: usize,
+    /// Triangles as drawn: every instance counted.
+    pub drawn_triangles: usize,
+    /// Scene nodes that draw a mesh.
+    pub instances: usize,
+    /// The animations.
+    pub clips: Vec<ClipInfo>,
+    /// Skins in the file (drawn in bind pose).
+    pub skins: usize,
+    /// Morph targets over all primitives of the file (drawn at base positions).
+    pub morph_targets: usize,
+    /// The camera used: its node's name and vertical field of view, or `None` when a default
+    /// camera is made.
+    pub camera: Option<(String, f32)>,
+    /// The point light used: its node's name and the light, or `None` for a headlight.
+    pub light: Option<(String, PointLight)>,
+    /// Point lights in the scene.
+    pub point_lights: usize,
+    /// World box at rest.
+    pub bounds: Aabb,
+}
+
+impl GltfScene {
+    /// Counts of what the file holds and the scene draws.
+    pub fn summary(&self) -> SceneSummary {
+        let order = self.depth_first();
+        let triangles =
+            |mesh: usize| -> usize { self.meshes[mesh].iter().map(|p| p.mesh.indices.len()).sum() };
+        let drawn: Vec<usize> = order
+            .iter()
+            .filter_map(|&(n, _)| self.nodes[n].mesh)
+            .collect();
+        let distinct: BTreeSet<usize> = drawn.iter().copied().collect();
+        let named = |n: usize| self.nodes[n].name.clone();
+        SceneSummary {
+            file: self.file_name(),
+            meshes: self.meshes.len(),
+            primitives: self.meshes.iter().map(Vec::len).sum(),
+            unique_triangles: distinct.iter().map(|&m| triangles(m)).sum(),
+            drawn_triangles: drawn.iter().map(|&m| triangles(m)).sum(),
+            instances: drawn.len(),
+            clips: self.clips.clone(),
+            skins: self.skins,
+            morph_targets: self.meshes.iter().flatten().map(|p| p.morph_targets).sum(),
+            camera: self
+                .camera_node()
+                .and_then(|n| Some((named(n), self.nodes[n].camera?))),
+            light: self
+                .light_node()
+                .and_then(|n| Some((named(n), self.nodes[n].light?))),
+            point_lights: order
+                .iter()
+                .filter(|&&(n, _)| self.nodes[n].light.is_some())
+                .count(),
+            bounds: self.bounds,
+        }
+    }
+}
+
+impl fmt::Display for SceneSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "{}", self.file)?;
+        let plural = if self.primitives == 1 { "" } else { "s" };
+        writeln!(
+            f,
+            "  meshes:        {} ({} primitive{plural})",
+            self.meshes, self.primitives
+        )?;
+        writeln!(f, "  instances:     {}", self.instances)?;
+        writeln!(
+            f,
+            "  triangles:     {} unique, {} drawn",
+            thousands(self.unique_triangles),
+            thousands(self.drawn_triangles)
+        )?;
+        self.fmt_clips(f)?;
+        let bind_pose = if self.skins > 0 {
+            " (drawn in bind pose)"
+        } else {
+            ""
+        };
+        writeln!(f, "  skins:         {}{bind_pose}", self.skins)?;
+        let base = if self.morph_targets > 0 {
+            " (drawn at base positions)"
+        } else {
+            ""
+        };
+        writeln!(f, "  morph targets: {}{base}", self.morph_targets)?;
+        match &self.camera {
+            Some((node, yfov)) => {
+                writeln!(f, "  camera:        node {node:?}, yfov {yfov:.3} rad")?
+            }
+            None => writeln!(
+                f,
+                "  camera:        none (a default camera frames the scene)"
+            )?,
+        }
+        match &self.light {
+            Some((node, light)) => writeln!(
+                f,
+                "  light:         point light at node {node:?}, intensity {:.1} cd ({} in the scene)",
+                light.intensity, self.point_lights
+            )?,
+            None => writeln!(f, "  light:         none (a headlight follows the camera)")?,
+        }
+        if self.bounds.is_empty() {
+            write!(f, "  bounds:        empty")
+        } else {
+            let (min, max) = (self.bounds.min, self.bounds.max);
+            write!(
+                f,
+                "  bounds:        ({:.3}, {:.3}, {:.3}) .. ({:.3}, {:.3}, {:.3}), diagonal {:.3}",
+                min.x,
+                min.y,
+                min.z,
+                max.x,
+                max.y,
+                max.z,
+                self.bounds.diagonal()
+            )
+        }
+    }
+}
+
+impl SceneSummary {
+    fn fmt_clips(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.clips.is_empty() {
+            return writeln!(f, "  clips:         none");
+        }
+        writeln!(f, "  clips:         {}", self.clips.len())?;
+        for (i, clip) in self.clips.iter().enumerate() {
+            writeln!(f, "    {i}: {:?}, {:.3} s", clip.name, clip.duration)?;
+        }
+        Ok(())
+    }
+}
+
+/// `1234567` as `1,234,567`.
+fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn thousands_separators() {
+        assert_eq!(super::thousands(0), "0");
+        assert_eq!(super::thousands(999), "999");
+        assert_eq!(super::thousands(1000), "1,000");
+        assert_eq!(super::thousands(1_388_864), "1,388,864");
+    }
+}

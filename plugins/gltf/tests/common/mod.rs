@@ -1,0 +1,77 @@
+//! Helpers shared by the loader's integration tests.
+
+#![allow(dead_code, reason = "each test binary uses a different subset")]
+
+pub mod handmade;
+
+use std::path::PathBuf;
+
+use bevy_app::App;
+use bevy_transform::components::GlobalTransform;
+use glam::Vec3;
+use kinetrace_animation::AnimationPlugin;
+use kinetrace_engine::{EnginePlugin, FrameClock, Mesh};
+use kinetrace_gltf::{GltfScene, SpawnedScene};
+
+/// A file in the repository's `assets/`.
+pub fn asset(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets")
+        .join(name)
+}
+
+/// An app with the engine and animation plugins, `scene` spawned, the clock held by hand.
+pub fn app_with(scene: &GltfScene) -> (App, SpawnedScene) {
+    let mut app = App::new();
+    app.add_plugins((EnginePlugin, AnimationPlugin));
+    app.world_mut().resource_mut::<FrameClock>().auto_advance = false;
+    let spawned = scene.spawn(app.world_mut());
+    (app, spawned)
+}
+
+/// World-space triangles of frame `frame`, in the benchmark harness's dump order
+/// (depth-first from the roots, primitives in mesh order, triangles in index order).
+pub fn world_triangles(scene: &GltfScene, frame: u64) -> Vec<[Vec3; 3]> {
+    let (mut app, spawned) = app_with(scene);
+    app.world_mut().resource_mut::<FrameClock>().frame = frame;
+    app.update();
+    let world = app.world();
+    let mut out = Vec::new();
+    for &entity in &spawned.primitives {
+        let mesh = world
+            .get::<Mesh>(entity)
+            .expect("primitive entities have a Mesh");
+        let affine = world
+            .get::<GlobalTransform>(entity)
+            .expect("and a GlobalTransform")
+            .affine();
+        out.extend(
+            mesh.0
+                .triangles()
+                .into_iter()
+                .map(|t| t.map(|p| affine.transform_point3(p))),
+        );
+    }
+    out
+}
+
+/// Reads a `--dump-tris` file: u32 count, then count x 9 little-endian f32.
+pub fn read_dump(path: &std::path::Path) -> Vec<[Vec3; 3]> {
+    let bytes = std::fs::read(path).expect("read the dump");
+    let count = u32::from_le_bytes(bytes[..4].try_into().unwrap()) as usize;
+    let floats: Vec<f32> = bytes[4..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    assert_eq!(floats.len(), count * 9, "dump length");
+    floats
+        .chunks_exact(9)
+        .map(|t| {
+            [
+                Vec3::new(t[0], t[1], t[2]),
+                Vec3::new(t[3], t[4], t[5]),
+                Vec3::new(t[6], t[7], t[8]),
+            ]
+        })
+        .collect()
+}

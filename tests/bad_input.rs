@@ -1,0 +1,158 @@
+//! The command line on bad input: a message naming the file and the problem, a non-zero exit,
+//! no panic, no half-written output. And on scenes lacking a camera or a light: a warning and
+//! a default.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const GOOD: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+fn kinetrace(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kinetrace"))
+        .args(args)
+        .output()
+        .expect("run kinetrace")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// Renders `scene` to a PNG in `dir` and asserts failure with a message naming the file and
+/// containing `expect`, and that no image (or temporary file) was left.
+fn assert_fails(dir: &Path, scene: &Path, expect: &str) {
+    let out = dir.join("out.png");
+    let o = kinetrace(&[
+        "render",
+        scene.to_str().unwrap(),
+        "--size",
+        "16x16",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let msg = text(&o);
+    assert!(!o.status.success(), "must fail: {msg}");
+    assert!(!msg.contains("panicked"), "no panic: {msg}");
+    let name = scene.file_name().unwrap().to_str().unwrap();
+    assert!(msg.contains(name), "names the file {name}: {msg}");
+    assert!(
+        msg.to_lowercase().contains(&expect.to_lowercase()),
+        "says {expect:?}: {msg}"
+    );
+    let left: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().contains("out"))
+        .collect();
+    assert!(left.is_empty(), "no output left behind: {left:?}");
+    let info = kinetrace(&["info", scene.to_str().unwrap()]);
+    assert!(
+        !info.status.success() && !text(&info).contains("panicked"),
+        "info fails cleanly too"
+    );
+}
+
+#[test]
+fn a_missing_file_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    assert_fails(dir.path(), &dir.path().join("nowhere.glb"), "nowhere.glb");
+}
+
+#[test]
+fn a_file_that_is_not_gltf_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("notes.glb");
+    std::fs::write(&p, "this is not a glTF file\n").unwrap();
+    assert_fails(dir.path(), &p, "notes.glb");
+}
+
+#[test]
+fn a_truncated_glb_is_refused_at_every_length() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = common::triangle_glb(GOOD, [0, 1, 2], true, true);
+    for cut in [4, 12, 20, 40, whole.len() / 2, whole.len() - 3] {
+        let p = dir.path().join(format!("cut{cut}.glb"));
+        std::fs::write(&p, &whole[..cut]).unwrap();
+        assert_fails(dir.path(), &p, &format!("cut{cut}.glb"));
+        std::fs::remove_file(&p).unwrap();
+    }
+}
+
+#[test]
+fn non_finite_positions_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, bad) in [("nan.glb", f32::NAN), ("inf.glb", f32::INFINITY)] {
+        let mut pos = GOOD;
+        pos[1][2] = bad;
+        let p = dir.path().join(name);
+        std::fs::write(&p, common::triangle_glb(pos, [0, 1, 2], true, true)).unwrap();
+        assert_fails(dir.path(), &p, "finite");
+        std::fs::remove_file(&p).unwrap();
+    }
+}
+
+#[test]
+fn indices_out_of_range_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("index.glb");
+    std::fs::write(&p, common::triangle_glb(GOOD, [0, 1, 7], true, true)).unwrap();
+    assert_fails(dir.path(), &p, "range");
+}
+
+#[test]
+fn a_scene_without_camera_or_light_renders_with_defaults_and_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bare.glb");
+    std::fs::write(&p, common::triangle_glb(GOOD, [0, 1, 2], false, false)).unwrap();
+    let out = dir.path().join("bare.png");
+    let o = kinetrace(&[
+        "render",
+        p.to_str().unwrap(),
+        "--size",
+        "32x32",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let msg = text(&o);
+    assert!(o.status.success(), "{msg}");
+    assert!(
+        msg.contains("warning") && msg.to_lowercase().contains("camera"),
+        "{msg}"
+    );
+    assert!(msg.to_lowercase().contains("light"), "{msg}");
+    let img = image::open(&out).unwrap().to_rgba8();
+    let centre = img.get_pixel(16, 16).0;
+    let corner = img.get_pixel(0, 0).0;
+    assert_ne!(
+        centre, corner,
+        "the default camera frames the triangle: centre is not sky"
+    );
+}
+
+#[test]
+fn bad_arguments_are_refused_without_panic() {
+    for args in [
+        &["render", "x.glb", "--size", "0x5", "--out", "a.png"][..],
+        &["render", "x.glb", "--frames", "3..1", "--out", "a.png"],
+    ] {
+        let o = kinetrace(args);
+        assert!(
+            !o.status.success() && !text(&o).contains("panicked"),
+            "{}",
+            text(&o)
+        );
+    }
+    let o = kinetrace(&["render", "assets/toys.glb", "--out", "/no/such/dir/a.png"]);
+    assert!(
+        !o.status.success() && text(&o).contains("/no/such/dir"),
+        "{}",
+        text(&o)
+    );
+}
