@@ -7,7 +7,6 @@ use kinetrace::Error;
 /// Prints the scene's meshes, triangles, instances, clips, skins, camera and lights.
 pub fn run(scene: &Path) -> Result<(), Error> {
     let loaded = kinetrace::gltf::load(scene)?;
-    println!("{}", scene.display());
     println!("{}", loaded.summary());
     Ok(())
 }

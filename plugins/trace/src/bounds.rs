@@ -26,14 +26,22 @@ pub(crate) fn world_vertex_bounds(mesh: &Mesh, world: &GlobalTransform) -> Aabb 
         .reduce(|| Aabb::EMPTY, Aabb::union)
 }
 
-pub(crate) fn insert_vertex_bounds(mut commands: Commands, q: Query<(Entity, &Mesh, &GlobalTransform), Without<VertexBounds>>) {
+pub(crate) fn insert_vertex_bounds(
+    mut commands: Commands,
+    q: Query<(Entity, &Mesh, &GlobalTransform), Without<VertexBounds>>,
+) {
     for (e, mesh, world) in &q {
-        commands.entity(e).insert(VertexBounds(world_vertex_bounds(mesh, world)));
+        commands
+            .entity(e)
+            .insert(VertexBounds(world_vertex_bounds(mesh, world)));
     }
 }
 
+/// Entities whose world-space vertices may have moved.
+type MovedMeshes = Or<(Changed<GlobalTransform>, Changed<Mesh>)>;
+
 pub(crate) fn update_vertex_bounds(
-    mut q: Query<(&Mesh, &GlobalTransform, &mut VertexBounds), Or<(Changed<GlobalTransform>, Changed<Mesh>)>>,
+    mut q: Query<(&Mesh, &GlobalTransform, &mut VertexBounds), MovedMeshes>,
 ) {
     for (mesh, world, mut b) in &mut q {
         b.0 = world_vertex_bounds(mesh, world);

@@ -5,7 +5,9 @@ use std::time::Instant;
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{Aabb, Camera, FrameStats, PointLight, RenderSettings, SceneAccel, Stage, TraceResult};
+use kinetrace_engine::{
+    Aabb, Camera, FrameStats, PointLight, RenderSettings, SceneAccel, Stage, TraceResult,
+};
 
 use crate::bounds::{VertexBounds, insert_vertex_bounds, update_vertex_bounds};
 use crate::{View, shadow_tnear, summarize, trace_primary, trace_shadow};
@@ -18,7 +20,9 @@ impl Plugin for TracePlugin {
     fn build(&self, app: &mut App) {
         app.add_systems(
             PostUpdate,
-            (insert_vertex_bounds, update_vertex_bounds, trace_frame).chain().in_set(Stage::Trace),
+            (insert_vertex_bounds, update_vertex_bounds, trace_frame)
+                .chain()
+                .in_set(Stage::Trace),
         );
     }
 }
@@ -41,7 +45,8 @@ fn trace_frame(
     result.primary.resize(pixels, None);
     result.occluded.clear();
     result.occluded.resize(pixels, false);
-    let (Some(accel), Some((camera, cam_world))) = (accel.0.as_deref(), cameras.iter().next()) else {
+    let (Some(accel), Some((camera, cam_world))) = (accel.0.as_deref(), cameras.iter().next())
+    else {
         return;
     };
     let view = View::new(&cam_world.affine(), camera.yfov, w, h);
@@ -56,7 +61,15 @@ fn trace_frame(
         let scene = bounds.iter().fold(Aabb::EMPTY, |b, v| b.union(v.0));
         let tnear = shadow_tnear(&scene);
         let start = Instant::now();
-        stats.shadow = trace_shadow(accel, &view, &result.primary, light, tnear, settings.tile, &mut result.occluded);
+        stats.shadow = trace_shadow(
+            accel,
+            &view,
+            &result.primary,
+            light,
+            tnear,
+            settings.tile,
+            &mut result.occluded,
+        );
         stats.shadow_ms = start.elapsed().as_secs_f64() * 1e3;
     }
     (stats.hits, stats.sum_t, stats.occluded) = summarize(&result.primary, &result.occluded);

@@ -25,7 +25,12 @@ pub fn tiles(width: u32, height: u32, tile: u32) -> Vec<Tile> {
     let mut out = Vec::new();
     for y0 in (0..height).step_by(tile as usize) {
         for x0 in (0..width).step_by(tile as usize) {
-            out.push(Tile { x0, y0, x1: (x0 + tile).min(width), y1: (y0 + tile).min(height) });
+            out.push(Tile {
+                x0,
+                y0,
+                x1: (x0 + tile).min(width),
+                y1: (y0 + tile).min(height),
+            });
         }
     }
     out
@@ -34,7 +39,12 @@ pub fn tiles(width: u32, height: u32, tile: u32) -> Vec<Tile> {
 /// Traces one closest-hit ray per pixel into `out` (row-major, row 0 at the top), one band
 /// of `tile` rows per rayon task and tile by tile inside a band, and returns the summed
 /// counters.
-pub fn trace_primary(accel: &dyn Intersector, view: &View, tile: u32, out: &mut [Option<Hit>]) -> TraversalStats {
+pub fn trace_primary(
+    accel: &dyn Intersector,
+    view: &View,
+    tile: u32,
+    out: &mut [Option<Hit>],
+) -> TraversalStats {
     let width = view.width as usize;
     assert_eq!(out.len(), view.pixels(), "one hit slot per pixel");
     let tile = tile.max(1);

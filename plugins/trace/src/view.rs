@@ -70,7 +70,12 @@ mod tests {
         // Pixel (0, 0) centre sits at u = -0.5, v = 0.5 for a 90 degree fov.
         let expect = Vec3::new(-0.5, 0.5, -1.0).normalize();
         assert!(d.distance(expect) < 1e-6, "{d}");
-        let rotated = View::new(&Affine3A::from_rotation_y(core::f32::consts::FRAC_PI_2), 0.5, 1, 1);
+        let rotated = View::new(
+            &Affine3A::from_rotation_y(core::f32::consts::FRAC_PI_2),
+            0.5,
+            1,
+            1,
+        );
         assert!(rotated.dir(0, 0).distance(Vec3::NEG_X) < 1e-6);
     }
 }
