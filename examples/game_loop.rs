@@ -16,7 +16,9 @@ fn cube() -> TriangleMesh {
     for axis in 0..3 {
         for sign in [-1.0f32, 1.0] {
             let n = Vec3::from_array(std::array::from_fn(|i| if i == axis { sign } else { 0.0 }));
-            let u = Vec3::from_array(std::array::from_fn(|i| if i == (axis + 1) % 3 { 1.0 } else { 0.0 }));
+            let u = Vec3::from_array(std::array::from_fn(|i| {
+                if i == (axis + 1) % 3 { 1.0 } else { 0.0 }
+            }));
             let v = n.cross(u);
             let base = positions.len() as u32;
             for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
@@ -26,13 +28,22 @@ fn cube() -> TriangleMesh {
             indices.push([base, base + 2, base + 3]);
         }
     }
-    TriangleMesh { name: "cube".into(), positions, normals: None, indices }
+    TriangleMesh {
+        name: "cube".into(),
+        positions,
+        normals: None,
+        indices,
+    }
 }
 
 fn main() {
     let mut app = App::new();
     app.add_plugins(kinetrace::DefaultPlugins);
-    app.insert_resource(RenderSettings { width: 640, height: 480, ..RenderSettings::default() });
+    app.insert_resource(RenderSettings {
+        width: 640,
+        height: 480,
+        ..RenderSettings::default()
+    });
     std::fs::create_dir_all("out").expect("create out/");
     app.insert_resource(PngOutput::new("out/game_loop.png"));
 
@@ -44,17 +55,39 @@ fn main() {
     world.spawn((PointLight::default(), Transform::from_xyz(3.0, 8.0, 4.0)));
     let floor = Mesh::new(TriangleMesh {
         name: "floor".into(),
-        positions: vec![Vec3::new(-8.0, 0.0, -8.0), Vec3::new(8.0, 0.0, -8.0), Vec3::new(8.0, 0.0, 8.0), Vec3::new(-8.0, 0.0, 8.0)],
+        positions: vec![
+            Vec3::new(-8.0, 0.0, -8.0),
+            Vec3::new(8.0, 0.0, -8.0),
+            Vec3::new(8.0, 0.0, 8.0),
+            Vec3::new(-8.0, 0.0, 8.0),
+        ],
         normals: None,
         indices: vec![[0, 2, 1], [0, 3, 2]],
     });
-    world.spawn((floor, Material { base_color: Vec4::new(0.8, 0.8, 0.75, 1.0) }, Transform::IDENTITY));
+    world.spawn((
+        floor,
+        Material {
+            base_color: Vec4::new(0.8, 0.8, 0.75, 1.0),
+        },
+        Transform::IDENTITY,
+    ));
     let cube = Mesh::new(cube());
     let cubes: Vec<_> = (0..8)
         .map(|i| {
             let hue = i as f32 / 8.0;
-            let color = Vec4::new(0.5 + 0.5 * (6.28 * hue).cos(), 0.5 + 0.5 * (6.28 * hue + 2.1).cos(), 0.5 + 0.5 * (6.28 * hue + 4.2).cos(), 1.0);
-            world.spawn((cube.clone(), Material { base_color: color }, Transform::IDENTITY)).id()
+            let color = Vec4::new(
+                0.5 + 0.5 * (6.28 * hue).cos(),
+                0.5 + 0.5 * (6.28 * hue + 2.1).cos(),
+                0.5 + 0.5 * (6.28 * hue + 4.2).cos(),
+                1.0,
+            );
+            world
+                .spawn((
+                    cube.clone(),
+                    Material { base_color: color },
+                    Transform::IDENTITY,
+                ))
+                .id()
         })
         .collect();
 
@@ -63,7 +96,11 @@ fn main() {
         for (i, &e) in cubes.iter().enumerate() {
             let angle = t + i as f32 * std::f32::consts::TAU / 8.0;
             let mut tr = app.world_mut().get_mut::<Transform>(e).expect("cube");
-            tr.translation = Vec3::new(3.0 * angle.cos(), 0.5 + 0.5 * (3.0 * t + i as f32).sin().abs(), 3.0 * angle.sin());
+            tr.translation = Vec3::new(
+                3.0 * angle.cos(),
+                0.5 + 0.5 * (3.0 * t + i as f32).sin().abs(),
+                3.0 * angle.sin(),
+            );
             tr.rotation = Quat::from_rotation_y(2.0 * angle);
         }
         app.update();

@@ -7,7 +7,9 @@ use bevy_app::prelude::*;
 use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{FrameClock, FrameStats, Framebuffer, Material, Mesh, PointLight, Stage, TraceResult};
+use kinetrace_engine::{
+    FrameClock, FrameStats, Framebuffer, Material, Mesh, PointLight, Stage, TraceResult,
+};
 
 use crate::{ShadeError, ShadeObject, ShadingParams, shade_pixels, write_png};
 
@@ -19,7 +21,12 @@ impl Plugin for ShadePlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<ShadingSettings>()
             .add_systems(PostUpdate, shade_frame.in_set(Stage::Shade))
-            .add_systems(PostUpdate, write_frame.in_set(Stage::Output).run_if(resource_exists::<PngOutput>));
+            .add_systems(
+                PostUpdate,
+                write_frame
+                    .in_set(Stage::Output)
+                    .run_if(resource_exists::<PngOutput>),
+            );
     }
 }
 
@@ -43,7 +50,10 @@ pub struct PngOutput {
 impl PngOutput {
     /// An output writing to `pattern`.
     pub fn new(pattern: impl Into<String>) -> Self {
-        Self { pattern: pattern.into(), ..Self::default() }
+        Self {
+            pattern: pattern.into(),
+            ..Self::default()
+        }
     }
 
     /// The file for `frame`.
@@ -79,7 +89,12 @@ fn shade_frame(
     stats.shade_ms = start.elapsed().as_secs_f64() * 1e3;
 }
 
-fn write_frame(fb: Res<Framebuffer>, clock: Res<FrameClock>, mut out: ResMut<PngOutput>, mut stats: ResMut<FrameStats>) {
+fn write_frame(
+    fb: Res<Framebuffer>,
+    clock: Res<FrameClock>,
+    mut out: ResMut<PngOutput>,
+    mut stats: ResMut<FrameStats>,
+) {
     if out.error.is_some() {
         return;
     }

@@ -19,7 +19,10 @@ pub fn write_png(fb: &Framebuffer, path: &Path) -> Result<(), ShadeError> {
             pixels: fb.pixels.len(),
         });
     }
-    let io = |source| ShadeError::Write { path: path.to_owned(), source };
+    let io = |source| ShadeError::Write {
+        path: path.to_owned(),
+        source,
+    };
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = std::path::PathBuf::from(tmp);
@@ -47,16 +50,28 @@ mod tests {
     fn writes_a_readable_png_and_refuses_bad_buffers() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("a.png");
-        let fb = Framebuffer { width: 2, height: 1, pixels: vec![[255, 0, 0, 255], [0, 0, 255, 255]] };
+        let fb = Framebuffer {
+            width: 2,
+            height: 1,
+            pixels: vec![[255, 0, 0, 255], [0, 0, 255, 255]],
+        };
         write_png(&fb, &path).unwrap();
         let img = image::open(&path).unwrap().to_rgba8();
         assert_eq!(img.get_pixel(1, 0).0, [0, 0, 255, 255]);
-        let bad = Framebuffer { width: 3, height: 1, pixels: vec![[0; 4]] };
+        let bad = Framebuffer {
+            width: 3,
+            height: 1,
+            pixels: vec![[0; 4]],
+        };
         assert!(write_png(&bad, &dir.path().join("b.png")).is_err());
         assert!(!dir.path().join("b.png").exists());
         let missing_dir = dir.path().join("no/such/dir/c.png");
         let err = write_png(&fb, &missing_dir).unwrap_err().to_string();
         assert!(err.contains("c.png"), "{err}");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temporary file left");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "no temporary file left"
+        );
     }
 }

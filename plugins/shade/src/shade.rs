@@ -25,7 +25,12 @@ impl ShadeObject {
     /// The shading record of an entity.
     pub fn new(mesh: Arc<TriangleMesh>, world_from_object: Affine3A, base_color: Vec4) -> Self {
         let normal_matrix = Mat3::from(world_from_object.matrix3).inverse().transpose();
-        Self { mesh, world_from_object, normal_matrix, base_color }
+        Self {
+            mesh,
+            world_from_object,
+            normal_matrix,
+            base_color,
+        }
     }
 
     /// World position and unit shading normal of a hit.
@@ -33,7 +38,9 @@ impl ShadeObject {
         let prim = hit.prim as usize;
         let [a, b, c] = self.mesh.triangle(prim);
         let w = 1.0 - hit.u - hit.v;
-        let p = self.world_from_object.transform_point3(a * w + b * hit.u + c * hit.v);
+        let p = self
+            .world_from_object
+            .transform_point3(a * w + b * hit.u + c * hit.v);
         let n = match &self.mesh.normals {
             Some(ns) => {
                 let [i, j, k] = self.mesh.indices[prim].map(|i| ns[i as usize]);
@@ -73,30 +80,58 @@ impl Default for ShadingParams {
 /// Linear `[0, 1]` to 8-bit sRGB.
 pub fn linear_to_srgb8(c: f32) -> u8 {
     let c = c.clamp(0.0, 1.0);
-    let s = if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+    let s = if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
     (s * 255.0 + 0.5) as u8
 }
 
 /// Shades every pixel of `result` into `out` (RGBA8, row-major, row 0 at the top).
-pub fn shade_pixels(result: &TraceResult, objects: &EntityHashMap<ShadeObject>, params: &ShadingParams, out: &mut Vec<[u8; 4]>) {
+pub fn shade_pixels(
+    result: &TraceResult,
+    objects: &EntityHashMap<ShadeObject>,
+    params: &ShadingParams,
+    out: &mut Vec<[u8; 4]>,
+) {
     let (w, h) = (result.width as usize, result.height as usize);
     out.clear();
     out.resize(w * h, [0, 0, 0, 255]);
-    out.par_chunks_mut(w.max(1)).enumerate().for_each(|(y, row)| {
-        let s = if h > 1 { y as f32 / (h - 1) as f32 } else { 0.0 };
-        let sky = params.sky_top.lerp(params.sky_bottom, s);
-        for (x, px) in row.iter_mut().enumerate() {
-            let i = y * w + x;
-            let rgb = match result.primary[i].and_then(|hit| objects.get(&hit.entity).map(|o| (hit, o))) {
-                Some((hit, obj)) => shade_hit(result, &hit, obj, result.occluded[i], params),
-                None => sky,
+    out.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            let s = if h > 1 {
+                y as f32 / (h - 1) as f32
+            } else {
+                0.0
             };
-            *px = [linear_to_srgb8(rgb.x), linear_to_srgb8(rgb.y), linear_to_srgb8(rgb.z), 255];
-        }
-    });
+            let sky = params.sky_top.lerp(params.sky_bottom, s);
+            for (x, px) in row.iter_mut().enumerate() {
+                let i = y * w + x;
+                let rgb = match result.primary[i]
+                    .and_then(|hit| objects.get(&hit.entity).map(|o| (hit, o)))
+                {
+                    Some((hit, obj)) => shade_hit(result, &hit, obj, result.occluded[i], params),
+                    None => sky,
+                };
+                *px = [
+                    linear_to_srgb8(rgb.x),
+                    linear_to_srgb8(rgb.y),
+                    linear_to_srgb8(rgb.z),
+                    255,
+                ];
+            }
+        });
 }
 
-fn shade_hit(result: &TraceResult, hit: &Hit, obj: &ShadeObject, occluded: bool, params: &ShadingParams) -> Vec3 {
+fn shade_hit(
+    result: &TraceResult,
+    hit: &Hit,
+    obj: &ShadeObject,
+    occluded: bool,
+    params: &ShadingParams,
+) -> Vec3 {
     let (p, mut n) = obj.surface(hit);
     if n.dot(result.eye - p) < 0.0 {
         n = -n;
@@ -111,4 +146,3 @@ fn shade_hit(result: &TraceResult, hit: &Hit, obj: &ShadeObject, occluded: bool,
 
 /// A map from entity to its shading record.
 pub type ShadeObjects = EntityHashMap<ShadeObject>;
-
