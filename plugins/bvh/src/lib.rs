@@ -1,1 +1,231 @@
-//! placeholder
+//! kinetrace's bounding volume hierarchy: a binned-SAH build (Wald 2007, "On fast
+//! construction of SAH-based bounding volume hierarchies"), single-ray traversal with the
+//! robust slab test of Ize 2013 ("Robust BVH ray traversal") and the watertight triangle test
+//! of Woop, Benthin and Wald 2013, and the two-level structure of Wald, Benthin and Slusallek
+//! 2003 ("Distributed interactive ray tracing of dynamic scenes"): one object-space [`Bvh`] per
+//! mesh, a [`Tlas`] over the instances rebuilt when they move.
+//!
+//! One file per operation: `node.rs` (the binary node), `build_binned.rs` (the build),
+//! `wide.rs` (the 4-wide traversal copy) and `tri4.rs` (its four-triangle leaf test),
+//! `traverse.rs` / `traverse_wide.rs` (the walks), `tlas.rs`, `validate.rs`, `plugin.rs`.
+//! The core knows nothing of the ECS (it takes slices and returns data); [`BvhPlugin`] in
+//! `plugin.rs` keeps it up to date with the `World`.
+//!
+//! ```
+//! use glam::Vec3;
+//! use kinetrace_bvh::{Bvh, BvhSettings};
+//! use kinetrace_engine::{Intersector, Ray, TraversalStats};
+//!
+//! let tri = [Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+//! let bvh = Bvh::build(&[tri], &BvhSettings::default());
+//! let hit = bvh.intersect(&Ray::infinite(Vec3::new(0.0, 0.0, -2.0), Vec3::Z), &mut TraversalStats::default());
+//! assert_eq!(hit.map(|h| (h.t, h.prim)), Some((2.0, 0)));
+//! ```
+
+mod build_binned;
+mod node;
+mod plugin;
+mod settings;
+mod tlas;
+mod traverse;
+mod traverse_wide;
+mod tri4;
+mod validate;
+mod wide;
+
+#[cfg(test)]
+mod tests;
+
+use kinetrace_engine::{Aabb, Triangle, TriangleMesh};
+use rayon::prelude::*;
+
+pub use build_binned::{MAX_BINS, MAX_DEPTH};
+pub use node::{BvhNode, NodePair};
+pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
+pub use settings::{BvhSettings, TriangleTest};
+pub use tlas::{Instance, Tlas};
+pub use tri4::Tri4;
+pub use wide::{Bvh4, Bvh4Node};
+
+use build_binned::Bounds;
+
+/// Inputs at least this large compute their primitive boxes and reorder their triangles in
+/// parallel.
+const PARALLEL_PREP: usize = 16 * 1024;
+
+/// A BVH over a triangle soup, in object space.
+///
+/// The built format is binary: nodes ([`BvhNode`]) stored depth-first, children after
+/// parents, with node 1 as padding so that siblings share a cache line, and the triangles
+/// copied in leaf order so that a leaf's triangles are contiguous; [`Bvh::prim_ids`] maps
+/// each back to its input index, which is what [`kinetrace_engine::Hit::prim`] reports.
+/// Rays are traced through a 4-wide copy ([`Bvh4`], SIMD box tests over four children, four
+/// triangles per leaf block) derived from it; [`Bvh::intersect_binary`] walks the binary
+/// tree itself, as the scalar reference.
+#[derive(Clone, Debug, Default)]
+pub struct Bvh {
+    pairs: Vec<NodePair>,
+    sah_ratios: Vec<f32>,
+    triangles: Vec<Triangle>,
+    prim_ids: Vec<u32>,
+    wide: Bvh4,
+    bounds: Aabb,
+    sah_cost: f32,
+    triangle_test: TriangleTest,
+}
+
+impl Bvh {
+    /// Builds a BVH over `triangles` with binned SAH.
+    ///
+    /// # Performance
+    ///
+    /// Parallel (rayon) above [`BvhSettings::parallel_threshold`] primitives; no presort and
+    /// no allocation per node.
+    pub fn build(triangles: &[Triangle], settings: &BvhSettings) -> Self {
+        let large = triangles.len() >= PARALLEL_PREP;
+        let prims: Vec<Bounds> = if large {
+            triangles.par_iter().map(|t| Bounds::of_points(t)).collect()
+        } else {
+            triangles.iter().map(|t| Bounds::of_points(t)).collect()
+        };
+        let tree = build_binned::build(prims, settings, build_binned::LeafCost::Blocks);
+        let reorder = |&i: &u32| triangles[i as usize];
+        let leaf_triangles: Vec<Triangle> = if large {
+            tree.order.par_iter().map(reorder).collect()
+        } else {
+            tree.order.iter().map(reorder).collect()
+        };
+        // PERF: the 4-wide copy reads the holey slots directly, so it is made while the
+        // binary nodes are compacted (about 2 ms each on dragon).
+        let compact = || tree.compact();
+        let widen = || Bvh4::from_binary(&tree.slots, &leaf_triangles, &tree.order);
+        let ((pairs, sah_ratios), wide) = if large {
+            rayon::join(compact, widen)
+        } else {
+            (compact(), widen())
+        };
+        let mut bvh = Self {
+            pairs,
+            sah_ratios,
+            triangles: leaf_triangles,
+            prim_ids: tree.order,
+            wide,
+            bounds: Aabb::EMPTY,
+            sah_cost: 0.0,
+            triangle_test: settings.triangle_test,
+        };
+        if let Some(root) = bvh.nodes().first() {
+            bvh.bounds = root.aabb();
+        }
+        bvh.sah_cost = bvh.compute_sah_cost(settings);
+        bvh
+    }
+
+    /// Builds a BVH over `mesh`'s triangles (`Hit::prim` indexes `mesh.indices`).
+    pub fn build_mesh(mesh: &TriangleMesh, settings: &BvhSettings) -> Self {
+        Self::build(&mesh.triangles(), settings)
+    }
+
+    /// The nodes in layout order (node 0 the root; empty for an empty mesh).
+    #[inline]
+    pub fn nodes(&self) -> &[BvhNode] {
+        bytemuck::cast_slice(&self.pairs)
+    }
+
+    /// Per node, the build-time ratio `SA(node) / (SA(left) + SA(right))` of Lauterbach et
+    /// al. 2006 (0 for leaves and the padding node), for a refit's quality monitor.
+    pub fn sah_ratios(&self) -> &[f32] {
+        &self.sah_ratios
+    }
+
+    /// The 4-wide traversal format.
+    pub fn wide(&self) -> &Bvh4 {
+        &self.wide
+    }
+
+    /// The triangles in leaf order.
+    pub fn triangles(&self) -> &[Triangle] {
+        &self.triangles
+    }
+
+    /// For each triangle in leaf order, its index in the input.
+    pub fn prim_ids(&self) -> &[u32] {
+        &self.prim_ids
+    }
+
+    /// The box around all triangles (empty for an empty mesh).
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// True when the BVH holds no triangle.
+    pub fn is_empty(&self) -> bool {
+        self.triangles.is_empty()
+    }
+
+    /// The leaf test this BVH was built for.
+    pub fn triangle_test(&self) -> TriangleTest {
+        self.triangle_test
+    }
+
+    /// SAH cost of the tree with the build's costs: `sum(inner) C_t A(n) / A(root) +
+    /// sum(leaves) C_i ceil(N / 4) A(n) / A(root)` (leaves are tested in blocks of four).
+    pub fn sah_cost(&self) -> f32 {
+        self.sah_cost
+    }
+
+    /// Depth of the deepest leaf (the root alone has depth 1; 0 when empty).
+    pub fn depth(&self) -> usize {
+        let nodes = self.nodes();
+        if nodes.is_empty() {
+            return 0;
+        }
+        let mut stack = vec![(0usize, 1usize)];
+        let mut deepest = 0;
+        while let Some((i, d)) = stack.pop() {
+            deepest = deepest.max(d);
+            let n = nodes[i];
+            if !n.is_leaf() {
+                stack.push((n.left_first as usize, d + 1));
+                stack.push((n.left_first as usize + 1, d + 1));
+            }
+        }
+        deepest
+    }
+
+    /// Bytes held by nodes, ratios, triangles and ids.
+    pub fn bytes(&self) -> usize {
+        self.pairs.len() * size_of::<NodePair>()
+            + self.sah_ratios.len() * size_of::<f32>()
+            + self.triangles.len() * size_of::<Triangle>()
+            + self.prim_ids.len() * size_of::<u32>()
+            + self.wide.nodes.len() * size_of::<Bvh4Node>()
+            + self.wide.blocks.len() * size_of::<Tri4>()
+    }
+
+    fn compute_sah_cost(&self, settings: &BvhSettings) -> f32 {
+        let nodes = self.nodes();
+        let Some(root) = nodes.first() else {
+            return 0.0;
+        };
+        let root_area = root.aabb().half_area().max(f32::MIN_POSITIVE);
+        let mut cost = 0.0f64;
+        for (i, n) in nodes.iter().enumerate() {
+            if i == 1 {
+                continue;
+            }
+            let a = f64::from(n.aabb().half_area());
+            cost += if n.is_leaf() {
+                a * f64::from(settings.intersection_cost) * f64::from(n.prim_count.div_ceil(4))
+            } else {
+                a * f64::from(settings.traversal_cost)
+            };
+        }
+        (cost / f64::from(root_area)) as f32
+    }
+}

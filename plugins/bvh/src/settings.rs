@@ -16,18 +16,22 @@ pub enum TriangleTest {
 /// How a [`crate::Bvh`] is built and traversed. Also the plugin's resource: every BLAS the
 /// [`crate::BvhPlugin`] builds uses the settings current at build time.
 ///
-/// The SAH cost of a split is `traversal_cost + intersection_cost * (A_L N_L + A_R N_R) / A`
-/// and of a leaf `intersection_cost * N` (Wald 2007); only their ratio matters.
+/// The SAH cost of a split is `traversal_cost + intersection_cost * (A_L B_L + A_R B_R) / A`
+/// and of a leaf `intersection_cost * B` (Wald 2007), where `B = ceil(N / 4)` counts blocks of
+/// four triangles, because leaves are tested four at a time ([`crate::Tri4`], Embree's
+/// `logBlockSize = 2`); only the ratio of the two costs matters.
 #[derive(Resource, Clone, Copy, Debug, PartialEq)]
 pub struct BvhSettings {
     /// Centroid bins per axis for large nodes (Wald 2007 uses 16–32). Small nodes use fewer:
-    /// `min(bins, 4 + n / 4)`, as Embree does, since their sweep would cost more than it saves.
+    /// `min(bins, 4 + n / 4)` (Embree uses a similar rule), since their sweep would cost more
+    /// than it saves.
     pub bins: u32,
-    /// Most triangles a leaf holds; larger nodes are always split.
+    /// Most triangles a leaf holds, at most 4 (one [`crate::Tri4`] block); larger nodes are
+    /// always split.
     pub max_leaf_size: u32,
-    /// SAH cost of visiting one node (box tests of its two children included).
+    /// SAH cost of visiting one node (the box tests of its children included).
     pub traversal_cost: f32,
-    /// SAH cost of one ray–triangle test.
+    /// SAH cost of testing one leaf block (up to four triangles at once).
     pub intersection_cost: f32,
     /// Subtrees with at least this many primitives are built in parallel (`rayon::join`).
     pub parallel_threshold: u32,
@@ -46,9 +50,13 @@ impl BvhSettings {
         }
     }
 
-    /// The default: 16 bins, leaves of up to 4 triangles, traversal cost 1 to 1 triangle test
-    /// (measured on bunny and dragon: the ratio moved primary-ray speed by under 5 % between
-    /// 0.5 and 2), parallel below 4096 primitives per subtree, parallel binning above 64 Ki.
+    /// The default: 16 bins, leaves of up to 4 triangles, a node visit costing as much as one
+    /// leaf block, subtrees of 4096 primitives or more built in parallel, parallel binning
+    /// from 64 Ki primitives.
+    ///
+    /// PERF (dragon, one thread): with block counting the cost ratio hardly matters (1:1 to
+    /// 3:1 moved primary rays by under 1 %); 16 and 32 bins trace within 1 %, 8 bins 2–4 %
+    /// slower.
     pub const fn medium() -> Self {
         Self {
             bins: 16,

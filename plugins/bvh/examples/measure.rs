@@ -1,0 +1,244 @@
+//! Standalone measurement of the BVH on a world-space triangle soup, for comparing with
+//! Embree on the same machine (`../shared/bench/PROTOCOL.md`): build time (median of 5) and
+//! the protocol's 1024² primary rays and shadow rays, traced with rayon over 32×32 tiles.
+//!
+//! ```text
+//! embree-bench SCENE.glb --trace single --frame 0 --dump-tris /tmp/s.tris
+//! cargo run -p kinetrace_bvh --release --example measure -- SCENE.glb /tmp/s.tris [fast|medium|high] [wt|mt]
+//! ```
+//! The camera and the light come from the glb (frame 0, static scenes). Prints one JSON line
+//! (build median of 7, primary and shadow medians of `REPS` = 5 frames after a warm-up, or
+//! their best with `BEST=1`). `BUILD_ONLY=N` times N builds only; `TRAV_COST` and `BINS`
+//! override the preset. `RAYON_NUM_THREADS=1` gives stable single-core numbers on a busy
+//! machine.
+
+use std::time::Instant;
+
+use glam::{Mat4, Vec3};
+use kinetrace_bvh::{Bvh, BvhSettings, TriangleTest};
+use kinetrace_engine::{Aabb, Intersector, Ray, TraversalStats, Triangle};
+use rayon::prelude::*;
+
+const SIZE: u32 = 1024;
+const TILE: u32 = 32;
+
+fn read_tris(path: &str) -> Vec<Triangle> {
+    let bytes = std::fs::read(path).expect("reading the triangle dump");
+    let n = u32::from_le_bytes(bytes[0..4].try_into().unwrap()) as usize;
+    let f: Vec<f32> = bytes[4..4 + n * 36]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    f.chunks_exact(9)
+        .map(|c| {
+            [
+                Vec3::new(c[0], c[1], c[2]),
+                Vec3::new(c[3], c[4], c[5]),
+                Vec3::new(c[6], c[7], c[8]),
+            ]
+        })
+        .collect()
+}
+
+/// Camera world matrix, yfov, and light world position.
+fn camera_and_light(path: &str) -> (Mat4, f32, Vec3) {
+    let (doc, _, _) = gltf::import(path).expect("reading the glb");
+    let mut cam = None;
+    let mut light = None;
+    let mut stack: Vec<(gltf::Node, Mat4)> = doc
+        .default_scene()
+        .or_else(|| doc.scenes().next())
+        .unwrap()
+        .nodes()
+        .map(|n| (n, Mat4::IDENTITY))
+        .collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(c) = node.camera()
+            && let gltf::camera::Projection::Perspective(p) = c.projection()
+        {
+            cam = Some((world, p.yfov()));
+        }
+        if node.light().is_some() {
+            light = Some(world.w_axis.truncate());
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    let (m, yfov) = cam.expect("a camera");
+    (m, yfov, light.expect("a light"))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+struct Frame {
+    hits: u64,
+    sum_t: f64,
+    occluded: u64,
+    primary_ms: f64,
+    shadow_ms: f64,
+    stats: TraversalStats,
+    shadow_stats: TraversalStats,
+}
+
+/// A tile's primary hits `(x, y, t)` and counters.
+type TileHits = (Vec<(u32, u32, f32)>, TraversalStats);
+
+fn primary_dir(cam: &Mat4, tan: f32, x: u32, y: u32) -> Vec3 {
+    let u = (2.0 * (x as f32 + 0.5) / SIZE as f32 - 1.0) * tan;
+    let v = (1.0 - 2.0 * (y as f32 + 0.5) / SIZE as f32) * tan;
+    cam.transform_vector3(Vec3::new(u, v, -1.0)).normalize()
+}
+
+fn trace(accel: &dyn Intersector, cam: &Mat4, yfov: f32, light: Vec3, diag: f32) -> Frame {
+    let eye = cam.w_axis.truncate();
+    let tan = (yfov * 0.5).tan();
+    let tiles: Vec<(u32, u32)> = (0..SIZE / TILE)
+        .flat_map(|ty| (0..SIZE / TILE).map(move |tx| (tx, ty)))
+        .collect();
+    let start = Instant::now();
+    let prim: Vec<TileHits> = tiles
+        .par_iter()
+        .map(|&(tx, ty)| {
+            let mut s = TraversalStats::default();
+            let mut out = Vec::new();
+            for y in ty * TILE..(ty + 1) * TILE {
+                for x in tx * TILE..(tx + 1) * TILE {
+                    let d = primary_dir(cam, tan, x, y);
+                    if let Some(h) = accel.intersect(&Ray::infinite(eye, d), &mut s) {
+                        out.push((x, y, h.t));
+                    }
+                }
+            }
+            (out, s)
+        })
+        .collect();
+    let primary_ms = start.elapsed().as_secs_f64() * 1e3;
+    let mut stats = TraversalStats::default();
+    let mut hits = 0;
+    let mut sum_t = 0.0;
+    for (h, s) in &prim {
+        stats.add(s);
+        hits += h.len() as u64;
+        sum_t += h.iter().map(|&(_, _, t)| f64::from(t)).sum::<f64>();
+    }
+    let start = Instant::now();
+    let shadow: Vec<(u64, TraversalStats)> = prim
+        .par_iter()
+        .map(|(h, _)| {
+            let mut s = TraversalStats::default();
+            let n = h
+                .iter()
+                .filter(|&&(x, y, t)| {
+                    let p = eye + t * primary_dir(cam, tan, x, y);
+                    let to = light - p;
+                    let dist = to.length();
+                    let ray = Ray::new(p, to / dist, 1e-4 * diag, dist * (1.0 - 1e-4));
+                    accel.occluded(&ray, &mut s)
+                })
+                .count() as u64;
+            (n, s)
+        })
+        .collect();
+    let occluded = shadow.iter().map(|s| s.0).sum();
+    let mut shadow_stats = TraversalStats::default();
+    for (_, s) in &shadow {
+        shadow_stats.add(s);
+    }
+    let shadow_ms = start.elapsed().as_secs_f64() * 1e3;
+    Frame {
+        hits,
+        sum_t,
+        occluded,
+        primary_ms,
+        shadow_ms,
+        stats,
+        shadow_stats,
+    }
+}
+
+/// `[preset] [wt|mt]` from the command line, `TRAV_COST` and `BINS` from the environment.
+fn settings_from(args: &[String]) -> BvhSettings {
+    let mut settings = match args.get(3).map(String::as_str) {
+        Some("fast") => BvhSettings::fast(),
+        Some("high") => BvhSettings::high(),
+        _ => BvhSettings::medium(),
+    };
+    if args.get(4).map(String::as_str) == Some("mt") {
+        settings = settings.with_triangle_test(TriangleTest::MollerTrumbore);
+    }
+    if let Some(c) = env_parse("TRAV_COST") {
+        settings.traversal_cost = c;
+    }
+    if let Some(b) = env_parse("BINS") {
+        settings.bins = b;
+    }
+    settings
+}
+
+fn env_parse<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.parse().ok())
+}
+
+/// Milliseconds of `n` builds.
+fn build_times(tris: &[Triangle], settings: &BvhSettings, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|_| {
+            let start = Instant::now();
+            std::hint::black_box(Bvh::build(tris, settings));
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let settings = settings_from(&args);
+    let tris = read_tris(&args[2]);
+    if let Some(n) = env_parse::<usize>("BUILD_ONLY") {
+        let ms = build_times(&tris, &settings, n);
+        let min = ms.iter().copied().fold(f64::MAX, f64::min);
+        println!("build median {:.3} ms, min {min:.3}", median(ms));
+        return;
+    }
+    let (cam, yfov, light) = camera_and_light(&args[1]);
+    let diag = Aabb::from_points(tris.iter().flatten().copied()).diagonal();
+    let build_ms = median(build_times(&tris, &settings, 7));
+    let bvh = Bvh::build(&tris, &settings);
+    bvh.validate_against(&tris).expect("valid BVH");
+    let _ = trace(&bvh, &cam, yfov, light, diag); // warm-up
+    let reps = env_parse("REPS").unwrap_or(5);
+    let frames: Vec<Frame> = (0..reps)
+        .map(|_| trace(&bvh, &cam, yfov, light, diag))
+        .collect();
+    let best = std::env::var("BEST").is_ok();
+    let pick = |v: Vec<f64>| {
+        if best {
+            v.iter().copied().fold(f64::MAX, f64::min)
+        } else {
+            median(v)
+        }
+    };
+    let primary_ms = pick(frames.iter().map(|f| f.primary_ms).collect());
+    let shadow_ms = pick(frames.iter().map(|f| f.shadow_ms).collect());
+    let (f, s) = (&frames[0], &frames[0].stats);
+    let per_ray = |a: u64, s: &TraversalStats| a as f64 / s.rays as f64;
+    println!(
+        "{{\"triangles\":{},\"build_ms\":{build_ms:.3},\"nodes\":{},\"depth\":{},\"sah\":{:.2},\"hits\":{},\"sum_t\":{:.4},\"occluded\":{},\"primary_ms\":{primary_ms:.3},\"shadow_ms\":{shadow_ms:.3},\"mrays_primary\":{:.3},\"mrays_shadow\":{:.3},\"nodes_per_ray\":{:.2},\"tris_per_ray\":{:.2},\"shadow_nodes_per_ray\":{:.2},\"shadow_tris_per_ray\":{:.2},\"diag\":{diag}}}",
+        tris.len(),
+        bvh.nodes().len(),
+        bvh.depth(),
+        bvh.sah_cost(),
+        f.hits,
+        f.sum_t,
+        f.occluded,
+        (SIZE * SIZE) as f64 / primary_ms / 1e3,
+        f.hits as f64 / shadow_ms / 1e3,
+        per_ray(s.nodes_visited, s),
+        per_ray(s.ray_tri_tests, s),
+        per_ray(f.shadow_stats.nodes_visited, &f.shadow_stats),
+        per_ray(f.shadow_stats.ray_tri_tests, &f.shadow_stats),
+    );
+}

@@ -1,0 +1,210 @@
+//! The ECS side of the BVH, kept thin: one object-space [`Bvh`] per mesh (shared by every
+//! entity whose [`Mesh`] holds the same `Arc`, as `bevy_solari` shares its BLASes), a top
+//! level rebuilt only when an instance moved, appeared or went away, and the result published
+//! as [`SceneAccel`]. A frame in which nothing changed does no BVH work.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Weak};
+use std::time::Instant;
+
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_transform::components::GlobalTransform;
+use kinetrace_engine::{FrameStats, Mesh, SceneAccel, Stage, TriangleMesh};
+use rayon::prelude::*;
+
+use crate::{Bvh, BvhSettings, Instance, Tlas};
+
+/// An entity's object-space BVH, shared with every other instance of the same mesh.
+#[derive(Component, Clone, Debug)]
+pub struct Blas(pub Arc<Bvh>);
+
+impl core::ops::Deref for Blas {
+    type Target = Bvh;
+    fn deref(&self) -> &Bvh {
+        &self.0
+    }
+}
+
+/// Built BVHs by mesh, held weakly: a BVH lives as long as some entity's [`Blas`] holds it,
+/// and a mesh seen again (another instance, or the same `Arc` re-inserted) is not rebuilt.
+#[derive(Resource, Default, Debug)]
+pub struct BlasCache {
+    entries: HashMap<usize, (Weak<TriangleMesh>, Weak<Bvh>)>,
+}
+
+impl BlasCache {
+    /// The live BVH built for `mesh`, if any.
+    pub fn get(&self, mesh: &Mesh) -> Option<Arc<Bvh>> {
+        let (m, b) = self.entries.get(&mesh.key())?;
+        // The key is an address: make sure it is still this mesh, not a new one there.
+        let same = m.upgrade().is_some_and(|m| Arc::ptr_eq(&m, &mesh.0));
+        same.then(|| b.upgrade()).flatten()
+    }
+
+    /// Remembers `bvh` as `mesh`'s.
+    pub fn insert(&mut self, mesh: &Mesh, bvh: &Arc<Bvh>) {
+        self.entries
+            .insert(mesh.key(), (Arc::downgrade(&mesh.0), Arc::downgrade(bvh)));
+    }
+
+    /// Forgets entries whose BVH or mesh is gone.
+    pub fn prune(&mut self) {
+        self.entries
+            .retain(|_, (m, b)| m.strong_count() > 0 && b.strong_count() > 0);
+    }
+
+    /// Live and dead entries held.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// True when nothing is cached.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+}
+
+/// The current top level, replaced (never mutated) when it is rebuilt.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct TopLevel(pub Arc<Tlas>);
+
+/// The BVH plugin's steps inside `Stage::Update`, in order.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub enum BvhSystems {
+    /// Give meshes their object-space BVHs.
+    BuildBlas,
+    /// Rebuild the top level when instances changed.
+    BuildTlas,
+    /// Hand the top level to the trace stage.
+    Publish,
+}
+
+/// Keeps a [`Blas`] on every entity with a [`Mesh`] and a `GlobalTransform`, a [`Tlas`]
+/// over them in [`TopLevel`], and publishes it as [`SceneAccel`]. Settings: [`BvhSettings`].
+pub struct BvhPlugin;
+
+impl Plugin for BvhPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<BvhSettings>()
+            .init_resource::<BlasCache>()
+            .init_resource::<TopLevel>()
+            .init_resource::<FrameStats>()
+            .init_resource::<SceneAccel>()
+            .configure_sets(
+                PostUpdate,
+                (
+                    BvhSystems::BuildBlas,
+                    BvhSystems::BuildTlas,
+                    BvhSystems::Publish,
+                )
+                    .chain()
+                    .in_set(Stage::Update),
+            )
+            .add_systems(
+                PostUpdate,
+                (
+                    build_blas.in_set(BvhSystems::BuildBlas),
+                    build_tlas.in_set(BvhSystems::BuildTlas),
+                    publish_accel.in_set(BvhSystems::Publish),
+                )
+                    .chain(),
+            );
+    }
+}
+
+type NeedsBlas = (With<GlobalTransform>, Or<(Changed<Mesh>, Without<Blas>)>);
+
+/// Gives each new or changed mesh entity its shared BVH, building each distinct new mesh
+/// once (in parallel when there are several), and drops the BVH of entities that lost
+/// their mesh.
+fn build_blas(
+    mut commands: Commands,
+    settings: Res<BvhSettings>,
+    mut cache: ResMut<BlasCache>,
+    mut stats: ResMut<FrameStats>,
+    needs: Query<(Entity, &Mesh, Option<&Blas>), NeedsBlas>,
+    orphans: Query<Entity, (With<Blas>, Without<Mesh>)>,
+) {
+    for e in &orphans {
+        commands.entity(e).remove::<Blas>();
+    }
+    if needs.is_empty() {
+        return;
+    }
+    let start = Instant::now();
+    let mut missing: HashMap<usize, &Mesh> = HashMap::new();
+    for (_, mesh, _) in &needs {
+        if cache.get(mesh).is_none() {
+            missing.entry(mesh.key()).or_insert(mesh);
+        }
+    }
+    let built: Vec<(&Mesh, Arc<Bvh>)> = missing
+        .into_values()
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|m| (m, Arc::new(Bvh::build_mesh(&m.0, &settings))))
+        .collect();
+    stats.blas_builds += built.len() as u64;
+    if !built.is_empty() {
+        cache.prune();
+    }
+    for (mesh, bvh) in &built {
+        cache.insert(mesh, bvh);
+    }
+    for (entity, mesh, current) in &needs {
+        let Some(bvh) = cache.get(mesh) else {
+            continue;
+        };
+        if current.is_none_or(|c| !Arc::ptr_eq(&c.0, &bvh)) {
+            commands.entity(entity).insert(Blas(bvh));
+        }
+    }
+    stats.accel_ms += start.elapsed().as_secs_f64() * 1e3;
+}
+
+type MovedOrNew = (With<Mesh>, Or<(Changed<GlobalTransform>, Changed<Blas>)>);
+
+/// Rebuilds the top level when an instance moved, got a new BVH, or lost its mesh (or was
+/// despawned); otherwise leaves [`TopLevel`] untouched.
+fn build_tlas(
+    mut top: ResMut<TopLevel>,
+    mut stats: ResMut<FrameStats>,
+    mut built_once: Local<bool>,
+    changed: Query<(), (With<Blas>, MovedOrNew)>,
+    mut removed_mesh: RemovedComponents<Mesh>,
+    mut removed_blas: RemovedComponents<Blas>,
+    instances: Query<(Entity, &Blas, &GlobalTransform), With<Mesh>>,
+) {
+    // Read removals first, so that they are consumed whatever else happens.
+    let removed = removed_mesh.read().count() + removed_blas.read().count();
+    if *built_once && removed == 0 && changed.is_empty() {
+        stats.instances = top.bypass_change_detection().0.instances().len() as u64;
+        return;
+    }
+    let start = Instant::now();
+    let mut index: HashMap<*const Bvh, u32> = HashMap::new();
+    let mut blases: Vec<Arc<Bvh>> = Vec::new();
+    let mut list = Vec::with_capacity(instances.iter().len());
+    for (entity, blas, transform) in &instances {
+        let k = *index.entry(Arc::as_ptr(&blas.0)).or_insert_with(|| {
+            blases.push(blas.0.clone());
+            blases.len() as u32 - 1
+        });
+        list.push(Instance::new(transform.affine(), &blas.bounds(), k, entity));
+    }
+    let tlas = Tlas::build(&list, blases);
+    stats.instances = tlas.instances().len() as u64;
+    stats.tlas_builds += 1;
+    top.0 = Arc::new(tlas);
+    *built_once = true;
+    stats.accel_ms += start.elapsed().as_secs_f64() * 1e3;
+}
+
+/// Publishes the top level as the scene's accel when it was rebuilt (or nothing was
+/// published yet).
+fn publish_accel(top: Res<TopLevel>, mut accel: ResMut<SceneAccel>) {
+    if top.is_changed() || accel.0.is_none() {
+        accel.0 = Some(top.0.clone());
+    }
+}

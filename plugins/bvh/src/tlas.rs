@@ -1,0 +1,279 @@
+//! The top level of the two-level structure of Wald, Benthin and Slusallek 2003
+//! ("Distributed interactive ray tracing of dynamic scenes"): a small binned-SAH BVH over
+//! instance boxes (one instance per leaf), rebuilt whenever an instance moves, above
+//! object-space BVHs that are kept. Rays walk its 4-wide copy, as they do a [`Bvh`]'s (PERF:
+//! on toys, 30 instances, that gave 45 % more primary and 29 % more shadow rays per second
+//! than walking the binary tree).
+//!
+//! A ray that reaches an instance is moved into the instance's object space once per visit,
+//! the origin as a point and the direction as a vector, **not** renormalised, so `t` means
+//! the same in both spaces and the closest hit so far bounds the object-space search; the
+//! world-space ray is untouched (Embree `instance_intersector.cpp`, pbrt-v4
+//! `TransformedPrimitive::Intersect`).
+
+use std::sync::Arc;
+
+use bevy_ecs::entity::Entity;
+use glam::Affine3A;
+use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, TraversalStats};
+
+use crate::build_binned::{self, Bounds};
+use crate::node::{BvhNode, NodePair};
+use crate::traverse_wide::{walk_any4, walk_closest4};
+use crate::validate::{validate_permutation, validate_tree};
+use crate::wide::{Bvh4Node, EMPTY_CHILD, LEAF_BIT, collapse, leaf_ref};
+use crate::{Bvh, BvhSettings};
+
+/// One placed copy of an object-space BVH: 192 bytes, aligned to cache lines (tinybvh's
+/// `BLASInstance`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Instance {
+    /// Object to world.
+    pub world_from_object: Affine3A,
+    /// World to object: what a ray goes through on its way in.
+    pub object_from_world: Affine3A,
+    /// The object-space BVH's bounds after `world_from_object`.
+    pub world_bounds: Aabb,
+    /// Index of the BVH in [`Tlas::blases`].
+    pub blas: u32,
+    /// The entity reported in [`Hit::entity`].
+    pub entity: Entity,
+}
+
+const _: () = assert!(size_of::<Instance>() == 192 && align_of::<Instance>() == 64);
+
+impl Instance {
+    /// An instance of `blas` (whose object-space bounds are `object_bounds`) placed by
+    /// `world_from_object`.
+    pub fn new(
+        world_from_object: Affine3A,
+        object_bounds: &Aabb,
+        blas: u32,
+        entity: Entity,
+    ) -> Self {
+        Self {
+            world_from_object,
+            object_from_world: world_from_object.inverse(),
+            world_bounds: object_bounds.transformed(&world_from_object),
+            blas,
+            entity,
+        }
+    }
+}
+
+/// The top-level structure: a BVH whose leaves are instances of shared object-space BVHs.
+#[derive(Clone, Debug, Default)]
+pub struct Tlas {
+    pairs: Vec<NodePair>,
+    ratios: Vec<f32>,
+    /// The 4-wide copy rays walk; a leaf reference names one instance.
+    wide: Vec<Bvh4Node>,
+    instances: Vec<Instance>,
+    blases: Vec<Arc<Bvh>>,
+    bounds: Aabb,
+}
+
+/// Top-level builds: one instance per leaf (entering an instance costs a transform and a
+/// second traversal, far more than a box test), everything sequential (it is small).
+const TLAS_SETTINGS: BvhSettings = BvhSettings {
+    bins: 16,
+    max_leaf_size: 1,
+    traversal_cost: 1.0,
+    intersection_cost: 1.0,
+    parallel_threshold: u32::MAX,
+    parallel_binning_threshold: u32::MAX,
+    triangle_test: crate::TriangleTest::Watertight,
+};
+
+impl Tlas {
+    /// The top level over `instances` of `blases` (each `Instance::blas` indexes
+    /// `blases`). Instances of empty BVHs, or with a non-finite transform, are dropped: no
+    /// ray can hit them.
+    ///
+    /// # Panics
+    ///
+    /// When an instance names a BVH past the end of `blases`.
+    pub fn build(instances: &[Instance], blases: Vec<Arc<Bvh>>) -> Self {
+        let kept: Vec<Instance> = instances
+            .iter()
+            .filter(|i| {
+                let b = &blases[i.blas as usize];
+                !b.is_empty()
+                    && !i.world_bounds.is_empty()
+                    && i.world_bounds.min.is_finite()
+                    && i.world_bounds.max.is_finite()
+            })
+            .copied()
+            .collect();
+        let prims = kept
+            .iter()
+            .map(|i| Bounds {
+                min: i.world_bounds.min.into(),
+                max: i.world_bounds.max.into(),
+            })
+            .collect();
+        let tree = build_binned::build(prims, &TLAS_SETTINGS, build_binned::LeafCost::Each);
+        let (pairs, ratios) = tree.compact();
+        let wide = collapse(&tree.slots, |leaf| {
+            debug_assert_eq!(leaf.prim_count, 1, "one instance per top-level leaf");
+            LEAF_BIT | leaf.left_first
+        });
+        let ordered: Vec<Instance> = tree.order.iter().map(|&i| kept[i as usize]).collect();
+        let mut tlas = Self {
+            pairs,
+            ratios,
+            wide,
+            instances: ordered,
+            blases,
+            bounds: Aabb::EMPTY,
+        };
+        if let Some(root) = tlas.nodes().first() {
+            tlas.bounds = root.aabb();
+        }
+        tlas
+    }
+
+    /// The top level of an empty scene.
+    pub fn empty() -> Self {
+        Self::default()
+    }
+
+    /// The nodes, laid out as a [`Bvh`]'s are.
+    pub fn nodes(&self) -> &[BvhNode] {
+        bytemuck::cast_slice(&self.pairs)
+    }
+
+    /// The instances in leaf order.
+    pub fn instances(&self) -> &[Instance] {
+        &self.instances
+    }
+
+    /// The object-space BVHs the instances refer to.
+    pub fn blases(&self) -> &[Arc<Bvh>] {
+        &self.blases
+    }
+
+    /// Checks the top-level tree as [`Bvh::validate`] does, each instance inside its leaf,
+    /// and each instance's BVH index in range.
+    pub fn validate(&self) -> Result<(), String> {
+        let inst = &self.instances;
+        if let Some((k, i)) = inst
+            .iter()
+            .enumerate()
+            .find(|(_, i)| i.blas as usize >= self.blases.len())
+        {
+            return Err(format!(
+                "instance {k} names BVH {} of {}",
+                i.blas,
+                self.blases.len()
+            ));
+        }
+        validate_tree(self.nodes(), &self.ratios, inst.len(), |i| {
+            Some(inst[i].world_bounds)
+        })?;
+        // The 4-wide copy names every instance once, inside the box of its slot.
+        let mut named = Vec::new();
+        for (i, node) in self.wide.iter().enumerate() {
+            for (lane, &r) in node.child.iter().enumerate() {
+                if r == EMPTY_CHILD || r & LEAF_BIT == 0 {
+                    if r != EMPTY_CHILD && r as usize <= i {
+                        return Err(format!(
+                            "4-wide node {i} lane {lane}: child {r} out of order"
+                        ));
+                    }
+                    continue;
+                }
+                let k = leaf_ref(r).0;
+                let (min, max) = node.child_box(lane);
+                let b = inst
+                    .get(k)
+                    .ok_or(format!("4-wide leaf names instance {k}"))?
+                    .world_bounds;
+                if !(b.min.cmpge(min).all() && b.max.cmple(max).all()) {
+                    return Err(format!("instance {k} outside its 4-wide slot"));
+                }
+                named.push(k as u32);
+            }
+        }
+        if named.len() != inst.len() {
+            return Err(format!(
+                "4-wide copy names {} of {} instances",
+                named.len(),
+                inst.len()
+            ));
+        }
+        validate_permutation(&named)
+    }
+
+    fn closest(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut inner = TraversalStats::default();
+        walk_closest4(&self.wide, ray, c, |leaf, tfar| {
+            let inst = &self.instances[leaf_ref(leaf).0];
+            let mut local = ray.transformed(&inst.object_from_world);
+            local.tfar = *tfar;
+            inner.instances_entered += 1;
+            if let Some(mut hit) = self.blases[inst.blas as usize].closest_hit(&local, &mut inner) {
+                *tfar = hit.t;
+                hit.entity = inst.entity;
+                best = Some(hit);
+            }
+        });
+        c.add(&inner);
+        best
+    }
+
+    fn any(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+        let mut inner = TraversalStats::default();
+        let found = walk_any4(&self.wide, ray, c, |leaf| {
+            let inst = &self.instances[leaf_ref(leaf).0];
+            inner.instances_entered += 1;
+            let local = ray.transformed(&inst.object_from_world);
+            self.blases[inst.blas as usize].any_hit(&local, &mut inner)
+        });
+        c.add(&inner);
+        found
+    }
+}
+
+impl Intersector for Tlas {
+    fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
+        let mut c = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let hit = self.closest(ray, &mut c);
+        stats.add(&c);
+        hit
+    }
+
+    fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
+        let mut c = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let hit = self.any(ray, &mut c);
+        stats.add(&c);
+        hit
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    fn stats(&self) -> AccelStats {
+        let blas_nodes: usize = self.blases.iter().map(|b| b.nodes().len()).sum();
+        let blas_bytes: usize = self.blases.iter().map(|b| b.bytes()).sum();
+        AccelStats {
+            nodes: self.nodes().len() + blas_nodes,
+            primitives: self.instances.len(),
+            bytes: self.pairs.len() * size_of::<NodePair>()
+                + self.wide.len() * size_of::<Bvh4Node>()
+                + self.ratios.len() * 4
+                + self.instances.len() * size_of::<Instance>()
+                + blas_bytes,
+            sah_cost: 0.0,
+        }
+    }
+}

@@ -1,0 +1,362 @@
+//! Single-ray traversal of a binary [`Bvh`]: closest hit and any hit with a fixed-size
+//! stack, the nearer child first (by the entry distance of both children's slab tests), and
+//! a far child skipped when a closer hit was found since it was pushed.
+//!
+//! The slab test is robust in the sense of Ize 2013 ("Robust BVH ray traversal", JCGT 2(2)):
+//! the inverse direction is precomputed (a zero component gives `±inf`), the near and far
+//! planes are chosen by the sign of the inverse direction, a `0 * inf = NaN` (an origin on a
+//! slab plane of an axis-parallel ray) is dropped by NaN-ignoring max/min so the box is
+//! entered rather than lost, and the exit distance is padded by `1 + 2 gamma(3)` so rounding
+//! never shortens it. The leaves use the engine's watertight test (Woop, Benthin and Wald
+//! 2013) or Möller–Trumbore, as [`BvhSettings::triangle_test`](crate::BvhSettings) chose.
+
+use glam::{BVec3A, Vec3, Vec3A};
+use kinetrace_engine::geometry::{WatertightRay, intersect_moller_trumbore, intersect_watertight};
+use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, TraversalStats, Triangle};
+
+use crate::build_binned::MAX_DEPTH;
+use crate::node::BvhNode;
+use crate::tri4::{MollerTrumbore4, WatertightRay4};
+use crate::{Bvh, TriangleTest};
+
+/// `1 + 2 gamma(3)`, `gamma(n) = n u / (1 - n u)`, `u = 2^-24` (Ize 2013, pbrt-v3 `Bounds3`).
+pub(crate) const EXIT_PAD: f32 =
+    1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
+/// Distance reported for a box the ray misses.
+pub(crate) const MISS: f32 = f32::INFINITY;
+
+/// The per-ray constants of the slab test.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SlabRay {
+    origin: Vec3A,
+    inv_dir: Vec3A,
+    /// Lanes where the ray goes towards `+axis` (so `min` is the entry plane).
+    pos: BVec3A,
+    tnear: Vec3A,
+}
+
+impl SlabRay {
+    #[inline]
+    pub fn new(origin: Vec3, dir: Vec3, tnear: f32) -> Self {
+        let inv_dir = Vec3A::from(dir).recip();
+        Self {
+            origin: origin.into(),
+            inv_dir,
+            pos: inv_dir.cmpge(Vec3A::ZERO),
+            tnear: Vec3A::splat(tnear),
+        }
+    }
+
+    /// Entry distance into the box `[min, max]` within `(tnear, tfar]`, or [`MISS`].
+    #[inline(always)]
+    pub fn enter(&self, min: Vec3A, max: Vec3A, tfar: f32) -> f32 {
+        let t0 = (min - self.origin) * self.inv_dir;
+        let t1 = (max - self.origin) * self.inv_dir;
+        let tn = Vec3A::select(self.pos, t0, t1);
+        let tf = Vec3A::select(self.pos, t1, t0) * EXIT_PAD;
+        // `select(x > acc, x, acc)` keeps `acc` where `x` is NaN, on every architecture.
+        let tmin = Vec3A::select(tn.cmpgt(self.tnear), tn, self.tnear).max_element();
+        let far = Vec3A::splat(tfar);
+        let tmax = Vec3A::select(tf.cmplt(far), tf, far).min_element();
+        if tmin <= tmax { tmin } else { MISS }
+    }
+
+    #[inline(always)]
+    pub fn enter_node(&self, n: &BvhNode, tfar: f32) -> f32 {
+        self.enter(n.min_a(), n.max_a(), tfar)
+    }
+}
+
+/// A leaf's ray–triangle test with its per-ray constants.
+pub(crate) trait LeafTest: Copy {
+    fn new(ray: &Ray) -> Self;
+    /// `(t, u, v)` with `tnear < t <= tfar`.
+    fn test(&self, tri: &Triangle, tfar: f32) -> Option<(f32, f32, f32)>;
+}
+
+/// The engine's watertight test.
+#[derive(Clone, Copy)]
+pub(crate) struct Watertight(WatertightRay);
+
+impl LeafTest for Watertight {
+    #[inline]
+    fn new(ray: &Ray) -> Self {
+        Self(WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar))
+    }
+
+    #[inline(always)]
+    fn test(&self, tri: &Triangle, tfar: f32) -> Option<(f32, f32, f32)> {
+        let mut r = self.0;
+        r.tfar = tfar;
+        intersect_watertight(&r, tri)
+    }
+}
+
+/// The engine's Möller–Trumbore test.
+#[derive(Clone, Copy)]
+pub(crate) struct MollerTrumbore {
+    origin: Vec3,
+    dir: Vec3,
+    tnear: f32,
+}
+
+impl LeafTest for MollerTrumbore {
+    #[inline]
+    fn new(ray: &Ray) -> Self {
+        Self {
+            origin: ray.origin,
+            dir: ray.dir,
+            tnear: ray.tnear,
+        }
+    }
+
+    #[inline(always)]
+    fn test(&self, tri: &Triangle, tfar: f32) -> Option<(f32, f32, f32)> {
+        intersect_moller_trumbore(self.origin, self.dir, self.tnear, tfar, tri)
+    }
+}
+
+/// A closest hit inside one BVH: `(t, u, v, leaf-order triangle index)`.
+pub(crate) type LocalHit = (f32, f32, f32, u32);
+
+impl Bvh {
+    /// Closest hit of `ray` (in this BVH's space) through the 4-wide format, counting into
+    /// `c`.
+    #[inline]
+    pub(crate) fn closest_hit(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+        let hit = match self.triangle_test() {
+            TriangleTest::Watertight => self.wide().closest::<WatertightRay4>(ray, c),
+            TriangleTest::MollerTrumbore => self.wide().closest::<MollerTrumbore4>(ray, c),
+        };
+        hit.map(|(t, u, v, prim)| Hit::soup(t, u, v, prim))
+    }
+
+    /// Whether anything lies on `ray` (in this BVH's space), through the 4-wide format.
+    #[inline]
+    pub(crate) fn any_hit(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+        match self.triangle_test() {
+            TriangleTest::Watertight => self.wide().occluded::<WatertightRay4>(ray, c),
+            TriangleTest::MollerTrumbore => self.wide().occluded::<MollerTrumbore4>(ray, c),
+        }
+    }
+
+    /// Closest hit walking the binary tree with one scalar triangle test at a time: the
+    /// reference the 4-wide traversal is tested against (it reports the same hits).
+    pub fn intersect_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
+        let mut c = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let hit = self.closest_hit_binary(ray, &mut c);
+        stats.add(&c);
+        hit
+    }
+
+    /// Any hit walking the binary tree: the reference for [`Intersector::occluded`].
+    pub fn occluded_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
+        let mut c = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let hit = self.any_hit_binary(ray, &mut c);
+        stats.add(&c);
+        hit
+    }
+
+    fn closest_hit_binary(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+        let hit = match self.triangle_test() {
+            TriangleTest::Watertight => self.closest::<Watertight>(ray, c),
+            TriangleTest::MollerTrumbore => self.closest::<MollerTrumbore>(ray, c),
+        };
+        hit.map(|(t, u, v, i)| Hit::soup(t, u, v, self.prim_ids()[i as usize]))
+    }
+
+    fn any_hit_binary(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+        match self.triangle_test() {
+            TriangleTest::Watertight => self.any::<Watertight>(ray, c),
+            TriangleTest::MollerTrumbore => self.any::<MollerTrumbore>(ray, c),
+        }
+    }
+
+    fn closest<T: LeafTest>(&self, ray: &Ray, c: &mut TraversalStats) -> Option<LocalHit> {
+        let tris = self.triangles();
+        let test = T::new(ray);
+        let mut best = None;
+        let mut tests = 0u64;
+        walk_closest(self.nodes(), ray, c, |range, tfar| {
+            tests += range.len() as u64;
+            for i in range {
+                if let Some((t, u, v)) = test.test(&tris[i], *tfar) {
+                    *tfar = t;
+                    best = Some((t, u, v, i as u32));
+                }
+            }
+        });
+        c.ray_tri_tests += tests;
+        best
+    }
+
+    fn any<T: LeafTest>(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+        let tris = self.triangles();
+        let test = T::new(ray);
+        let mut tests = 0u64;
+        let found = walk_any(self.nodes(), ray, c, |range| {
+            range.into_iter().any(|i| {
+                tests += 1;
+                test.test(&tris[i], ray.tfar).is_some()
+            })
+        });
+        c.ray_tri_tests += tests;
+        found
+    }
+}
+
+/// Walks `nodes` front to back for the closest hit: `leaf(range, tfar)` tests a leaf's
+/// primitives and lowers `tfar` when it finds a closer hit. Counts nodes and box tests into
+/// `c` once at the end.
+#[inline(always)]
+pub(crate) fn walk_closest(
+    nodes: &[BvhNode],
+    ray: &Ray,
+    c: &mut TraversalStats,
+    mut leaf: impl FnMut(core::ops::Range<usize>, &mut f32),
+) {
+    let Some(root) = nodes.first() else {
+        return;
+    };
+    let slab = SlabRay::new(ray.origin, ray.dir, ray.tnear);
+    let (mut visited, mut boxes) = (0u64, 1u64);
+    let mut tfar = ray.tfar;
+    let mut stack = [(0u32, 0.0f32); MAX_DEPTH];
+    let mut sp = 0usize;
+    let mut node = *root;
+    let mut live = slab.enter_node(root, tfar) != MISS;
+    while live {
+        visited += 1;
+        if node.is_leaf() {
+            leaf(node.prim_range(), &mut tfar);
+        } else {
+            let l = node.left_first as usize;
+            let (a, b) = (&nodes[l], &nodes[l + 1]);
+            let (da, db) = (slab.enter_node(a, tfar), slab.enter_node(b, tfar));
+            boxes += 2;
+            let ((near, dn), (far, df)) = if da <= db {
+                ((a, da), (l + 1, db))
+            } else {
+                ((b, db), (l, da))
+            };
+            if dn != MISS {
+                if df != MISS {
+                    stack[sp] = (far as u32, df);
+                    sp += 1;
+                }
+                node = *near;
+                continue;
+            }
+        }
+        live = false;
+        while sp > 0 {
+            sp -= 1;
+            let (i, d) = stack[sp];
+            if d <= tfar {
+                node = nodes[i as usize];
+                live = true;
+                break;
+            }
+        }
+    }
+    c.nodes_visited += visited;
+    c.ray_box_tests += boxes;
+}
+
+/// Walks `nodes` until `leaf(range)` reports a hit; returns whether one did.
+#[inline(always)]
+pub(crate) fn walk_any(
+    nodes: &[BvhNode],
+    ray: &Ray,
+    c: &mut TraversalStats,
+    mut leaf: impl FnMut(core::ops::Range<usize>) -> bool,
+) -> bool {
+    let Some(root) = nodes.first() else {
+        return false;
+    };
+    let slab = SlabRay::new(ray.origin, ray.dir, ray.tnear);
+    let (mut visited, mut boxes) = (0u64, 1u64);
+    let tfar = ray.tfar;
+    let mut found = false;
+    let mut stack = [0u32; MAX_DEPTH];
+    let mut sp = 0usize;
+    let mut node = *root;
+    let mut live = slab.enter_node(root, tfar) != MISS;
+    while live {
+        visited += 1;
+        if node.is_leaf() {
+            if leaf(node.prim_range()) {
+                found = true;
+                break;
+            }
+        } else {
+            let l = node.left_first as usize;
+            let (a, b) = (&nodes[l], &nodes[l + 1]);
+            let (da, db) = (slab.enter_node(a, tfar), slab.enter_node(b, tfar));
+            boxes += 2;
+            let (near, far, dn, df) = if da <= db {
+                (a, l + 1, da, db)
+            } else {
+                (b, l, db, da)
+            };
+            if dn != MISS {
+                if df != MISS {
+                    stack[sp] = far as u32;
+                    sp += 1;
+                }
+                node = *near;
+                continue;
+            }
+        }
+        live = sp > 0;
+        if live {
+            sp -= 1;
+            node = nodes[stack[sp] as usize];
+        }
+    }
+    c.nodes_visited += visited;
+    c.ray_box_tests += boxes;
+    found
+}
+
+impl Intersector for Bvh {
+    fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
+        let mut c = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let hit = self.closest_hit(ray, &mut c);
+        stats.add(&c);
+        hit
+    }
+
+    fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
+        let mut c = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let hit = self.any_hit(ray, &mut c);
+        stats.add(&c);
+        hit
+    }
+
+    fn bounds(&self) -> Aabb {
+        Bvh::bounds(self)
+    }
+
+    fn stats(&self) -> AccelStats {
+        AccelStats {
+            nodes: self.nodes().len(),
+            primitives: self.len(),
+            bytes: self.bytes(),
+            sah_cost: self.sah_cost(),
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! The traversal format: the binary BVH collapsed into a 4-wide BVH whose nodes hold their
+//! children's boxes in SoA form (Embree `kernels/bvh/bvh_node_aabb.h`; tinybvh
+//! `BVH4_CPU::ConvertFrom`; Wald, Benthin and Boulos 2008, "Getting rid of packets"; Dammertz
+//! et al. 2008, "Shallow bounding volume hierarchies for fast SIMD ray tracing of incoherent
+//! rays"), and every binary leaf turned into one [`Tri4`] block. The binary tree stays the
+//! format that is built (and later refitted); this one is derived from it in one linear pass.
+//!
+//! Collapsing follows the usual greedy rule: a node adopts the children of its largest-area
+//! inner child until it has four children or only leaves.
+
+use glam::Vec4;
+use kinetrace_engine::Triangle;
+
+use crate::node::BvhNode;
+use crate::tri4::Tri4;
+
+/// Set in a child reference that names a leaf block.
+pub const LEAF_BIT: u32 = 1 << 31;
+
+/// A child slot that holds nothing (its box is empty, so no ray enters it).
+pub const EMPTY_CHILD: u32 = u32::MAX;
+
+/// Bits of a leaf reference that hold the block index (the two above hold `count - 1`).
+const BLOCK_MASK: u32 = (1 << 29) - 1;
+
+/// A node of the 4-wide traversal BVH: 128 bytes, two cache lines.
+///
+/// # Memory layout
+///
+/// ```text
+/// byte   0..96   bounds: [Vec4; 6]  min x, max x, min y, max y, min z, max z; lane = child
+/// byte  96..112  child: [u32; 4]    node index, LEAF_BIT | (count - 1) << 29 | block, or EMPTY_CHILD
+/// byte 112..128  padding
+/// ```
+///
+/// Nodes are stored depth-first, children after parents; node 0 is the root.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Bvh4Node {
+    /// Children's box planes by axis, `[min_x, max_x, min_y, max_y, min_z, max_z]`.
+    pub bounds: [Vec4; 6],
+    /// Children's references.
+    pub child: [u32; 4],
+}
+
+const _: () = assert!(core::mem::size_of::<Bvh4Node>() == 128);
+
+impl Bvh4Node {
+    const EMPTY: Self = Self {
+        bounds: [
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+        ],
+        child: [EMPTY_CHILD; 4],
+    };
+
+    /// Child `i`'s box as `(min, max)`.
+    pub fn child_box(&self, i: usize) -> (glam::Vec3, glam::Vec3) {
+        let b = &self.bounds;
+        (
+            glam::Vec3::new(b[0][i], b[2][i], b[4][i]),
+            glam::Vec3::new(b[1][i], b[3][i], b[5][i]),
+        )
+    }
+}
+
+/// Decodes a leaf reference into `(block, count)`.
+#[inline(always)]
+pub fn leaf_ref(r: u32) -> (usize, u32) {
+    ((r & BLOCK_MASK) as usize, ((r >> 29) & 3) + 1)
+}
+
+/// A 4-wide BVH over [`Tri4`] blocks, converted from a binary [`crate::Bvh`].
+#[derive(Clone, Debug, Default)]
+pub struct Bvh4 {
+    /// Nodes, root first.
+    pub nodes: Vec<Bvh4Node>,
+    /// Leaf blocks in leaf order.
+    pub blocks: Vec<Tri4>,
+}
+
+impl Bvh4 {
+    /// Collapses the binary tree `nodes` over the leaf-order `tris` (input indices
+    /// `prim_ids`). An empty tree gives an empty `Bvh4`.
+    pub fn from_binary(nodes: &[BvhNode], tris: &[Triangle], prim_ids: &[u32]) -> Self {
+        assert!(
+            tris.len() < BLOCK_MASK as usize,
+            "too many triangles for 4-wide leaf references"
+        );
+        let mut blocks = Vec::with_capacity(nodes.len() / 2 + 1);
+        let nodes = collapse(nodes, |leaf| {
+            let r = leaf.prim_range();
+            debug_assert!(r.len() <= 4, "binary leaves hold at most four triangles");
+            let block = blocks.len() as u32;
+            blocks.push(Tri4::new(&tris[r.clone()], &prim_ids[r.clone()]));
+            LEAF_BIT | ((r.len() as u32 - 1) << 29) | block
+        });
+        Self { nodes, blocks }
+    }
+}
+
+/// Collapses a binary tree into 4-wide nodes (root first, children after parents);
+/// `leaf(node)` gives the reference stored for each binary leaf.
+pub(crate) fn collapse(bin: &[BvhNode], leaf: impl FnMut(&BvhNode) -> u32) -> Vec<Bvh4Node> {
+    let mut conv = Converter {
+        bin,
+        out: Vec::with_capacity(bin.len() / 3 + 1),
+        leaf,
+    };
+    if bin.is_empty() {
+        return conv.out;
+    }
+    if bin[0].is_leaf() {
+        let mut root = Bvh4Node::EMPTY;
+        conv.place(&mut root, 0, 0);
+        conv.out.push(root);
+    } else {
+        conv.convert(0);
+    }
+    conv.out
+}
+
+struct Converter<'a, F> {
+    bin: &'a [BvhNode],
+    out: Vec<Bvh4Node>,
+    leaf: F,
+}
+
+impl<F: FnMut(&BvhNode) -> u32> Converter<'_, F> {
+    /// Converts the binary inner node `b` and its subtree; returns its 4-wide index.
+    fn convert(&mut self, b: usize) -> u32 {
+        let mut kids = [0usize; 4];
+        let mut n = 0;
+        let root = &self.bin[b];
+        for c in [root.left_first as usize, root.left_first as usize + 1] {
+            kids[n] = c;
+            n += 1;
+        }
+        while n < 4 {
+            // The largest inner child gives up its place to its two children.
+            let widest = (0..n)
+                .filter(|&i| !self.bin[kids[i]].is_leaf())
+                .max_by(|&i, &j| {
+                    let (a, b) = (
+                        self.bin[kids[i]].aabb().half_area(),
+                        self.bin[kids[j]].aabb().half_area(),
+                    );
+                    a.total_cmp(&b)
+                });
+            let Some(i) = widest else { break };
+            let l = self.bin[kids[i]].left_first as usize;
+            kids[i] = l;
+            kids[n] = l + 1;
+            n += 1;
+        }
+        let index = self.out.len();
+        self.out.push(Bvh4Node::EMPTY);
+        let mut node = Bvh4Node::EMPTY;
+        for (slot, &k) in kids[..n].iter().enumerate() {
+            self.place(&mut node, slot, k);
+        }
+        self.out[index] = node;
+        index as u32
+    }
+
+    /// Puts binary node `k` (leaf or inner) into `node`'s child slot `slot`.
+    fn place(&mut self, node: &mut Bvh4Node, slot: usize, k: usize) {
+        let b = self.bin[k];
+        for axis in 0..3 {
+            node.bounds[2 * axis][slot] = b.min[axis];
+            node.bounds[2 * axis + 1][slot] = b.max[axis];
+        }
+        node.child[slot] = if b.is_leaf() {
+            (self.leaf)(&b)
+        } else {
+            self.convert(k)
+        };
+    }
+}
