@@ -14,6 +14,8 @@ SCENES = os.path.join(ROOT, "..", "shared", "bench", "scenes")
 EMBREE = os.path.join(ROOT, "target", "embree-bench", "embree-bench")
 KT = os.path.join(ROOT, "target", "release", "kinetrace")
 
+STATIC = {"bunny", "dragon"}
+
 # Embree configurations per scene: (label, extra flags).
 EMBREE_CONFIGS = {
     "toys": [("single, rebuild", []), ("single, instancing+refit", ["--instancing", "on", "--update", "refit"])],
@@ -32,6 +34,7 @@ def main():
     ap.add_argument("--scenes", default="bunny,dragon,toys")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--static-frames", type=int, default=10)
     a = ap.parse_args()
     log = open(a.out, "w") if a.out else None
     lines = ["| scene | tracer | build ms | update ms | primary Mray/s | shadow Mray/s | primary ratio | shadow ratio | build ratio |",
@@ -40,14 +43,16 @@ def main():
         path = os.path.join(SCENES, scene + ".glb")
         for _ in range(a.rounds):
             configs = EMBREE_CONFIGS.get(scene, [("single", [])])
+            # Static scenes: time 10 frames on both sides so one noisy frame does not decide.
+            frames = ["--frames", str(a.static_frames)] if scene in STATIC else []
             embree = []
             for label, flags in configs:
-                s, rows = summary([EMBREE, path, "--trace", "single"] + flags)
+                s, rows = summary([EMBREE, path, "--trace", "single"] + frames + flags)
                 embree.append((label, s))
                 if log:
                     for r in rows + [s]:
                         log.write(json.dumps({"tracer": "embree " + label, **r}) + "\n")
-            k, rows = summary([KT, "bench", path, "--json"])
+            k, rows = summary([KT, "bench", path, "--json"] + frames)
             if log:
                 for r in rows + [k]:
                     log.write(json.dumps({"tracer": "kinetrace", **r}) + "\n")

@@ -108,7 +108,8 @@ fn static_frames_build_nothing() {
     let mut app = small_app(16);
     let mesh = square();
     app.world_mut().spawn((mesh.clone(), Transform::IDENTITY));
-    app.world_mut().spawn((mesh, Transform::from_xyz(0.3, 0.0, -1.0)));
+    app.world_mut()
+        .spawn((mesh, Transform::from_xyz(0.3, 0.0, -1.0)));
     app.update();
     let s = app.world().resource::<FrameStats>();
     assert_eq!(

@@ -41,12 +41,13 @@ fn trace_frame(
     let result = &mut *result;
     result.width = w;
     result.height = h;
-    result.primary.clear();
+    // Both passes write every pixel, so the buffers are only resized, not cleared.
     result.primary.resize(pixels, None);
-    result.occluded.clear();
     result.occluded.resize(pixels, false);
     let (Some(accel), Some((camera, cam_world))) = (accel.0.as_deref(), cameras.iter().next())
     else {
+        result.primary.fill(None);
+        result.occluded.fill(false);
         return;
     };
     let view = View::new(&cam_world.affine(), camera.yfov, w, h);
@@ -71,6 +72,8 @@ fn trace_frame(
             &mut result.occluded,
         );
         stats.shadow_ms = start.elapsed().as_secs_f64() * 1e3;
+    } else {
+        result.occluded.fill(false);
     }
     (stats.hits, stats.sum_t, stats.occluded) = summarize(&result.primary, &result.occluded);
 }
