@@ -10,7 +10,8 @@
 //! (build median of 7, primary and shadow medians of `REPS` = 5 frames after a warm-up, or
 //! their best with `BEST=1`). `BUILD_ONLY=N` times N builds only; `TRAV_COST` and `BINS`
 //! override the preset. `RAYON_NUM_THREADS=1` gives stable single-core numbers on a busy
-//! machine.
+//! machine. `TLAS=1` traces through a top level holding the soup as one identity instance,
+//! to measure what the two-level step costs (bunny: 45 → 56 ms primary on 2 cores).
 
 use std::time::Instant;
 
@@ -208,10 +209,24 @@ fn main() {
     let build_ms = median(build_times(&tris, &settings, 7));
     let bvh = Bvh::build(&tris, &settings);
     bvh.validate_against(&tris).expect("valid BVH");
-    let _ = trace(&bvh, &cam, yfov, light, diag); // warm-up
+    let tlas = kinetrace_bvh::Tlas::build(
+        &[kinetrace_bvh::Instance::new(
+            glam::Affine3A::IDENTITY,
+            &bvh.bounds(),
+            0,
+            bevy_ecs::entity::Entity::PLACEHOLDER,
+        )],
+        vec![std::sync::Arc::new(bvh.clone())],
+    );
+    let accel: &dyn Intersector = if std::env::var("TLAS").is_ok() {
+        &tlas
+    } else {
+        &bvh
+    };
+    let _ = trace(accel, &cam, yfov, light, diag); // warm-up
     let reps = env_parse("REPS").unwrap_or(5);
     let frames: Vec<Frame> = (0..reps)
-        .map(|_| trace(&bvh, &cam, yfov, light, diag))
+        .map(|_| trace(accel, &cam, yfov, light, diag))
         .collect();
     let best = std::env::var("BEST").is_ok();
     let pick = |v: Vec<f64>| {
