@@ -76,9 +76,9 @@ fn main() {
         .map(|i| {
             let hue = i as f32 / 8.0;
             let color = Vec4::new(
-                0.5 + 0.5 * (6.28 * hue).cos(),
-                0.5 + 0.5 * (6.28 * hue + 2.1).cos(),
-                0.5 + 0.5 * (6.28 * hue + 4.2).cos(),
+                0.5 + 0.5 * (std::f32::consts::TAU * hue).cos(),
+                0.5 + 0.5 * (std::f32::consts::TAU * hue + 2.1).cos(),
+                0.5 + 0.5 * (std::f32::consts::TAU * hue + 4.2).cos(),
                 1.0,
             );
             world
