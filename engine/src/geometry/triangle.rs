@@ -22,6 +22,7 @@ pub struct WatertightRay {
 
 impl WatertightRay {
     /// The constants for `origin + t * dir`, `t` in `(tnear, tfar]`.
+    #[inline]
     pub fn new(origin: Vec3, dir: Vec3, tnear: f32, tfar: f32) -> Self {
         let a = dir.abs();
         let kz = if a.x >= a.y && a.x >= a.z {
@@ -50,6 +51,16 @@ impl WatertightRay {
     /// The ray's start point.
     pub fn origin(&self) -> Vec3 {
         self.origin
+    }
+
+    /// The axis permutation `[kx, ky, kz]`: `kz` is the direction's largest component.
+    pub fn axes(&self) -> [usize; 3] {
+        self.k
+    }
+
+    /// The shear `(dx / dz, dy / dz, 1 / dz)` in permuted axes.
+    pub fn shear(&self) -> Vec3 {
+        self.shear
     }
 }
 

@@ -6,6 +6,7 @@
 //! triangle, including the watertight test's f64 fallback for edge functions that are zero.
 
 use glam::{BVec4A, Vec3, Vec4};
+use kinetrace_engine::geometry::WatertightRay;
 use kinetrace_engine::{Ray, Triangle};
 
 /// Up to four triangles, coordinates by lane: `v[3 * corner + axis]` holds corner `corner`'s
@@ -96,21 +97,9 @@ impl WatertightRay4 {
     /// The constants of `ray` (the same choice of axes and shear as the engine's).
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let dir = ray.dir;
-        let a = dir.abs();
-        let kz = if a.x >= a.y && a.x >= a.z {
-            0
-        } else if a.y >= a.z {
-            1
-        } else {
-            2
-        };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        if dir[kz] < 0.0 {
-            core::mem::swap(&mut kx, &mut ky);
-        }
-        let s = Vec3::new(dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]);
+        let w = WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar);
+        let [kx, ky, kz] = w.axes();
+        let s = w.shear();
         let o = ray.origin;
         Self {
             k: [kx, ky, kz],
