@@ -64,6 +64,59 @@ impl Mesh {
     }
 }
 
+/// An entity's deformed geometry this frame (skinned and/or morphed), in the entity's own
+/// object space (the space its `GlobalTransform` maps to world), with the topology of its
+/// [`Mesh`]. Present only on deforming entities; where present it replaces the mesh's
+/// positions (and normals) for tracing and shading. Written in `Stage::Animate`, only when
+/// the pose changed, so `Changed<PosedVertices>` says what to refit.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct PosedVertices {
+    /// Posed vertex positions, one per mesh vertex.
+    pub positions: Vec<Vec3>,
+    /// Posed normals, when the mesh has normals.
+    pub normals: Option<Vec<Vec3>>,
+}
+
+impl PosedVertices {
+    /// Triangle `i` of `mesh` at these positions.
+    #[inline]
+    pub fn triangle(&self, mesh: &TriangleMesh, i: usize) -> Triangle {
+        mesh.indices[i].map(|k| self.positions[k as usize])
+    }
+
+    /// All triangles of `mesh` at these positions.
+    pub fn triangles(&self, mesh: &TriangleMesh) -> Vec<Triangle> {
+        (0..mesh.indices.len()).map(|i| self.triangle(mesh, i)).collect()
+    }
+}
+
+/// What the update stage did to one object's acceleration structure this frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UpdateAction {
+    /// Built for the first time (or after its mesh changed).
+    Build,
+    /// Refitted bottom-up.
+    Refit,
+    /// Rebuilt from scratch because its quality degraded past the threshold (or the update
+    /// mode says rebuild).
+    Rebuild,
+}
+
+/// One object's update record in [`FrameStats::objects`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectUpdate {
+    /// The entity.
+    pub entity: Entity,
+    /// Its mesh's name.
+    pub name: String,
+    /// What was done.
+    pub action: UpdateAction,
+    /// Normalised sum of SAH-ratio changes since the last build (0 right after a build).
+    pub degradation: f32,
+    /// Milliseconds spent on it.
+    pub ms: f64,
+}
+
 /// Surface description (glTF metallic-roughness, of which kinetrace uses the base colour).
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct Material {
@@ -207,6 +260,10 @@ pub struct FrameStats {
     pub tlas_builds: u64,
     /// Instances in the top level.
     pub instances: u64,
+    /// Entities posed (skinned or morphed) this frame.
+    pub posed: u64,
+    /// Per deforming object: what its structure's update did.
+    pub objects: Vec<ObjectUpdate>,
 }
 
 /// Warnings collected while loading or running a scene (a default camera, a headlight, ...),
