@@ -8,7 +8,8 @@ use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
-    FrameClock, FrameStats, Framebuffer, Material, Mesh, PointLight, Stage, TraceResult,
+    FrameClock, FrameStats, Framebuffer, Material, Mesh, PointLight, PosedVertices, Stage,
+    TraceResult,
 };
 
 use crate::{ShadeError, ShadeObject, ShadingParams, shade_pixels, write_png};
@@ -64,7 +65,13 @@ impl PngOutput {
 
 fn shade_frame(
     result: Res<TraceResult>,
-    objects: Query<(Entity, &Mesh, &GlobalTransform, Option<&Material>)>,
+    objects: Query<(
+        Entity,
+        &Mesh,
+        Option<&PosedVertices>,
+        &GlobalTransform,
+        Option<&Material>,
+    )>,
     lights: Query<&PointLight>,
     settings: Res<ShadingSettings>,
     mut fb: ResMut<Framebuffer>,
@@ -73,9 +80,9 @@ fn shade_frame(
     let start = Instant::now();
     let map: EntityHashMap<ShadeObject> = objects
         .iter()
-        .map(|(e, m, g, mat)| {
+        .map(|(e, m, posed, g, mat)| {
             let base = mat.copied().unwrap_or_default().base_color;
-            (e, ShadeObject::new(m.0.clone(), g.affine(), base))
+            (e, ShadeObject::new(&m.0, posed, g.affine(), base))
         })
         .collect();
     let mut params = settings.0;

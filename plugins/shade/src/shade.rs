@@ -1,18 +1,20 @@
 //! Diffuse shading with hard shadows: `base_colour x (ambient + (1 - ambient) N·L)` where the
 //! light is visible, `base_colour x ambient` in shadow, a sky gradient where the ray missed.
 
-use std::sync::Arc;
-
 use bevy_ecs::entity::EntityHashMap;
 use glam::{Affine3A, Mat3, Vec3, Vec4};
-use kinetrace_engine::{Hit, TraceResult, TriangleMesh};
+use kinetrace_engine::{Hit, PosedVertices, TraceResult, TriangleMesh};
 use rayon::prelude::*;
 
-/// What shading needs to know of a hit entity.
+/// What shading needs to know of a hit entity, borrowed from the world for one frame.
 #[derive(Clone, Debug)]
-pub struct ShadeObject {
-    /// The entity's geometry.
-    pub mesh: Arc<TriangleMesh>,
+pub struct ShadeObject<'a> {
+    /// Triangles as vertex indices.
+    pub indices: &'a [[u32; 3]],
+    /// Object-space positions: the posed ones for a deforming entity, else the mesh's.
+    pub positions: &'a [Vec3],
+    /// Object-space normals, posed likewise, when the mesh has them.
+    pub normals: Option<&'a [Vec3]>,
     /// Object to world.
     pub world_from_object: Affine3A,
     /// The inverse transpose of the linear part, for normals.
@@ -21,12 +23,23 @@ pub struct ShadeObject {
     pub base_color: Vec4,
 }
 
-impl ShadeObject {
-    /// The shading record of an entity.
-    pub fn new(mesh: Arc<TriangleMesh>, world_from_object: Affine3A, base_color: Vec4) -> Self {
+impl<'a> ShadeObject<'a> {
+    /// The shading record of an entity with `mesh`, deformed to `posed` when it has a pose.
+    pub fn new(
+        mesh: &'a TriangleMesh,
+        posed: Option<&'a PosedVertices>,
+        world_from_object: Affine3A,
+        base_color: Vec4,
+    ) -> Self {
         let normal_matrix = Mat3::from(world_from_object.matrix3).inverse().transpose();
+        let (positions, normals) = match posed {
+            Some(p) => (&p.positions[..], p.normals.as_deref()),
+            None => (&mesh.positions[..], mesh.normals.as_deref()),
+        };
         Self {
-            mesh,
+            indices: &mesh.indices,
+            positions,
+            normals,
             world_from_object,
             normal_matrix,
             base_color,
@@ -35,15 +48,15 @@ impl ShadeObject {
 
     /// World position and unit shading normal of a hit.
     fn surface(&self, hit: &Hit) -> (Vec3, Vec3) {
-        let prim = hit.prim as usize;
-        let [a, b, c] = self.mesh.triangle(prim);
+        let idx = self.indices[hit.prim as usize];
+        let [a, b, c] = idx.map(|i| self.positions[i as usize]);
         let w = 1.0 - hit.u - hit.v;
         let p = self
             .world_from_object
             .transform_point3(a * w + b * hit.u + c * hit.v);
-        let n = match &self.mesh.normals {
+        let n = match self.normals {
             Some(ns) => {
-                let [i, j, k] = self.mesh.indices[prim].map(|i| ns[i as usize]);
+                let [i, j, k] = idx.map(|i| ns[i as usize]);
                 i * w + j * hit.u + k * hit.v
             }
             None => (b - a).cross(c - a),
@@ -91,7 +104,7 @@ pub fn linear_to_srgb8(c: f32) -> u8 {
 /// Shades every pixel of `result` into `out` (RGBA8, row-major, row 0 at the top).
 pub fn shade_pixels(
     result: &TraceResult,
-    objects: &EntityHashMap<ShadeObject>,
+    objects: &EntityHashMap<ShadeObject<'_>>,
     params: &ShadingParams,
     out: &mut Vec<[u8; 4]>,
 ) {
@@ -128,7 +141,7 @@ pub fn shade_pixels(
 fn shade_hit(
     result: &TraceResult,
     hit: &Hit,
-    obj: &ShadeObject,
+    obj: &ShadeObject<'_>,
     occluded: bool,
     params: &ShadingParams,
 ) -> Vec3 {
@@ -145,4 +158,4 @@ fn shade_hit(
 }
 
 /// A map from entity to its shading record.
-pub type ShadeObjects = EntityHashMap<ShadeObject>;
+pub type ShadeObjects<'a> = EntityHashMap<ShadeObject<'a>>;

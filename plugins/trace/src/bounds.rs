@@ -4,7 +4,7 @@
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{Aabb, Mesh};
+use kinetrace_engine::{Aabb, Mesh, PosedVertices};
 use rayon::prelude::*;
 
 /// World-space box around an entity's transformed vertices (exact, not a transformed box).
@@ -16,11 +16,16 @@ pub fn shadow_tnear(bounds: &Aabb) -> f32 {
     (1e-4 * f64::from(bounds.diagonal())) as f32
 }
 
-/// The box around `mesh`'s vertices after `world`.
-pub(crate) fn world_vertex_bounds(mesh: &Mesh, world: &GlobalTransform) -> Aabb {
+/// The box around the vertices (posed ones when there is a pose, else `mesh`'s) after
+/// `world`.
+pub(crate) fn world_vertex_bounds(
+    mesh: &Mesh,
+    posed: Option<&PosedVertices>,
+    world: &GlobalTransform,
+) -> Aabb {
     let m = world.affine();
-    mesh.0
-        .positions
+    let positions = posed.map_or(&mesh.0.positions, |p| &p.positions);
+    positions
         .par_chunks(4096)
         .map(|c| Aabb::from_points(c.iter().map(|&p| m.transform_point3(p))))
         .reduce(|| Aabb::EMPTY, Aabb::union)
@@ -28,22 +33,34 @@ pub(crate) fn world_vertex_bounds(mesh: &Mesh, world: &GlobalTransform) -> Aabb 
 
 pub(crate) fn insert_vertex_bounds(
     mut commands: Commands,
-    q: Query<(Entity, &Mesh, &GlobalTransform), Without<VertexBounds>>,
+    q: Query<(Entity, &Mesh, Option<&PosedVertices>, &GlobalTransform), Without<VertexBounds>>,
 ) {
-    for (e, mesh, world) in &q {
+    for (e, mesh, posed, world) in &q {
         commands
             .entity(e)
-            .insert(VertexBounds(world_vertex_bounds(mesh, world)));
+            .insert(VertexBounds(world_vertex_bounds(mesh, posed, world)));
     }
 }
 
 /// Entities whose world-space vertices may have moved.
-type MovedMeshes = Or<(Changed<GlobalTransform>, Changed<Mesh>)>;
+type MovedMeshes = Or<(
+    Changed<GlobalTransform>,
+    Changed<Mesh>,
+    Changed<PosedVertices>,
+)>;
 
 pub(crate) fn update_vertex_bounds(
-    mut q: Query<(&Mesh, &GlobalTransform, &mut VertexBounds), MovedMeshes>,
+    mut q: Query<
+        (
+            &Mesh,
+            Option<&PosedVertices>,
+            &GlobalTransform,
+            &mut VertexBounds,
+        ),
+        MovedMeshes,
+    >,
 ) {
-    for (mesh, world, mut b) in &mut q {
-        b.0 = world_vertex_bounds(mesh, world);
+    for (mesh, posed, world, mut b) in &mut q {
+        b.0 = world_vertex_bounds(mesh, posed, world);
     }
 }
