@@ -30,6 +30,9 @@ pub struct BenchArgs {
     /// One JSON object per line instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// How the scene plays.
+    #[command(flatten)]
+    pub options: super::SceneOptions,
 }
 
 /// One frame's row.
@@ -128,6 +131,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         shadows: true,
     };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
+    args.options.apply(&mut sa, &args.scene)?;
     super::render::print_warnings(&sa);
     let frames = args
         .frames

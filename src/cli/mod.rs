@@ -35,6 +35,34 @@ pub enum Command {
     },
 }
 
+/// Options about how a scene plays, shared by `render` and `bench`.
+#[derive(clap::Args, Debug, Default, Clone)]
+pub struct SceneOptions {
+    /// Play only this clip (by name or index; default: all clips play together).
+    #[arg(long)]
+    pub clip: Option<String>,
+}
+
+impl SceneOptions {
+    /// Applies the options to a loaded scene.
+    pub fn apply(&self, sa: &mut kinetrace::SceneApp, path: &std::path::Path) -> Result<(), Error> {
+        if let Some(clip) = &self.clip {
+            let world = sa.app.world_mut();
+            let mut lib = world
+                .get_resource_mut::<kinetrace::animation::AnimationLibrary>()
+                .ok_or_else(|| {
+                    Error::Usage(format!(
+                        "{}: --clip {clip}: the scene has no animations",
+                        path.display()
+                    ))
+                })?;
+            lib.select(clip)
+                .map_err(|e| Error::Usage(format!("{}: {e}", path.display())))?;
+        }
+        Ok(())
+    }
+}
+
 /// The bundled demo scene, relative to the repository root.
 pub const DEMO_SCENE: &str = "assets/toys.glb";
 

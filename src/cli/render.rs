@@ -25,6 +25,9 @@ pub struct RenderArgs {
     /// without `{frame}` get `_NNNN` before the extension.
     #[arg(long)]
     pub out: PathBuf,
+    /// How the scene plays.
+    #[command(flatten)]
+    pub options: super::SceneOptions,
 }
 
 /// Runs `render`.
@@ -34,7 +37,7 @@ pub fn run(args: &RenderArgs) -> Result<(), Error> {
         (None, Some(r)) => r.clone(),
         (None, None) => 0..1,
     };
-    render(&args.scene, frames, args.size, &args.out).map(|_| ())
+    render(&args.scene, frames, args.size, &args.out, &args.options).map(|_| ())
 }
 
 /// Renders the bundled demo scene's first 60 frames at 512x512 to `out/`.
@@ -45,7 +48,14 @@ pub fn demo() -> Result<(), Error> {
         scene.display()
     );
     std::fs::create_dir_all("out").map_err(|e| Error::Usage(format!("creating out/: {e}")))?;
-    let written = render(scene, 0..60, (512, 512), Path::new("out/demo_{frame}.png"))?;
+    let options = super::SceneOptions::default();
+    let written = render(
+        scene,
+        0..60,
+        (512, 512),
+        Path::new("out/demo_{frame}.png"),
+        &options,
+    )?;
     eprintln!(
         "wrote {} frames, {} .. {}",
         written.len(),
@@ -78,6 +88,7 @@ fn render(
     frames: std::ops::Range<u64>,
     (width, height): (u32, u32),
     out: &Path,
+    options: &super::SceneOptions,
 ) -> Result<Vec<PathBuf>, Error> {
     if let Some(dir) = out
         .parent()
@@ -95,6 +106,7 @@ fn render(
         ..RenderSettings::default()
     };
     let mut sa = kinetrace::scene_app(scene, settings, true)?;
+    options.apply(&mut sa, scene)?;
     print_warnings(&sa);
     let pattern = pattern_for(out, frames.end - frames.start > 1);
     sa.app.insert_resource(PngOutput::new(pattern));
