@@ -86,7 +86,9 @@ impl PosedVertices {
 
     /// All triangles of `mesh` at these positions.
     pub fn triangles(&self, mesh: &TriangleMesh) -> Vec<Triangle> {
-        (0..mesh.indices.len()).map(|i| self.triangle(mesh, i)).collect()
+        (0..mesh.indices.len())
+            .map(|i| self.triangle(mesh, i))
+            .collect()
     }
 }
 

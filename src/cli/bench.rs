@@ -32,7 +32,7 @@ pub struct BenchArgs {
     pub json: bool,
     /// How the scene plays.
     #[command(flatten)]
-    pub options: super::SceneOptions,
+    pub options: super::SceneArgs,
 }
 
 /// One frame's row.
@@ -54,6 +54,16 @@ struct Row {
     tri_tests_per_ray: f64,
     blas_builds: u64,
     tlas_builds: u64,
+    objects: Vec<ObjectRow>,
+}
+
+/// What the update did to one deforming object in a frame.
+#[derive(Serialize, Debug, Clone)]
+struct ObjectRow {
+    name: String,
+    action: &'static str,
+    degradation: f32,
+    ms: f64,
 }
 
 /// The summary line: medians over the timed frames.
@@ -109,7 +119,32 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
         tri_tests_per_ray: (s.primary.ray_tri_tests + s.shadow.ray_tri_tests) as f64 / rays,
         blas_builds: s.blas_builds,
         tlas_builds: s.tlas_builds,
+        objects: s
+            .objects
+            .iter()
+            .map(|o| ObjectRow {
+                name: o.name.clone(),
+                action: match o.action {
+                    UpdateAction::Build => "build",
+                    UpdateAction::Refit => "refit",
+                    UpdateAction::Rebuild => "rebuild",
+                },
+                degradation: o.degradation,
+                ms: o.ms,
+            })
+            .collect(),
     }
+}
+
+/// Runs frames `0..frames` once and returns each frame's stats.
+pub fn pass(sa: &mut kinetrace::SceneApp, frames: u64) -> Vec<FrameStats> {
+    (0..frames)
+        .map(|f| {
+            sa.app.world_mut().resource_mut::<FrameClock>().frame = f;
+            sa.app.update();
+            sa.app.world().resource::<FrameStats>().clone()
+        })
+        .collect()
 }
 
 /// Runs the protocol.
@@ -131,7 +166,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         shadows: true,
     };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
-    args.options.apply(&mut sa, &args.scene)?;
+    args.options.options()?.apply(&mut sa, &args.scene)?;
     super::render::print_warnings(&sa);
     let frames = args
         .frames
@@ -141,22 +176,14 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
     }
     let pixels = u64::from(args.size) * u64::from(args.size);
     let fps = sa.app.world().resource::<FrameClock>().fps;
-    let mut initial_build_ms = None;
-    let mut run_pass = |sa: &mut kinetrace::SceneApp| -> Vec<Row> {
-        (0..frames)
-            .map(|f| {
-                sa.app.world_mut().resource_mut::<FrameClock>().frame = f;
-                sa.app.update();
-                let s = sa.app.world().resource::<FrameStats>();
-                initial_build_ms.get_or_insert(s.accel_ms);
-                row(&name, s, fps, pixels)
-            })
-            .collect()
+    let first = pass(&mut sa, frames);
+    let initial_build_ms = first.first().map(|s| s.accel_ms);
+    let timed = if args.no_warmup {
+        first
+    } else {
+        pass(&mut sa, frames)
     };
-    if !args.no_warmup {
-        run_pass(&mut sa);
-    }
-    let rows = run_pass(&mut sa);
+    let rows: Vec<Row> = timed.iter().map(|s| row(&name, s, fps, pixels)).collect();
     let summary = Summary {
         summary: true,
         scene: name.clone(),
@@ -192,6 +219,19 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
     Ok(())
 }
 
+/// `name action degradation%` per object, at most four, then a count of the rest.
+fn objects_text(objects: &[ObjectRow]) -> String {
+    let mut parts: Vec<String> = objects
+        .iter()
+        .take(4)
+        .map(|o| format!("{} {} {:.1}%", o.name, o.action, 100.0 * o.degradation))
+        .collect();
+    if objects.len() > 4 {
+        parts.push(format!("+{} more", objects.len() - 4));
+    }
+    parts.join(", ")
+}
+
 fn print_table(rows: &[Row], s: &Summary) {
     println!(
         "{:>5} {:>8} {:>16} {:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}",
@@ -205,7 +245,7 @@ fn print_table(rows: &[Row], s: &Summary) {
         "Mray/s",
         "Mray/s",
         "box/ray",
-        "tri/ray"
+        "tri/ray  objects (action degradation)"
     );
     println!(
         "{:>5} {:>8} {:>16} {:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}",
@@ -213,7 +253,7 @@ fn print_table(rows: &[Row], s: &Summary) {
     );
     for r in rows {
         println!(
-            "{:>5} {:>8} {:>16.3} {:>8} {:>9.2} {:>9.2} {:>9.2} {:>8.2} {:>8.2} {:>7.1} {:>7.1}",
+            "{:>5} {:>8} {:>16.3} {:>8} {:>9.2} {:>9.2} {:>9.2} {:>8.2} {:>8.2} {:>7.1} {:>7.1}  {}",
             r.frame,
             r.hits,
             r.sum_t,
@@ -224,7 +264,8 @@ fn print_table(rows: &[Row], s: &Summary) {
             r.mrays_primary,
             r.mrays_shadow,
             r.box_tests_per_ray,
-            r.tri_tests_per_ray
+            r.tri_tests_per_ray,
+            objects_text(&r.objects)
         );
     }
     println!(

@@ -2,7 +2,9 @@
 
 mod bench;
 mod info;
+mod plot;
 mod render;
+mod tradeoff;
 
 use std::path::PathBuf;
 
@@ -28,6 +30,9 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Run the benchmark protocol (bench/PROTOCOL.md) on a scene.
     Bench(bench::BenchArgs),
+    /// Measure the update strategies against each other: refit only, rebuild every frame,
+    /// auto at several rebuild thresholds (sequence time, primary Mrays/s, a plot).
+    Tradeoff(tradeoff::TradeoffArgs),
     /// Print what a scene holds.
     Info {
         /// The glTF 2.0 file (.glb or .gltf).
@@ -35,17 +40,102 @@ pub enum Command {
     },
 }
 
+/// How deforming objects' acceleration structures are brought up to date.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UpdateChoice {
+    /// Refit, and rebuild when the quality ratio degrades past this fraction.
+    Auto(f32),
+    /// Always refit, never rebuild.
+    Refit,
+    /// Rebuild every frame the geometry changed.
+    Rebuild,
+}
+
+impl Default for UpdateChoice {
+    fn default() -> Self {
+        Self::Auto(kinetrace::bvh::UpdateSettings::auto().rebuild_threshold)
+    }
+}
+
+impl UpdateChoice {
+    /// A short name for tables.
+    pub fn label(&self) -> String {
+        match self {
+            Self::Auto(t) => format!("auto {:.0}%", 100.0 * t),
+            Self::Refit => "refit only".into(),
+            Self::Rebuild => "rebuild every frame".into(),
+        }
+    }
+
+    fn parse(mode: &str, threshold: Option<f32>) -> Result<Self, String> {
+        let t = threshold.unwrap_or(kinetrace::bvh::UpdateSettings::auto().rebuild_threshold);
+        if !(t > 0.0 && t.is_finite()) {
+            return Err(format!(
+                "--threshold {t}: must be a positive fraction (0.1 = 10 %)"
+            ));
+        }
+        match mode {
+            "auto" => Ok(Self::Auto(t)),
+            "refit" => Ok(Self::Refit),
+            "rebuild" => Ok(Self::Rebuild),
+            _ => Err(format!(
+                "--update {mode:?}: expected auto, refit or rebuild"
+            )),
+        }
+    }
+
+    /// Sets the BVH plugin's settings to this choice.
+    fn apply(&self, world: &mut bevy_ecs::world::World) {
+        use kinetrace::bvh::{UpdateMode, UpdateSettings};
+        let mut settings = world.resource_mut::<UpdateSettings>();
+        match *self {
+            Self::Auto(t) => {
+                settings.mode = UpdateMode::Auto;
+                settings.rebuild_threshold = t;
+            }
+            Self::Refit => settings.mode = UpdateMode::Refit,
+            Self::Rebuild => settings.mode = UpdateMode::Rebuild,
+        }
+    }
+}
+
 /// Options about how a scene plays, shared by `render` and `bench`.
 #[derive(clap::Args, Debug, Default, Clone)]
-pub struct SceneOptions {
+pub struct SceneArgs {
     /// Play only this clip (by name or index; default: all clips play together).
     #[arg(long)]
     pub clip: Option<String>,
+    /// How deforming objects are updated: auto (refit, rebuild past --threshold), refit, rebuild.
+    #[arg(long, default_value = "auto")]
+    pub update: String,
+    /// Degradation past which auto rebuilds, as a fraction (default: the BVH plugin's).
+    #[arg(long)]
+    pub threshold: Option<f32>,
+}
+
+impl SceneArgs {
+    /// The checked options.
+    pub fn options(&self) -> Result<SceneOptions, Error> {
+        Ok(SceneOptions {
+            clip: self.clip.clone(),
+            update: UpdateChoice::parse(&self.update, self.threshold).map_err(Error::Usage)?,
+        })
+    }
+}
+
+/// How a scene plays.
+#[derive(Debug, Default, Clone)]
+pub struct SceneOptions {
+    /// The clip to play, or all.
+    pub clip: Option<String>,
+    /// The update strategy for deforming objects.
+    pub update: UpdateChoice,
 }
 
 impl SceneOptions {
     /// Applies the options to a loaded scene.
     pub fn apply(&self, sa: &mut kinetrace::SceneApp, path: &std::path::Path) -> Result<(), Error> {
+        self.update.apply(sa.app.world_mut());
         if let Some(clip) = &self.clip {
             let world = sa.app.world_mut();
             let mut lib = world
@@ -77,6 +167,7 @@ pub fn run(cli: Cli) -> Result<(), Error> {
     match cli.command {
         Some(Command::Render(args)) => render::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Tradeoff(args)) => tradeoff::run(&args),
         Some(Command::Info { scene }) => info::run(&scene),
         None => render::demo(),
     }

@@ -27,7 +27,7 @@ pub struct RenderArgs {
     pub out: PathBuf,
     /// How the scene plays.
     #[command(flatten)]
-    pub options: super::SceneOptions,
+    pub options: super::SceneArgs,
 }
 
 /// Runs `render`.
@@ -37,7 +37,14 @@ pub fn run(args: &RenderArgs) -> Result<(), Error> {
         (None, Some(r)) => r.clone(),
         (None, None) => 0..1,
     };
-    render(&args.scene, frames, args.size, &args.out, &args.options).map(|_| ())
+    render(
+        &args.scene,
+        frames,
+        args.size,
+        &args.out,
+        &args.options.options()?,
+    )
+    .map(|_| ())
 }
 
 /// Renders the bundled demo scene's first 60 frames at 512x512 to `out/`.

@@ -13,8 +13,11 @@
 //! machine. `TLAS=1` traces through a top level holding the soup as one identity instance,
 //! to measure what the two-level step costs (bunny: 45 → 56 ms primary on 2 cores).
 
+mod common;
+
 use std::time::Instant;
 
+use common::{camera_and_light, read_tris};
 use glam::{Mat4, Vec3};
 use kinetrace_bvh::{Bvh, BvhSettings, TriangleTest};
 use kinetrace_engine::{Aabb, Intersector, Ray, TraversalStats, Triangle};
@@ -22,52 +25,6 @@ use rayon::prelude::*;
 
 const SIZE: u32 = 1024;
 const TILE: u32 = 32;
-
-fn read_tris(path: &str) -> Vec<Triangle> {
-    let bytes = std::fs::read(path).expect("reading the triangle dump");
-    let n = u32::from_le_bytes(bytes[0..4].try_into().unwrap()) as usize;
-    let f: Vec<f32> = bytes[4..4 + n * 36]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    f.chunks_exact(9)
-        .map(|c| {
-            [
-                Vec3::new(c[0], c[1], c[2]),
-                Vec3::new(c[3], c[4], c[5]),
-                Vec3::new(c[6], c[7], c[8]),
-            ]
-        })
-        .collect()
-}
-
-/// Camera world matrix, yfov, and light world position.
-fn camera_and_light(path: &str) -> (Mat4, f32, Vec3) {
-    let (doc, _, _) = gltf::import(path).expect("reading the glb");
-    let mut cam = None;
-    let mut light = None;
-    let mut stack: Vec<(gltf::Node, Mat4)> = doc
-        .default_scene()
-        .or_else(|| doc.scenes().next())
-        .unwrap()
-        .nodes()
-        .map(|n| (n, Mat4::IDENTITY))
-        .collect();
-    while let Some((node, parent)) = stack.pop() {
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        if let Some(c) = node.camera()
-            && let gltf::camera::Projection::Perspective(p) = c.projection()
-        {
-            cam = Some((world, p.yfov()));
-        }
-        if node.light().is_some() {
-            light = Some(world.w_axis.truncate());
-        }
-        stack.extend(node.children().map(|c| (c, world)));
-    }
-    let (m, yfov) = cam.expect("a camera");
-    (m, yfov, light.expect("a light"))
-}
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());

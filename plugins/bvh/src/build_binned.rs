@@ -14,6 +14,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 use crate::node::{BvhNode, NodePair, PAD_NODE};
+use crate::quality::sah_ratio;
 use crate::settings::BvhSettings;
 use kinetrace_engine::Aabb;
 
@@ -242,13 +243,13 @@ fn build_node(
         return 0;
     };
     let (left, right) = apply_split(task, split);
-    let denom = left.bounds.half_area() + right.bounds.half_area();
-    let parent_area = task_area(aabb);
-    *ratio = if denom > 0.0 {
-        parent_area / denom
-    } else {
-        1.0
-    };
+    // The monitor recomputes this from the node boxes after a refit (`quality::measure`),
+    // with the same half areas, so an unchanged tree measures exactly as it was built.
+    *ratio = sah_ratio(
+        aabb.half_area(),
+        left.bounds.to_aabb().half_area(),
+        right.bounds.to_aabb().half_area(),
+    );
     *node = BvhNode::inner(aabb, region.first);
 
     let nl = left.prims.len();
@@ -277,10 +278,6 @@ fn build_node(
         (build_left(), build_right())
     };
     1 + a + b
-}
-
-fn task_area(b: Aabb) -> f32 {
-    b.half_area()
 }
 
 /// How a node is split.

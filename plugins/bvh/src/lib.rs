@@ -5,11 +5,20 @@
 //! 2003 ("Distributed interactive ray tracing of dynamic scenes"): one object-space [`Bvh`] per
 //! mesh, a [`Tlas`] over the instances rebuilt when they move.
 //!
+//! Deforming geometry is followed as Lauterbach et al. 2006 ("RT-DEFORM: Interactive ray
+//! tracing of dynamic scenes using BVHs") and Wald, Boulos and Shirley 2007 ("Ray tracing
+//! deformable scenes using dynamic bounding volume hierarchies") do: the tree is refitted
+//! bottom-up to the new positions ([`Bvh::refit`]), its quality is watched through the
+//! build-time surface-area ratios ([`Bvh::degradation`]), and it is rebuilt when they have
+//! drifted past a threshold ([`Bvh::update_indexed`], [`UpdateSettings`]).
+//!
 //! One file per operation: `node.rs` (the binary node), `build_binned.rs` (the build),
 //! `wide.rs` (the 4-wide traversal copy) and `tri4.rs` (its four-triangle leaf test),
-//! `traverse.rs` / `traverse_wide.rs` (the walks), `tlas.rs`, `validate.rs`, `plugin.rs`.
-//! The core knows nothing of the ECS (it takes slices and returns data); [`BvhPlugin`] in
-//! `plugin.rs` keeps it up to date with the `World`.
+//! `traverse.rs` / `traverse_wide.rs` (the walks), `refit.rs`, `quality.rs` (the refit's
+//! quality monitor), `update.rs` (the per-object refit-or-rebuild choice), `tlas.rs`,
+//! `validate.rs`, `plugin.rs` and `deform.rs` (the systems). The core knows nothing of the
+//! ECS (it takes slices and returns data); [`BvhPlugin`] keeps it up to date with the
+//! `World`.
 //!
 //! ```
 //! use glam::Vec3;
@@ -23,31 +32,40 @@
 //! ```
 
 mod build_binned;
+mod deform;
 mod node;
 mod plugin;
+mod quality;
+mod refit;
 mod settings;
 mod tlas;
 mod traverse;
 mod traverse_wide;
 mod tri4;
+mod update;
 mod validate;
 mod wide;
 
 #[cfg(test)]
 mod tests;
 
+use glam::Vec3;
 use kinetrace_engine::{Aabb, Triangle, TriangleMesh};
 use rayon::prelude::*;
 
 pub use build_binned::{MAX_BINS, MAX_DEPTH};
+pub use deform::DeformingBlas;
 pub use node::{BvhNode, NodePair};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
 pub use settings::{BvhSettings, TriangleTest};
 pub use tlas::{Instance, Tlas};
 pub use tri4::Tri4;
+pub use update::{UpdateMode, UpdateOutcome, UpdateSettings};
 pub use wide::{Bvh4, Bvh4Node};
 
 use build_binned::Bounds;
+use quality::SahCosts;
+use refit::RefitPlan;
 
 /// Inputs at least this large compute their primitive boxes and reorder their triangles in
 /// parallel.
@@ -62,6 +80,10 @@ const PARALLEL_PREP: usize = 16 * 1024;
 /// Rays are traced through a 4-wide copy ([`Bvh4`], SIMD box tests over four children, four
 /// triangles per leaf block) derived from it; [`Bvh::intersect_binary`] walks the binary
 /// tree itself, as the scalar reference.
+///
+/// A deforming object's tree follows its vertices with [`Bvh::refit`] (both formats keep
+/// their topology and get new boxes), whose [`Bvh::degradation`] says when to build it again
+/// ([`Bvh::update_indexed`] makes that choice).
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
     pairs: Vec<NodePair>,
@@ -71,7 +93,13 @@ pub struct Bvh {
     wide: Bvh4,
     bounds: Aabb,
     sah_cost: f32,
+    costs: SahCosts,
     triangle_test: TriangleTest,
+    /// The refit's precomputed schedule, made on the first refit (a BVH that is never
+    /// refitted pays nothing for it).
+    plan: Option<Box<RefitPlan>>,
+    degradation: f32,
+    refits: u32,
 }
 
 impl Bvh {
@@ -82,14 +110,34 @@ impl Bvh {
     /// Parallel (rayon) above [`BvhSettings::parallel_threshold`] primitives; no presort and
     /// no allocation per node.
     pub fn build(triangles: &[Triangle], settings: &BvhSettings) -> Self {
-        let large = triangles.len() >= PARALLEL_PREP;
+        Self::build_by(triangles.len(), |i| triangles[i], settings)
+    }
+
+    /// Builds a BVH over the triangles `indices` make of `positions` (`Hit::prim` indexes
+    /// `indices`), without gathering them into a soup first: the build for posed vertices.
+    ///
+    /// # Panics
+    ///
+    /// When an index is out of range of `positions`.
+    pub fn build_indexed(positions: &[Vec3], indices: &[[u32; 3]], settings: &BvhSettings) -> Self {
+        Self::build_by(
+            indices.len(),
+            |i| indices[i].map(|k| positions[k as usize]),
+            settings,
+        )
+    }
+
+    /// Builds over the `n` triangles `tri(0..n)`.
+    fn build_by(n: usize, tri: impl Fn(usize) -> Triangle + Sync, settings: &BvhSettings) -> Self {
+        let large = n >= PARALLEL_PREP;
+        let bounds_of = |i: usize| Bounds::of_points(&tri(i));
         let prims: Vec<Bounds> = if large {
-            triangles.par_iter().map(|t| Bounds::of_points(t)).collect()
+            (0..n).into_par_iter().map(bounds_of).collect()
         } else {
-            triangles.iter().map(|t| Bounds::of_points(t)).collect()
+            (0..n).map(bounds_of).collect()
         };
         let tree = build_binned::build(prims, settings, build_binned::LeafCost::Blocks);
-        let reorder = |&i: &u32| triangles[i as usize];
+        let reorder = |&i: &u32| tri(i as usize);
         let leaf_triangles: Vec<Triangle> = if large {
             tree.order.par_iter().map(reorder).collect()
         } else {
@@ -112,12 +160,16 @@ impl Bvh {
             wide,
             bounds: Aabb::EMPTY,
             sah_cost: 0.0,
+            costs: SahCosts::of(settings),
             triangle_test: settings.triangle_test,
+            plan: None,
+            degradation: 0.0,
+            refits: 0,
         };
         if let Some(root) = bvh.nodes().first() {
             bvh.bounds = root.aabb();
         }
-        bvh.sah_cost = bvh.compute_sah_cost(settings);
+        bvh.sah_cost = quality::sah_cost(bvh.nodes(), bvh.costs);
         bvh
     }
 
@@ -173,7 +225,7 @@ impl Bvh {
         self.triangle_test
     }
 
-    /// SAH cost of the tree with the build's costs: `sum(inner) C_t A(n) / A(root) +
+    /// SAH cost of the tree (as built, or as last refitted) with the build's costs: `sum(inner) C_t A(n) / A(root) +
     /// sum(leaves) C_i ceil(N / 4) A(n) / A(root)` (leaves are tested in blocks of four).
     pub fn sah_cost(&self) -> f32 {
         self.sah_cost
@@ -206,26 +258,6 @@ impl Bvh {
             + self.prim_ids.len() * size_of::<u32>()
             + self.wide.nodes.len() * size_of::<Bvh4Node>()
             + self.wide.blocks.len() * size_of::<Tri4>()
-    }
-
-    fn compute_sah_cost(&self, settings: &BvhSettings) -> f32 {
-        let nodes = self.nodes();
-        let Some(root) = nodes.first() else {
-            return 0.0;
-        };
-        let root_area = root.aabb().half_area().max(f32::MIN_POSITIVE);
-        let mut cost = 0.0f64;
-        for (i, n) in nodes.iter().enumerate() {
-            if i == 1 {
-                continue;
-            }
-            let a = f64::from(n.aabb().half_area());
-            cost += if n.is_leaf() {
-                a * f64::from(settings.intersection_cost) * f64::from(n.prim_count.div_ceil(4))
-            } else {
-                a * f64::from(settings.traversal_cost)
-            };
-        }
-        (cost / f64::from(root_area)) as f32
+            + self.plan.as_ref().map_or(0, |p| p.bytes())
     }
 }

@@ -1,7 +1,16 @@
 //! The ECS side of the BVH, kept thin: one object-space [`Bvh`] per mesh (shared by every
-//! entity whose [`Mesh`] holds the same `Arc`, as `bevy_solari` shares its BLASes), a top
-//! level rebuilt only when an instance moved, appeared or went away, and the result published
-//! as [`SceneAccel`]. A frame in which nothing changed does no BVH work.
+//! entity whose [`Mesh`] holds the same `Arc`, as `bevy_solari` shares its BLASes), one of
+//! its own for every deforming entity (`deform.rs`: refitted, or rebuilt when its quality
+//! degraded), a top level rebuilt only when an instance moved, appeared, went away or had
+//! its BVH refitted, and the result published as [`SceneAccel`]. A frame in which nothing
+//! changed does no BVH work.
+//!
+//! | what changed | work |
+//! | --- | --- |
+//! | nothing | none |
+//! | `GlobalTransform` only (rigid motion) | the top level |
+//! | `PosedVertices` (deformation) | refit, or rebuild past the threshold ([`UpdateSettings`]); the top level |
+//! | `Mesh` (a new `Arc`: new topology) | build; the top level |
 
 use std::collections::HashMap;
 use std::sync::{Arc, Weak};
@@ -10,12 +19,14 @@ use std::time::Instant;
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{FrameStats, Mesh, SceneAccel, Stage, TriangleMesh};
+use kinetrace_engine::{FrameStats, Mesh, PosedVertices, SceneAccel, Stage, TriangleMesh};
 use rayon::prelude::*;
 
-use crate::{Bvh, BvhSettings, Instance, Tlas};
+use crate::deform::{DeformingBlas, update_deforming_blas};
+use crate::{Bvh, BvhSettings, Instance, Tlas, UpdateSettings};
 
-/// An entity's object-space BVH, shared with every other instance of the same mesh.
+/// An entity's object-space BVH, shared with every other instance of the same mesh, or (on
+/// a deforming entity, one with [`PosedVertices`]) its own.
 #[derive(Component, Clone, Debug)]
 pub struct Blas(pub Arc<Bvh>);
 
@@ -72,8 +83,10 @@ pub struct TopLevel(pub Arc<Tlas>);
 /// The BVH plugin's steps inside `Stage::Update`, in order.
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub enum BvhSystems {
-    /// Give meshes their object-space BVHs.
+    /// Give meshes their shared object-space BVHs.
     BuildBlas,
+    /// Build, refit or rebuild the BVHs of deforming entities.
+    UpdateDeforming,
     /// Rebuild the top level when instances changed.
     BuildTlas,
     /// Hand the top level to the trace stage.
@@ -81,12 +94,14 @@ pub enum BvhSystems {
 }
 
 /// Keeps a [`Blas`] on every entity with a [`Mesh`] and a `GlobalTransform`, a [`Tlas`]
-/// over them in [`TopLevel`], and publishes it as [`SceneAccel`]. Settings: [`BvhSettings`].
+/// over them in [`TopLevel`], and publishes it as [`SceneAccel`]. Settings: [`BvhSettings`]
+/// (how trees are built) and [`UpdateSettings`] (how deforming ones are kept up to date).
 pub struct BvhPlugin;
 
 impl Plugin for BvhPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<BvhSettings>()
+            .init_resource::<UpdateSettings>()
             .init_resource::<BlasCache>()
             .init_resource::<TopLevel>()
             .init_resource::<FrameStats>()
@@ -95,6 +110,7 @@ impl Plugin for BvhPlugin {
                 PostUpdate,
                 (
                     BvhSystems::BuildBlas,
+                    BvhSystems::UpdateDeforming,
                     BvhSystems::BuildTlas,
                     BvhSystems::Publish,
                 )
@@ -105,6 +121,7 @@ impl Plugin for BvhPlugin {
                 PostUpdate,
                 (
                     build_blas.in_set(BvhSystems::BuildBlas),
+                    update_deforming_blas.in_set(BvhSystems::UpdateDeforming),
                     build_tlas.in_set(BvhSystems::BuildTlas),
                     publish_accel.in_set(BvhSystems::Publish),
                 )
@@ -113,28 +130,42 @@ impl Plugin for BvhPlugin {
     }
 }
 
-type NeedsBlas = (With<GlobalTransform>, Or<(Changed<Mesh>, Without<Blas>)>);
+/// Non-deforming entities that need their shared BVH: new, with a changed mesh, or no
+/// longer deforming (still holding a BVH of their own).
+type NeedsBlas = (
+    With<GlobalTransform>,
+    Without<PosedVertices>,
+    Or<(Changed<Mesh>, Without<Blas>, With<DeformingBlas>)>,
+);
 
-/// Gives each new or changed mesh entity its shared BVH, building each distinct new mesh
-/// once (in parallel when there are several), and drops the BVH of entities that lost
-/// their mesh.
+/// What `build_blas` reads of an entity needing a shared BVH.
+type SharedRow = (
+    Entity,
+    &'static Mesh,
+    Option<&'static Blas>,
+    Has<DeformingBlas>,
+);
+
+/// Gives each new or changed non-deforming mesh entity its shared BVH, building each
+/// distinct new mesh once (in parallel when there are several), and drops the BVH of
+/// entities that lost their mesh.
 fn build_blas(
     mut commands: Commands,
     settings: Res<BvhSettings>,
     mut cache: ResMut<BlasCache>,
     mut stats: ResMut<FrameStats>,
-    needs: Query<(Entity, &Mesh, Option<&Blas>), NeedsBlas>,
+    needs: Query<SharedRow, NeedsBlas>,
     orphans: Query<Entity, (With<Blas>, Without<Mesh>)>,
 ) {
     for e in &orphans {
-        commands.entity(e).remove::<Blas>();
+        commands.entity(e).remove::<(Blas, DeformingBlas)>();
     }
     if needs.is_empty() {
         return;
     }
     let start = Instant::now();
     let mut missing: HashMap<usize, &Mesh> = HashMap::new();
-    for (_, mesh, _) in &needs {
+    for (_, mesh, _, _) in &needs {
         if cache.get(mesh).is_none() {
             missing.entry(mesh.key()).or_insert(mesh);
         }
@@ -152,7 +183,10 @@ fn build_blas(
     for (mesh, bvh) in &built {
         cache.insert(mesh, bvh);
     }
-    for (entity, mesh, current) in &needs {
+    for (entity, mesh, current, deformed) in &needs {
+        if deformed {
+            commands.entity(entity).remove::<DeformingBlas>();
+        }
         let Some(bvh) = cache.get(mesh) else {
             continue;
         };
@@ -165,8 +199,9 @@ fn build_blas(
 
 type MovedOrNew = (With<Mesh>, Or<(Changed<GlobalTransform>, Changed<Blas>)>);
 
-/// Rebuilds the top level when an instance moved, got a new BVH, or lost its mesh (or was
-/// despawned); otherwise leaves [`TopLevel`] untouched.
+/// Rebuilds the top level when an instance moved, got a new or refitted BVH, or lost its
+/// mesh (or was despawned), or when another system replaced [`TopLevel`] (the deforming
+/// update lets go of it to refit in place); otherwise leaves it untouched.
 fn build_tlas(
     mut top: ResMut<TopLevel>,
     mut stats: ResMut<FrameStats>,
@@ -178,7 +213,7 @@ fn build_tlas(
 ) {
     // Read removals first, so that they are consumed whatever else happens.
     let removed = removed_mesh.read().count() + removed_blas.read().count();
-    if *built_once && removed == 0 && changed.is_empty() {
+    if *built_once && removed == 0 && changed.is_empty() && !top.is_changed() {
         stats.instances = top.bypass_change_detection().0.instances().len() as u64;
         return;
     }

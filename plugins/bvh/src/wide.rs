@@ -10,6 +10,7 @@
 
 use glam::Vec4;
 use kinetrace_engine::Triangle;
+use rayon::prelude::*;
 
 use crate::node::BvhNode;
 use crate::tri4::Tri4;
@@ -87,12 +88,33 @@ impl Bvh4 {
     /// Collapses the binary tree `nodes` over the leaf-order `tris` (input indices
     /// `prim_ids`). An empty tree gives an empty `Bvh4`.
     pub fn from_binary(nodes: &[BvhNode], tris: &[Triangle], prim_ids: &[u32]) -> Self {
+        Self::convert(nodes, tris, prim_ids, None)
+    }
+
+    /// [`Bvh4::from_binary`], also returning for each 4-wide node the binary node behind
+    /// each child slot ([`EMPTY_CHILD`] for an empty slot): what [`Bvh4::refit_boxes`] reads.
+    pub(crate) fn from_binary_with_sources(
+        nodes: &[BvhNode],
+        tris: &[Triangle],
+        prim_ids: &[u32],
+    ) -> (Self, Vec<[u32; 4]>) {
+        let mut src = Vec::with_capacity(nodes.len() / 3 + 1);
+        let wide = Self::convert(nodes, tris, prim_ids, Some(&mut src));
+        (wide, src)
+    }
+
+    fn convert(
+        nodes: &[BvhNode],
+        tris: &[Triangle],
+        prim_ids: &[u32],
+        src: Option<&mut Vec<[u32; 4]>>,
+    ) -> Self {
         assert!(
             tris.len() < BLOCK_MASK as usize,
             "too many triangles for 4-wide leaf references"
         );
         let mut blocks = Vec::with_capacity(nodes.len() / 2 + 1);
-        let nodes = collapse(nodes, |leaf| {
+        let nodes = collapse_recording(nodes, src, |leaf| {
             let r = leaf.prim_range();
             debug_assert!(r.len() <= 4, "binary leaves hold at most four triangles");
             let block = blocks.len() as u32;
@@ -101,14 +123,91 @@ impl Bvh4 {
         });
         Self { nodes, blocks }
     }
+
+    /// Copies the refitted boxes of the binary `nodes` into the child slots they fill
+    /// (`src` from [`Bvh4::from_binary_with_sources`]), in parallel when `parallel`.
+    pub(crate) fn refit_boxes(&mut self, nodes: &[BvhNode], src: &[[u32; 4]], parallel: bool) {
+        let copy = |(node, lanes): (&mut Bvh4Node, &[u32; 4])| {
+            for (slot, &k) in lanes.iter().enumerate() {
+                if k != EMPTY_CHILD {
+                    set_slot_box(node, slot, &nodes[k as usize]);
+                }
+            }
+        };
+        if parallel {
+            self.nodes
+                .par_iter_mut()
+                .zip(src.par_iter())
+                .with_min_len(1024)
+                .for_each(copy);
+        } else {
+            self.nodes.iter_mut().zip(src).for_each(copy);
+        }
+    }
+
+    /// Refills every leaf block from the leaf-order triangles `tris`: block `b` holds the
+    /// triangles from slot `block_first[b]` on (as many as it has lanes in use), in parallel
+    /// when `parallel`. PERF: reading the leaf-order copy the refit has just refilled, rather
+    /// than gathering each lane's triangle by input index again, took the block refill of
+    /// dragon from 0.99 to 0.62 ms on one thread (0.61 to 0.36 ms on two); no change on
+    /// explode's 6 k triangles (26 µs).
+    pub(crate) fn refit_blocks(&mut self, tris: &[Triangle], block_first: &[u32], parallel: bool) {
+        let refill = |(b, &first): (&mut Tri4, &u32)| {
+            let count = b.ids.iter().take_while(|&&id| id != u32::MAX).count();
+            let first = first as usize;
+            *b = Tri4::new(&tris[first..first + count], &b.ids[..count]);
+        };
+        if parallel {
+            self.blocks
+                .par_iter_mut()
+                .zip(block_first.par_iter())
+                .with_min_len(1024)
+                .for_each(refill);
+        } else {
+            self.blocks.iter_mut().zip(block_first).for_each(refill);
+        }
+    }
+
+    /// For each leaf block, the first leaf-order slot of its triangles, from the binary
+    /// `nodes` and the slot sources `src` ([`Bvh4::from_binary_with_sources`]).
+    pub(crate) fn block_firsts(&self, nodes: &[BvhNode], src: &[[u32; 4]]) -> Vec<u32> {
+        let mut first = vec![0u32; self.blocks.len()];
+        for (node, lanes) in self.nodes.iter().zip(src) {
+            for (&r, &k) in node.child.iter().zip(lanes) {
+                if r != EMPTY_CHILD && r & LEAF_BIT != 0 {
+                    first[leaf_ref(r).0] = nodes[k as usize].left_first;
+                }
+            }
+        }
+        first
+    }
+}
+
+/// Writes binary node `b`'s box into child slot `slot` of `node`.
+#[inline]
+fn set_slot_box(node: &mut Bvh4Node, slot: usize, b: &BvhNode) {
+    for axis in 0..3 {
+        node.bounds[2 * axis][slot] = b.min[axis];
+        node.bounds[2 * axis + 1][slot] = b.max[axis];
+    }
 }
 
 /// Collapses a binary tree into 4-wide nodes (root first, children after parents);
 /// `leaf(node)` gives the reference stored for each binary leaf.
 pub(crate) fn collapse(bin: &[BvhNode], leaf: impl FnMut(&BvhNode) -> u32) -> Vec<Bvh4Node> {
+    collapse_recording(bin, None, leaf)
+}
+
+/// [`collapse`], pushing each 4-wide node's binary sources into `src` when given.
+fn collapse_recording(
+    bin: &[BvhNode],
+    src: Option<&mut Vec<[u32; 4]>>,
+    leaf: impl FnMut(&BvhNode) -> u32,
+) -> Vec<Bvh4Node> {
     let mut conv = Converter {
         bin,
         out: Vec::with_capacity(bin.len() / 3 + 1),
+        src,
         leaf,
     };
     if bin.is_empty() {
@@ -116,21 +215,32 @@ pub(crate) fn collapse(bin: &[BvhNode], leaf: impl FnMut(&BvhNode) -> u32) -> Ve
     }
     if bin[0].is_leaf() {
         let mut root = Bvh4Node::EMPTY;
-        conv.place(&mut root, 0, 0);
-        conv.out.push(root);
+        conv.push_node();
+        conv.place(&mut root, 0, 0, 0);
+        conv.out[0] = root;
     } else {
         conv.convert(0);
     }
     conv.out
 }
 
-struct Converter<'a, F> {
+struct Converter<'a, 'b, F> {
     bin: &'a [BvhNode],
     out: Vec<Bvh4Node>,
+    src: Option<&'b mut Vec<[u32; 4]>>,
     leaf: F,
 }
 
-impl<F: FnMut(&BvhNode) -> u32> Converter<'_, F> {
+impl<F: FnMut(&BvhNode) -> u32> Converter<'_, '_, F> {
+    /// Appends an empty node (and its empty sources); returns its index.
+    fn push_node(&mut self) -> usize {
+        self.out.push(Bvh4Node::EMPTY);
+        if let Some(src) = self.src.as_deref_mut() {
+            src.push([EMPTY_CHILD; 4]);
+        }
+        self.out.len() - 1
+    }
+
     /// Converts the binary inner node `b` and its subtree; returns its 4-wide index.
     fn convert(&mut self, b: usize) -> u32 {
         let mut kids = [0usize; 4];
@@ -157,22 +267,22 @@ impl<F: FnMut(&BvhNode) -> u32> Converter<'_, F> {
             kids[n] = l + 1;
             n += 1;
         }
-        let index = self.out.len();
-        self.out.push(Bvh4Node::EMPTY);
+        let index = self.push_node();
         let mut node = Bvh4Node::EMPTY;
         for (slot, &k) in kids[..n].iter().enumerate() {
-            self.place(&mut node, slot, k);
+            self.place(&mut node, index, slot, k);
         }
         self.out[index] = node;
         index as u32
     }
 
-    /// Puts binary node `k` (leaf or inner) into `node`'s child slot `slot`.
-    fn place(&mut self, node: &mut Bvh4Node, slot: usize, k: usize) {
+    /// Puts binary node `k` (leaf or inner) into child slot `slot` of `node`, the 4-wide
+    /// node at `index`.
+    fn place(&mut self, node: &mut Bvh4Node, index: usize, slot: usize, k: usize) {
         let b = self.bin[k];
-        for axis in 0..3 {
-            node.bounds[2 * axis][slot] = b.min[axis];
-            node.bounds[2 * axis + 1][slot] = b.max[axis];
+        set_slot_box(node, slot, &b);
+        if let Some(src) = self.src.as_deref_mut() {
+            src[index][slot] = k as u32;
         }
         node.child[slot] = if b.is_leaf() {
             (self.leaf)(&b)

@@ -3,10 +3,9 @@
 use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, TraversalStats, Triangle};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 use super::util::{
-    all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, close, off_triangle,
+    all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, close, off_triangle, runner,
 };
 use crate::{Bvh, BvhSettings, TriangleTest};
 
@@ -94,17 +93,6 @@ fn check_scene(
         );
     }
     Ok(())
-}
-
-fn runner(cases: u32) -> TestRunner {
-    TestRunner::new_with_rng(
-        Config {
-            cases,
-            failure_persistence: None,
-            ..Config::default()
-        },
-        TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]),
-    )
 }
 
 #[test]

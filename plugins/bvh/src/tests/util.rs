@@ -4,6 +4,7 @@ use glam::Vec3;
 use kinetrace_engine::geometry::intersect_moller_trumbore;
 use kinetrace_engine::{Hit, Ray, Triangle};
 use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 use crate::{BvhSettings, TriangleTest};
 
@@ -226,4 +227,16 @@ pub fn off_triangle(tris: &[Triangle], ray: &Ray, hit: Option<Hit>) -> bool {
         let p = ray.at(h.t);
         !(p.cmpge(b.min - pad).all() && p.cmple(b.max + pad).all())
     })
+}
+
+/// A proptest runner with a fixed seed and no failure persistence.
+pub fn runner(cases: u32) -> TestRunner {
+    TestRunner::new_with_rng(
+        Config {
+            cases,
+            failure_persistence: None,
+            ..Config::default()
+        },
+        TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]),
+    )
 }

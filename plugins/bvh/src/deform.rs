@@ -1,0 +1,225 @@
+//! The deforming objects' side of [`crate::BvhPlugin`]: an entity with [`PosedVertices`]
+//! owns its BVH, built from its posed positions and its mesh's indices (two skinned
+//! instances of one mesh pose differently, so nothing is shared through
+//! [`crate::BlasCache`]). A frame in which its vertices moved refits it in place, and
+//! rebuilds it when the quality monitor says so ([`Bvh::update_indexed`],
+//! [`UpdateSettings`]; Lauterbach et al. 2006, "RT-DEFORM"); several such objects are
+//! updated in parallel. A frame in which they did not move touches nothing.
+
+use std::sync::{Arc, Weak};
+use std::time::Instant;
+
+use bevy_ecs::prelude::*;
+use bevy_transform::components::GlobalTransform;
+use glam::Vec3;
+use kinetrace_engine::{
+    FrameStats, Mesh, ObjectUpdate, PosedVertices, SceneAccel, TriangleMesh, UpdateAction,
+};
+use rayon::prelude::*;
+
+use crate::{Blas, Bvh, BvhSettings, Tlas, TopLevel, UpdateSettings};
+
+/// Marks an entity whose [`Blas`] is its own, built over its [`PosedVertices`], and counts
+/// what was done to it.
+#[derive(Component, Debug, Clone)]
+pub struct DeformingBlas {
+    /// The mesh whose topology the BVH was built for: a different `Arc` means a build.
+    mesh: Weak<TriangleMesh>,
+    /// Builds: the first, after a mesh change, and rebuilds.
+    pub builds: u64,
+    /// Refits kept (a refit followed by a rebuild counts as a build only).
+    pub refits: u64,
+    /// The degradation of the last update (see [`Bvh::degradation`]).
+    pub degradation: f32,
+}
+
+impl DeformingBlas {
+    /// True when the BVH was built for `mesh`'s topology.
+    fn built_for(&self, mesh: &Mesh) -> bool {
+        core::ptr::eq(self.mesh.as_ptr(), Arc::as_ptr(&mesh.0))
+    }
+
+    fn count(&mut self, action: UpdateAction, degradation: f32) {
+        match action {
+            UpdateAction::Refit => self.refits += 1,
+            UpdateAction::Build | UpdateAction::Rebuild => self.builds += 1,
+        }
+        self.degradation = degradation;
+    }
+}
+
+/// Entities whose deforming BVH may need work this frame.
+type NeedsUpdate = (
+    With<GlobalTransform>,
+    Or<(
+        Changed<PosedVertices>,
+        Changed<Mesh>,
+        Without<DeformingBlas>,
+    )>,
+);
+
+/// One object's work this frame, done in parallel with the others'.
+struct Job<'w> {
+    entity: Entity,
+    mesh: &'w Mesh,
+    posed: &'w PosedVertices,
+    blas: Option<Mut<'w, Blas>>,
+    state: Option<Mut<'w, DeformingBlas>>,
+    /// Build from scratch (no BVH of its own yet, or a new mesh), rather than update.
+    fresh: bool,
+    /// A BVH for an entity that has no [`Blas`] yet.
+    built: Option<Arc<Bvh>>,
+    action: UpdateAction,
+    degradation: f32,
+    ms: f64,
+}
+
+impl Job<'_> {
+    fn run(&mut self, build: &BvhSettings, update: &UpdateSettings) {
+        let start = Instant::now();
+        let (positions, indices) = (positions(&self.mesh.0, self.posed), &self.mesh.0.indices);
+        match (&mut self.blas, self.fresh) {
+            (Some(blas), false) => {
+                // Unique once the top level let go of it (`release_top_level`); a clone
+                // only if someone else still holds it.
+                let bvh = Arc::make_mut(&mut blas.0);
+                let done = bvh.update_indexed(positions, indices, update, build);
+                (self.action, self.degradation) = (done.action, done.degradation);
+            }
+            (Some(blas), true) => {
+                let bvh = Bvh::build_indexed(positions, indices, build);
+                match Arc::get_mut(&mut blas.0) {
+                    Some(own) => *own = bvh,
+                    None => blas.0 = Arc::new(bvh),
+                }
+            }
+            (None, _) => {
+                self.built = Some(Arc::new(Bvh::build_indexed(positions, indices, build)));
+            }
+        }
+        self.ms = start.elapsed().as_secs_f64() * 1e3;
+    }
+}
+
+/// The posed positions, or the mesh's own when the pose does not fit its topology (a new
+/// mesh whose pose was not written yet).
+fn positions<'a>(mesh: &'a TriangleMesh, posed: &'a PosedVertices) -> &'a [Vec3] {
+    if posed.positions.len() == mesh.positions.len() {
+        &posed.positions
+    } else {
+        &mesh.positions
+    }
+}
+
+/// Builds, refits or rebuilds the BVH of every deforming entity whose posed vertices or
+/// mesh changed (or that has no BVH of its own yet), recording each in
+/// [`FrameStats::objects`].
+pub(crate) fn update_deforming_blas(
+    mut commands: Commands,
+    build: Res<BvhSettings>,
+    update: Res<UpdateSettings>,
+    mut top: ResMut<TopLevel>,
+    mut accel: ResMut<SceneAccel>,
+    mut stats: ResMut<FrameStats>,
+    mut query: Query<DeformingRow, NeedsUpdate>,
+) {
+    if query.is_empty() {
+        return;
+    }
+    let start = Instant::now();
+    let mut jobs: Vec<Job<'_>> = query.iter_mut().map(job).collect();
+    if jobs.iter().any(|j| j.blas.is_some() && !j.fresh) {
+        release_top_level(&mut top, &mut accel);
+    }
+    let (build, update) = (*build, *update);
+    // A lone object needs no task of its own (its refit parallelises inside when large).
+    if jobs.len() == 1 {
+        jobs[0].run(&build, &update);
+    } else {
+        jobs.par_iter_mut().for_each(|j| j.run(&build, &update));
+    }
+    for job in jobs {
+        record(&mut commands, &mut stats, job);
+    }
+    stats.accel_ms += start.elapsed().as_secs_f64() * 1e3;
+}
+
+/// What the system reads and writes of a deforming entity.
+type DeformingRow = (
+    Entity,
+    &'static Mesh,
+    &'static PosedVertices,
+    Option<&'static mut Blas>,
+    Option<&'static mut DeformingBlas>,
+);
+
+/// One fetched [`DeformingRow`].
+type Row<'w> = (
+    Entity,
+    &'w Mesh,
+    &'w PosedVertices,
+    Option<Mut<'w, Blas>>,
+    Option<Mut<'w, DeformingBlas>>,
+);
+
+fn job((entity, mesh, posed, blas, state): Row<'_>) -> Job<'_> {
+    let fresh = blas.is_none() || state.as_ref().is_none_or(|s| !s.built_for(mesh));
+    Job {
+        entity,
+        mesh,
+        posed,
+        blas,
+        state,
+        fresh,
+        built: None,
+        action: UpdateAction::Build,
+        degradation: 0.0,
+        ms: 0.0,
+    }
+}
+
+/// Drops the top level's references to the object BVHs (it is rebuilt later this frame,
+/// as every refitted [`Blas`] is changed), so that the refits find them uniquely owned and
+/// work in place instead of cloning them.
+fn release_top_level(top: &mut TopLevel, accel: &mut SceneAccel) {
+    top.0 = Arc::new(Tlas::empty());
+    accel.0 = None;
+}
+
+/// Counts `job` into the frame's stats and its entity's [`DeformingBlas`], and inserts
+/// what a new deforming entity lacks.
+fn record(commands: &mut Commands, stats: &mut FrameStats, job: Job<'_>) {
+    match job.action {
+        UpdateAction::Refit => stats.blas_refits += 1,
+        UpdateAction::Build | UpdateAction::Rebuild => stats.blas_builds += 1,
+    }
+    stats.objects.push(ObjectUpdate {
+        entity: job.entity,
+        name: job.mesh.0.name.clone(),
+        action: job.action,
+        degradation: job.degradation,
+        ms: job.ms,
+    });
+    let mut entity = commands.entity(job.entity);
+    if let Some(bvh) = job.built {
+        entity.insert(Blas(bvh));
+    }
+    match job.state {
+        Some(mut state) => {
+            if job.fresh {
+                state.mesh = Arc::downgrade(&job.mesh.0);
+            }
+            state.count(job.action, job.degradation);
+        }
+        None => {
+            let mut state = DeformingBlas {
+                mesh: Arc::downgrade(&job.mesh.0),
+                builds: 0,
+                refits: 0,
+                degradation: 0.0,
+            };
+            state.count(job.action, job.degradation);
+            entity.insert(state);
+        }
+    }
+}

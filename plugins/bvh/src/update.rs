@@ -1,0 +1,143 @@
+//! The per-object update of a deforming object's BVH, as Lauterbach et al. 2006
+//! ("RT-DEFORM: Interactive ray tracing of dynamic scenes using BVHs") choose it: refit
+//! bottom-up every frame, measure the refitted tree's degradation ([`Bvh::degradation`]), and
+//! rebuild it from scratch once the degradation passes a threshold. Wald, Boulos and
+//! Shirley 2007 ("Ray tracing deformable scenes using dynamic bounding volume hierarchies")
+//! refit the same way and rebuild on a measured loss of performance instead; the two fixed
+//! modes ([`UpdateMode::Refit`], [`UpdateMode::Rebuild`]) are the ends of that trade-off,
+//! kept for measuring it.
+
+use bevy_ecs::resource::Resource;
+use glam::Vec3;
+use kinetrace_engine::UpdateAction;
+
+use crate::{Bvh, BvhSettings};
+
+/// What to do with a deforming object's BVH when its vertices moved.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum UpdateMode {
+    /// Refit, and rebuild when the degradation passes
+    /// [`UpdateSettings::rebuild_threshold`] (Lauterbach et al. 2006).
+    #[default]
+    Auto,
+    /// Always refit, never rebuild (the tree keeps its build-time topology forever).
+    Refit,
+    /// Rebuild every frame the vertices moved (what incoherent motion wants).
+    Rebuild,
+}
+
+/// How deforming objects are updated: the plugin's resource, read every frame.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct UpdateSettings {
+    /// The strategy.
+    pub mode: UpdateMode,
+    /// Under [`UpdateMode::Auto`], rebuild when [`Bvh::degradation`] after a refit is above
+    /// this: the area-weighted mean relative change of the nodes' build-time surface-area
+    /// ratios.
+    pub rebuild_threshold: f32,
+}
+
+impl UpdateSettings {
+    /// The default: [`UpdateMode::Auto`] with a threshold of 0.1. PERF: over the protocol's
+    /// deforming scenes that never rebuilds the skinned fox and robot (whose degradation
+    /// stays below 0.07) and keeps explode and marbles within about 10 % and 3 % of a fresh
+    /// build's SAH cost with 4 and 22 rebuilds in 60 frames; the 0.3–0.4 of Lauterbach et
+    /// al. would never rebuild explode (see `quality.rs`).
+    pub const fn auto() -> Self {
+        Self {
+            mode: UpdateMode::Auto,
+            rebuild_threshold: 0.1,
+        }
+    }
+
+    /// Refit only.
+    pub const fn refit() -> Self {
+        Self {
+            mode: UpdateMode::Refit,
+            ..Self::auto()
+        }
+    }
+
+    /// Rebuild every changed frame.
+    pub const fn rebuild() -> Self {
+        Self {
+            mode: UpdateMode::Rebuild,
+            ..Self::auto()
+        }
+    }
+
+    /// These settings with `threshold` as the rebuild threshold.
+    pub const fn with_threshold(mut self, threshold: f32) -> Self {
+        self.rebuild_threshold = threshold;
+        self
+    }
+}
+
+impl Default for UpdateSettings {
+    fn default() -> Self {
+        Self::auto()
+    }
+}
+
+/// What [`Bvh::update_indexed`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UpdateOutcome {
+    /// Refit or rebuild.
+    pub action: UpdateAction,
+    /// The degradation the decision was taken on: the refitted tree's (so above the
+    /// threshold for a rebuild under [`UpdateMode::Auto`]), 0 when no refit was made.
+    pub degradation: f32,
+}
+
+impl Bvh {
+    /// Brings the tree to the triangles `indices` make of `positions` (the same topology it
+    /// was built for) as `update` says: refit, refit and rebuild past the threshold, or
+    /// rebuild with `build`.
+    ///
+    /// A rebuild under [`UpdateMode::Auto`] happens in the frame whose refit measured the
+    /// degradation, so no frame is traced through a tree past the threshold (the refit it
+    /// throws away costs a few percent of the build).
+    ///
+    /// ```
+    /// use glam::Vec3;
+    /// use kinetrace_bvh::{Bvh, BvhSettings, UpdateSettings};
+    /// use kinetrace_engine::UpdateAction;
+    ///
+    /// let mut v = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(3.0, 0.0, 0.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(3.0, 1.0, 0.0)];
+    /// let f = [[0, 1, 2], [3, 4, 5]];
+    /// let mut bvh = Bvh::build_indexed(&v, &f, &BvhSettings::default());
+    /// v.iter_mut().for_each(|p| p.z += 0.01);
+    /// let done = bvh.update_indexed(&v, &f, &UpdateSettings::auto(), &BvhSettings::default());
+    /// assert_eq!(done.action, UpdateAction::Refit);
+    /// ```
+    ///
+    /// # Panics
+    ///
+    /// When `indices.len()` differs from [`Bvh::len`], or an index is out of range.
+    pub fn update_indexed(
+        &mut self,
+        positions: &[Vec3],
+        indices: &[[u32; 3]],
+        update: &UpdateSettings,
+        build: &BvhSettings,
+    ) -> UpdateOutcome {
+        if update.mode == UpdateMode::Rebuild {
+            *self = Bvh::build_indexed(positions, indices, build);
+            return UpdateOutcome {
+                action: UpdateAction::Rebuild,
+                degradation: 0.0,
+            };
+        }
+        let degradation = self.refit_indexed(positions, indices);
+        let action = if update.mode == UpdateMode::Auto && degradation > update.rebuild_threshold {
+            *self = Bvh::build_indexed(positions, indices, build);
+            UpdateAction::Rebuild
+        } else {
+            UpdateAction::Refit
+        };
+        UpdateOutcome {
+            action,
+            degradation,
+        }
+    }
+}

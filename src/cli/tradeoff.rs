@@ -1,0 +1,153 @@
+//! `kinetrace tradeoff`: the user's choice between update strategies, measured. For each
+//! configuration (refit only, rebuild every frame, auto with several rebuild thresholds) the
+//! protocol sequence is run (warm-up pass, then timed pass) and the whole sequence's total
+//! time (update + primary + shadow) and primary Mrays/s are reported, as a table and as a
+//! plot of per-frame time.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use kinetrace::Error;
+use kinetrace::prelude::*;
+
+use super::plot::{Series, line_plot};
+use super::{SceneOptions, UpdateChoice};
+
+/// Arguments of `tradeoff`.
+#[derive(Args, Debug)]
+pub struct TradeoffArgs {
+    /// The glTF 2.0 file (.glb or .gltf).
+    pub scene: PathBuf,
+    /// Frames 0..N-1 (default 60).
+    #[arg(long, default_value_t = 60)]
+    pub frames: u64,
+    /// Rebuild thresholds of the auto configurations, as fractions.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.10, 0.20, 0.35, 0.50])]
+    pub thresholds: Vec<f32>,
+    /// Image edge in pixels.
+    #[arg(long, default_value_t = 1024)]
+    pub size: u32,
+    /// Write a plot of per-frame total time to this PNG.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Play only this clip.
+    #[arg(long)]
+    pub clip: Option<String>,
+}
+
+/// One configuration's result.
+struct Outcome {
+    label: String,
+    total_ms: f64,
+    update_ms: f64,
+    mrays_primary: f64,
+    rebuilds: u64,
+    refits: u64,
+    per_frame: Vec<f64>,
+}
+
+fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> {
+    let settings = RenderSettings {
+        width: args.size,
+        height: args.size,
+        tile: 16,
+        shadows: true,
+    };
+    let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
+    let options = SceneOptions {
+        clip: args.clip.clone(),
+        update: choice,
+    };
+    options.apply(&mut sa, &args.scene)?;
+    super::bench::pass(&mut sa, args.frames);
+    let timed = super::bench::pass(&mut sa, args.frames);
+    let per_frame: Vec<f64> = timed
+        .iter()
+        .map(|s| s.update_ms + s.primary_ms + s.shadow_ms)
+        .collect();
+    let primary_ms: f64 = timed.iter().map(|s| s.primary_ms).sum();
+    let pixels = f64::from(args.size) * f64::from(args.size);
+    let rebuilds = timed
+        .iter()
+        .flat_map(|s| &s.objects)
+        .filter(|o| o.action != UpdateAction::Refit)
+        .count() as u64;
+    let refits = timed
+        .iter()
+        .flat_map(|s| &s.objects)
+        .filter(|o| o.action == UpdateAction::Refit)
+        .count() as u64;
+    Ok(Outcome {
+        label: choice.label(),
+        total_ms: per_frame.iter().sum(),
+        update_ms: timed.iter().map(|s| s.update_ms).sum(),
+        mrays_primary: pixels * timed.len() as f64 / (primary_ms * 1e3),
+        rebuilds,
+        refits,
+        per_frame,
+    })
+}
+
+/// Runs `tradeoff`.
+pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
+    if args.frames == 0 || args.size == 0 {
+        return Err(Error::Usage(
+            "--frames and --size must be at least 1".into(),
+        ));
+    }
+    if let Some(t) = args
+        .thresholds
+        .iter()
+        .find(|t| !(**t > 0.0 && t.is_finite()))
+    {
+        return Err(Error::Usage(format!(
+            "--thresholds: {t} is not a positive fraction"
+        )));
+    }
+    let mut choices = vec![UpdateChoice::Refit, UpdateChoice::Rebuild];
+    choices.extend(args.thresholds.iter().map(|&t| UpdateChoice::Auto(t)));
+    let mut outcomes = Vec::new();
+    for choice in choices {
+        let o = measure(args, choice)?;
+        eprintln!("{}: {:.1} ms", o.label, o.total_ms);
+        outcomes.push(o);
+    }
+    let name = args
+        .scene
+        .file_name()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    println!("| {name} | sequence total ms | update ms | primary Mray/s | refits | rebuilds |");
+    println!("| --- | ---: | ---: | ---: | ---: | ---: |");
+    for o in &outcomes {
+        println!(
+            "| {} | {:.1} | {:.1} | {:.2} | {} | {} |",
+            o.label, o.total_ms, o.update_ms, o.mrays_primary, o.refits, o.rebuilds
+        );
+    }
+    let best = outcomes
+        .iter()
+        .min_by(|a, b| a.total_ms.total_cmp(&b.total_ms))
+        .expect("at least two configurations");
+    println!(
+        "fastest: {} ({:.1} ms over {} frames)",
+        best.label, best.total_ms, args.frames
+    );
+    if let Some(path) = &args.plot {
+        let series: Vec<Series> = outcomes
+            .iter()
+            .map(|o| Series {
+                label: format!("{} ({:.0} ms)", o.label, o.total_ms),
+                points: o
+                    .per_frame
+                    .iter()
+                    .enumerate()
+                    .map(|(f, &ms)| (f as f64, ms))
+                    .collect(),
+            })
+            .collect();
+        let title = format!("{name}: frame time (update + primary + shadow) by update strategy");
+        line_plot(path, &title, "frame", "ms", &series)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
