@@ -93,3 +93,23 @@ fn dragon_matches_embree() {
 fn toys_frames_0_30_59_match_embree() {
     check("toys");
 }
+
+#[test]
+fn fox_frames_0_15_30_45_match_embree() {
+    check("fox");
+}
+
+#[test]
+fn robot_frames_0_15_30_45_match_embree() {
+    check("robot");
+}
+
+#[test]
+fn marbles_frames_0_15_30_45_match_embree() {
+    check("marbles");
+}
+
+#[test]
+fn explode_frames_0_15_30_45_match_embree() {
+    check("explode");
+}

@@ -8,7 +8,9 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use kinetrace_engine::{FrameClock, FrameStats, Stage};
 
-use crate::{AnimationLibrary, Track, sample_tracks};
+use crate::{
+    AnimationLibrary, Track, has_deforming, pose_inputs_changed, pose_meshes, sample_tracks,
+};
 
 /// A node that animation tracks drive.
 #[derive(Component, Clone, Debug, Default, PartialEq)]
@@ -17,11 +19,16 @@ pub struct AnimatedNode {
     pub tracks: Vec<Track>,
     /// The node's own TRS: the value of every property that no playing track animates.
     pub rest: Transform,
+    /// The node's morph weights at rest (`node.weights`, else `mesh.weights`): the value of
+    /// every weight that no playing track animates. Empty: such weights keep their current
+    /// value.
+    pub rest_weights: Vec<f32>,
 }
 
 /// Morph-target weights of a node's mesh, one per target. Weights tracks write here; entities
 /// without this component ignore their weights tracks. Weights that no playing track animates
-/// keep their current value.
+/// take the node's [`AnimatedNode::rest_weights`] (so that choosing another clip restores
+/// them), or keep their current value when it has none.
 #[derive(Component, Clone, Debug, Default, PartialEq)]
 pub struct MorphWeights(pub Vec<f32>);
 
@@ -30,21 +37,35 @@ pub struct MorphWeights(pub Vec<f32>);
 pub enum AnimationSystems {
     /// Sample clips into local `Transform`s and [`MorphWeights`].
     Sample,
+    /// Pose skinned and morphed meshes into `PosedVertices` ([`pose_meshes`]), after
+    /// `Sample`.
+    Pose,
 }
 
-/// Samples the [`AnimationLibrary`]'s clips into [`AnimatedNode`]s each frame. Needs
-/// `EnginePlugin` (the stages, [`FrameClock`], [`FrameStats`]).
+/// Samples the [`AnimationLibrary`]'s clips into [`AnimatedNode`]s each frame, then poses
+/// skinned and morphed meshes ([`pose_meshes`], only in scenes that have them and only when
+/// an input changed). Needs `EnginePlugin` (the stages, [`FrameClock`], [`FrameStats`]).
 pub struct AnimationPlugin;
 
 impl Plugin for AnimationPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<AnimationLibrary>()
-            .configure_sets(PostUpdate, AnimationSystems::Sample.in_set(Stage::Animate))
+            .configure_sets(
+                PostUpdate,
+                (AnimationSystems::Sample, AnimationSystems::Pose)
+                    .chain()
+                    .in_set(Stage::Animate),
+            )
             .add_systems(
                 PostUpdate,
-                animate_nodes
-                    .run_if(AnimationLibrary::should_run)
-                    .in_set(AnimationSystems::Sample),
+                (
+                    animate_nodes
+                        .run_if(AnimationLibrary::should_run)
+                        .in_set(AnimationSystems::Sample),
+                    pose_meshes
+                        .run_if(has_deforming.and_then(pose_inputs_changed))
+                        .in_set(AnimationSystems::Pose),
+                ),
             );
     }
 }
@@ -68,7 +89,11 @@ pub fn animate_nodes(
             continue;
         };
         scratch.clear();
-        scratch.extend_from_slice(&weights.0);
+        if node.rest_weights.len() == weights.0.len() {
+            scratch.extend_from_slice(&node.rest_weights);
+        } else {
+            scratch.extend_from_slice(&weights.0);
+        }
         let local = sample_tracks(&node.tracks, &node.rest, t, plays, Some(&mut scratch));
         transform.set_if_neq(local);
         if weights.0 != *scratch {
@@ -107,6 +132,7 @@ mod tests {
                 property: Property::Translation(translation),
             }],
             rest: Transform::from_rotation(Quat::from_rotation_z(std::f32::consts::FRAC_PI_2)),
+            rest_weights: Vec::new(),
         };
         let parent = app
             .world_mut()
@@ -170,18 +196,24 @@ mod tests {
     #[test]
     fn unchanged_pose_is_not_a_change() {
         let (mut app, child) = app_with_clip();
+        // A query for `Changed<_>` after `app.update()` sees nothing (the update's end clears
+        // the trackers), so compare the component's change tick instead.
+        let changed = |app: &App| {
+            let ticks = app.world().entity(child).get_change_ticks::<Transform>();
+            ticks.unwrap().changed
+        };
         app.world_mut().resource_mut::<FrameClock>().frame = 90; // past the end: clamped
         app.update();
+        let first = changed(&app);
         app.update();
-        let changed = app
-            .world_mut()
-            .query_filtered::<Entity, Changed<Transform>>()
-            .iter(app.world())
-            .collect::<Vec<_>>();
-        assert!(
-            !changed.contains(&child),
+        assert_eq!(
+            changed(&app),
+            first,
             "same pose twice must not mark Transform changed"
         );
+        app.world_mut().resource_mut::<FrameClock>().frame = 15;
+        app.update();
+        assert_ne!(changed(&app), first, "a new pose does");
     }
 
     #[test]
@@ -206,6 +238,38 @@ mod tests {
         app.update();
         let weights = app.world().get::<MorphWeights>(child).unwrap();
         assert_eq!(weights.0, vec![0.5, 0.5]);
+    }
+
+    #[test]
+    fn choosing_another_clip_restores_rest_weights() {
+        let (mut app, child) = app_with_clip();
+        let weights =
+            Sampler::with_width(Interpolation::Step, vec![0.0], vec![1.0, 1.0], 2).unwrap();
+        let mut node = app.world().get::<AnimatedNode>(child).unwrap().clone();
+        node.tracks.push(Track {
+            clip: 0,
+            property: Property::Weights(weights),
+        });
+        node.rest_weights = vec![0.25, 0.0];
+        app.world_mut()
+            .entity_mut(child)
+            .insert((node, MorphWeights(vec![0.25, 0.0])));
+        app.update();
+        assert_eq!(
+            app.world().get::<MorphWeights>(child).unwrap().0,
+            [1.0, 1.0]
+        );
+        let mut library = app.world_mut().resource_mut::<AnimationLibrary>();
+        library.clips.push(ClipInfo {
+            name: "other".into(),
+            duration: 1.0,
+        });
+        library.select("other").unwrap();
+        app.update();
+        assert_eq!(
+            app.world().get::<MorphWeights>(child).unwrap().0,
+            [0.25, 0.0]
+        );
     }
 
     #[test]

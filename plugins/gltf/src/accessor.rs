@@ -5,10 +5,11 @@
 
 use std::path::Path;
 
-use glam::{Quat, Vec3};
+use glam::{Mat4, Quat, Vec3};
 use gltf::accessor::{self, Accessor, DataType, Dimensions, Item};
 use gltf::animation::util::{MorphTargetWeights, Rotations};
 use gltf::buffer;
+use gltf::mesh::util::ReadJoints;
 
 use crate::GltfError;
 
@@ -76,6 +77,56 @@ impl<'s> Reader<'s> {
             _ => MorphTargetWeights::F32(self.items(a, used_as)?),
         };
         Ok(weights.into_f32().collect())
+    }
+
+    /// `VEC4` joint indices of 8 or 16 bits (`JOINTS_n`).
+    pub fn joints(
+        &self,
+        accessor: Accessor<'_>,
+        used_as: &str,
+    ) -> Result<Vec<[u16; 4]>, GltfError> {
+        self.check(
+            &accessor,
+            used_as,
+            Dimensions::Vec4,
+            &[DataType::U8, DataType::U16],
+        )?;
+        let joints = match accessor.data_type() {
+            DataType::U8 => ReadJoints::U8(self.items(&accessor, used_as)?),
+            _ => ReadJoints::U16(self.items(&accessor, used_as)?),
+        };
+        Ok(joints.into_u16().collect())
+    }
+
+    /// `VEC4` skin weights (`WEIGHTS_n`): floats, or normalised unsigned bytes or shorts
+    /// (glTF 2.0 §3.11: `c / 255`, `c / 65535`, correctly rounded, as the reference harness
+    /// decodes them; the gltf crate's own reader multiplies by a rounded reciprocal).
+    pub fn skin_weights(
+        &self,
+        accessor: Accessor<'_>,
+        used_as: &str,
+    ) -> Result<Vec<[f32; 4]>, GltfError> {
+        let types = [DataType::F32, DataType::U8, DataType::U16];
+        self.check(&accessor, used_as, Dimensions::Vec4, &types)?;
+        let a = &accessor;
+        Ok(match accessor.data_type() {
+            DataType::U8 => self
+                .items::<[u8; 4]>(a, used_as)?
+                .map(|w| w.map(|c| f32::from(c) / 255.0))
+                .collect(),
+            DataType::U16 => self
+                .items::<[u16; 4]>(a, used_as)?
+                .map(|w| w.map(|c| f32::from(c) / 65535.0))
+                .collect(),
+            _ => self.items::<[f32; 4]>(a, used_as)?.collect(),
+        })
+    }
+
+    /// `MAT4` floats, column-major (inverse bind matrices).
+    pub fn mat4(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<Mat4>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Mat4, &[DataType::F32])?;
+        let items = self.items::<[[f32; 4]; 4]>(&accessor, used_as)?;
+        Ok(items.map(|m| Mat4::from_cols_array_2d(&m)).collect())
     }
 
     /// The gltf crate's iterator over a checked accessor.

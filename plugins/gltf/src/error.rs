@@ -1,5 +1,5 @@
 //! The one error type of the loader. Every variant names the file, and where the fault is
-//! inside it (mesh and primitive, node, accessor, animation and channel).
+//! inside it (mesh and primitive, node, skin, accessor, animation and channel).
 
 use std::path::PathBuf;
 
@@ -143,5 +143,44 @@ pub enum GltfError {
         channel: usize,
         /// What is wrong with the sampler.
         source: AnimationError,
+    },
+    /// A primitive's skin or morph data is malformed: `JOINTS_n`/`WEIGHTS_n` or morph target
+    /// deltas that do not have one entry per vertex, non-finite weights or deltas.
+    #[error("{}: mesh {mesh} primitive {primitive}: {source}", path.display())]
+    Primitive {
+        /// The file.
+        path: PathBuf,
+        /// Mesh index.
+        mesh: usize,
+        /// Primitive index within the mesh.
+        primitive: usize,
+        /// What is wrong.
+        source: AnimationError,
+    },
+    /// A skinned node's primitive uses a joint index past its skin's joints.
+    #[error("{}: node {node} (skin {skin}), mesh {mesh} primitive {primitive}: {source}", path.display())]
+    SkinnedPrimitive {
+        /// The file.
+        path: PathBuf,
+        /// The node with the skin and the mesh.
+        node: usize,
+        /// Skin index.
+        skin: usize,
+        /// Mesh index.
+        mesh: usize,
+        /// Primitive index within the mesh.
+        primitive: usize,
+        /// What is wrong ([`AnimationError::JointOutOfRange`]).
+        source: AnimationError,
+    },
+    /// A skin's inverse bind matrices are fewer than its joints, or not finite.
+    #[error("{}: skin {skin}: {problem}", path.display())]
+    Skin {
+        /// The file.
+        path: PathBuf,
+        /// Skin index.
+        skin: usize,
+        /// What is wrong.
+        problem: String,
     },
 }

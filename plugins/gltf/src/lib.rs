@@ -3,8 +3,14 @@
 //! [`GltfScene::spawn`] turns it into entities with bevy_transform hierarchies, engine
 //! components and the animation crate's [`AnimatedNode`](kinetrace_animation::AnimatedNode)s.
 //!
-//! Skins and morph targets are counted but not applied yet: such meshes are drawn in bind
-//! pose (base positions, the node's own transform).
+//! Skinned and morphed primitives get the animation crate's [`Skin`], [`SkinWeights`] and
+//! [`MorphTargets`] and a [`PosedVertices`], which its pose system writes each frame in the
+//! primitive entity's object space (`world = GlobalTransform · posed`).
+//!
+//! [`Skin`]: kinetrace_animation::Skin
+//! [`SkinWeights`]: kinetrace_animation::SkinWeights
+//! [`MorphTargets`]: kinetrace_animation::MorphTargets
+//! [`PosedVertices`]: kinetrace_engine::PosedVertices
 //!
 //! ```no_run
 //! use bevy_app::App;
@@ -22,6 +28,7 @@
 
 mod accessor;
 mod animation;
+mod deform;
 mod document;
 mod error;
 mod load;
@@ -33,6 +40,6 @@ mod summary;
 pub use error::GltfError;
 pub use load::load;
 pub use mesh::{PrimitiveData, triangulate};
-pub use scene::{GltfScene, NodeData};
+pub use scene::{GltfScene, NodeData, SkinData};
 pub use spawn::{NodeName, SpawnedScene};
 pub use summary::SceneSummary;

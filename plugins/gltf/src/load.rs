@@ -13,6 +13,7 @@ use kinetrace_engine::{Aabb, PointLight};
 
 use crate::accessor::Reader;
 use crate::animation::load_animations;
+use crate::deform::{check_joint_indices, load_skins};
 use crate::document::{Source, open};
 use crate::mesh::load_mesh;
 use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
@@ -21,7 +22,9 @@ use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
 ///
 /// Fails, naming the file and the place in it, on unreadable or malformed input, on points
 /// and lines, non-finite positions or transforms, indices out of range, a node hierarchy that
-/// is not a forest, and malformed animation samplers. It never panics.
+/// is not a forest, malformed animation samplers, and skin or morph data that does not fit
+/// (joint indices past the skin, counts that differ from the vertices', non-finite weights,
+/// deltas or inverse bind matrices). It never panics.
 pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
     let Source { document, buffers } = open(path)?;
     let reader = Reader {
@@ -42,6 +45,8 @@ pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
     for (node, tracks) in nodes.iter_mut().zip(tracks) {
         node.tracks = tracks;
     }
+    let skins = load_skins(reader, &document)?;
+    check_joint_indices(path, &nodes, &meshes, &skins)?;
     let roots = scene_roots(path, &document, &nodes)?;
     let mut scene = GltfScene {
         path: path.to_owned(),
@@ -49,7 +54,7 @@ pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
         nodes,
         roots,
         clips,
-        skins: document.skins().len(),
+        skins,
         bounds: Aabb::EMPTY,
         warnings,
     };
@@ -151,7 +156,7 @@ fn initial_weights(node: &Node<'_>, primitives: Option<&Vec<PrimitiveData>>) -> 
     let targets = primitives
         .into_iter()
         .flatten()
-        .map(|p| p.morph_targets)
+        .map(PrimitiveData::morph_targets)
         .max()
         .unwrap_or(0);
     let source = node

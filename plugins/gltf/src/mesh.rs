@@ -1,5 +1,6 @@
 //! glTF meshes to triangle meshes: positions, optional normals, and indices (or `0..n` when
-//! the primitive has none), with strips and fans converted to triangle lists (glTF 2.0
+//! the primitive has none), with their skin influences and morph targets (`deform`), strips
+//! and fans converted to triangle lists (glTF 2.0
 //! §3.7.2.1 winding: strip triangle `k` is `(k, k+1, k+2)` for even `k`, `(k+1, k, k+2)` for
 //! odd, fan triangle `k` is `(0, k+1, k+2)`).
 
@@ -8,22 +9,38 @@ use std::sync::Arc;
 use glam::Vec4;
 use gltf::mesh::Mode;
 use gltf::{Mesh as GltfMesh, Primitive, Semantic};
+use kinetrace_animation::{JointInfluences, MorphTarget};
 use kinetrace_engine::{Material, TriangleMesh};
 
 use crate::GltfError;
 use crate::accessor::Reader;
+use crate::deform::{At, load_influences, load_targets};
 
-/// One drawable primitive of a glTF mesh. Every node that uses the mesh shares `mesh`.
+/// One drawable primitive of a glTF mesh. Every node that uses the mesh shares `mesh`,
+/// `influences` and `targets`.
 #[derive(Clone, Debug)]
 pub struct PrimitiveData {
-    /// Object-space triangles, shared by all instances.
+    /// Object-space triangles (bind pose, base positions), shared by all instances.
     pub mesh: Arc<TriangleMesh>,
     /// The primitive's material (base colour factor; white when it has none).
     pub material: Material,
-    /// Morph targets of the primitive (drawn at its base positions for now).
-    pub morph_targets: usize,
-    /// True when the primitive has `JOINTS_0` and `WEIGHTS_0` (drawn in bind pose for now).
-    pub skinned: bool,
+    /// Every `JOINTS_n`/`WEIGHTS_n` set, when it has `JOINTS_0`/`WEIGHTS_0`; used when the
+    /// node drawing it has a skin.
+    pub influences: Option<Arc<JointInfluences>>,
+    /// The morph targets (`POSITION` and `NORMAL` deltas), empty when it has none.
+    pub targets: Arc<[MorphTarget]>,
+}
+
+impl PrimitiveData {
+    /// Number of morph targets.
+    pub fn morph_targets(&self) -> usize {
+        self.targets.len()
+    }
+
+    /// True when the primitive has `JOINTS_0` and `WEIGHTS_0`.
+    pub fn is_skinned(&self) -> bool {
+        self.influences.is_some()
+    }
 }
 
 /// Loads every primitive of `mesh`; `warnings` collects what was dropped (normals that do not
@@ -113,6 +130,13 @@ fn load_primitive(
         ));
     }
     let normals = load_normals(reader, primitive, positions.len(), &at("NORMAL"), warnings);
+    let place = At {
+        path,
+        mesh,
+        primitive: p,
+    };
+    let influences = load_influences(reader, place, primitive, positions.len())?;
+    let targets = load_targets(reader, place, primitive, positions.len())?;
     Ok(PrimitiveData {
         mesh: Arc::new(TriangleMesh {
             name,
@@ -128,9 +152,8 @@ fn load_primitive(
                     .base_color_factor(),
             ),
         },
-        morph_targets: primitive.morph_targets().len(),
-        skinned: primitive.get(&Semantic::Joints(0)).is_some()
-            && primitive.get(&Semantic::Weights(0)).is_some(),
+        influences: influences.map(Arc::new),
+        targets: targets.into(),
     })
 }
 

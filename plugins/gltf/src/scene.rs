@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use bevy_transform::components::Transform;
-use glam::Affine3A;
+use glam::{Affine3A, Mat4};
 use kinetrace_animation::{AnimationLibrary, ClipInfo, Track};
 use kinetrace_engine::{Aabb, PointLight};
 
@@ -27,13 +27,25 @@ pub struct NodeData {
     pub camera: Option<f32>,
     /// The node's `KHR_lights_punctual` point light.
     pub light: Option<PointLight>,
-    /// Index of the node's skin (not applied yet: skinned meshes are drawn in bind pose).
+    /// Index into [`GltfScene::skins`] of the node's skin: its mesh's primitives with joint
+    /// influences are skinned by it (and the node's own transform is then ignored for them).
     pub skin: Option<usize>,
     /// Animation tracks that target this node.
     pub tracks: Vec<Track>,
     /// Initial morph weights (`node.weights`, else `mesh.weights`, else zeros), one per
     /// target of the node's mesh; empty when it has none.
     pub weights: Vec<f32>,
+}
+
+/// One glTF skin (§3.7.3).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkinData {
+    /// The skin's name, or `skin N`.
+    pub name: String,
+    /// Its joints, as node indices; joint `i` of a primitive's `JOINTS_n` is `joints[i]`.
+    pub joints: Vec<usize>,
+    /// Per joint, bind space from the joint's space (identities when the file has none).
+    pub inverse_bind: Vec<Mat4>,
 }
 
 /// A glTF file as data, ready to inspect ([`GltfScene::summary`]) or to spawn.
@@ -50,8 +62,8 @@ pub struct GltfScene {
     pub roots: Vec<usize>,
     /// The animations, in file order.
     pub clips: Vec<ClipInfo>,
-    /// Number of skins in the file.
-    pub skins: usize,
+    /// The skins of the file.
+    pub skins: Vec<SkinData>,
     /// World-space box of the scene's triangles at rest (node TRS, no animation).
     pub bounds: Aabb,
     /// What was tolerated while loading (ignored normals, channels, partial triangles).
@@ -62,9 +74,14 @@ impl GltfScene {
     /// The scene's nodes depth-first from the roots, children in order, each with its
     /// parent: the order of the benchmark harness's triangle dumps.
     pub fn depth_first(&self) -> Vec<(usize, Option<usize>)> {
+        self.depth_first_from(&self.roots)
+    }
+
+    /// The trees under `roots` depth-first, children in order, each node with its parent.
+    pub fn depth_first_from(&self, roots: &[usize]) -> Vec<(usize, Option<usize>)> {
         let mut order = Vec::new();
         let mut stack: Vec<(usize, Option<usize>)> =
-            self.roots.iter().rev().map(|&r| (r, None)).collect();
+            roots.iter().rev().map(|&r| (r, None)).collect();
         while let Some((node, parent)) = stack.pop() {
             order.push((node, parent));
             if let Some(data) = self.nodes.get(node) {

@@ -1,15 +1,17 @@
 //! A [`GltfScene`] into a bevy `World`: one entity per scene node (bevy_transform `Transform`
-//! and `ChildOf`), one child entity per mesh primitive (`Mesh`, `Material`), the camera and
-//! point light (made up, with a warning, when the file has none), the animation components
-//! and the [`AnimationLibrary`](kinetrace_animation::AnimationLibrary) resource.
+//! and `ChildOf`), one child entity per mesh primitive (`Mesh`, `Material`; and for skinned or
+//! morphed primitives [`Skin`], [`SkinWeights`], [`MorphTargets`] and a [`PosedVertices`]
+//! holding the bind pose until the first update poses it), the camera and point light (made
+//! up, with a warning, when the file has none), the animation components and the
+//! [`AnimationLibrary`](kinetrace_animation::AnimationLibrary) resource.
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, Vec3};
-use kinetrace_animation::{AnimatedNode, MorphWeights};
-use kinetrace_engine::{Camera, Diagnostics, Headlight, Mesh, PointLight};
+use kinetrace_animation::{AnimatedNode, MorphTargets, MorphWeights, Skin, SkinWeights};
+use kinetrace_engine::{Camera, Diagnostics, Headlight, Mesh, PointLight, PosedVertices};
 
-use crate::GltfScene;
+use crate::{GltfScene, PrimitiveData};
 
 /// Field of view of the camera made for a scene that has none.
 const DEFAULT_YFOV: f32 = 0.8;
@@ -104,27 +106,16 @@ impl GltfScene {
         (self.spawn_default_camera(world), None)
     }
 
-    /// Node entities (parents first) and their mesh children, depth-first.
+    /// Node entities (parents first) and their mesh children, depth-first; then the joints
+    /// outside the scene, and the skin and morph components of deforming primitives.
     fn spawn_nodes(&self, world: &mut World) -> (Vec<Option<Entity>>, Vec<Entity>) {
         let mut entities = vec![None; self.nodes.len()];
         let mut primitives = Vec::new();
+        let mut deforming = Vec::new();
         for (n, parent) in self.depth_first() {
-            let node = &self.nodes[n];
-            let mut entity = world.spawn((node.transform, NodeName(node.name.clone())));
-            if let Some(parent) = parent.and_then(|p| entities[p]) {
-                entity.insert(ChildOf(parent));
-            }
-            if !node.tracks.is_empty() {
-                entity.insert(AnimatedNode {
-                    tracks: node.tracks.clone(),
-                    rest: node.transform,
-                });
-            }
-            if !node.weights.is_empty() {
-                entity.insert(MorphWeights(node.weights.clone()));
-            }
-            let id = entity.id();
+            let id = self.spawn_node(world, n, parent.and_then(|p| entities[p]));
             entities[n] = Some(id);
+            let node = &self.nodes[n];
             for primitive in node
                 .mesh
                 .and_then(|m| self.meshes.get(m))
@@ -139,9 +130,101 @@ impl GltfScene {
                     ChildOf(id),
                 ));
                 primitives.push(child.id());
+                let skinned = node.skin.is_some() && primitive.is_skinned();
+                if skinned || primitive.morph_targets() > 0 {
+                    deforming.push((child.id(), n, primitive));
+                }
             }
         }
+        self.spawn_outside_joints(world, &mut entities);
+        for (entity, n, primitive) in deforming {
+            self.insert_deformation(world, entity, n, primitive, &entities);
+        }
         (entities, primitives)
+    }
+
+    /// A node's entity: its transform, name, parent, tracks and morph weights.
+    fn spawn_node(&self, world: &mut World, n: usize, parent: Option<Entity>) -> Entity {
+        let node = &self.nodes[n];
+        let mut entity = world.spawn((node.transform, NodeName(node.name.clone())));
+        if let Some(parent) = parent {
+            entity.insert(ChildOf(parent));
+        }
+        if !node.tracks.is_empty() {
+            entity.insert(AnimatedNode {
+                tracks: node.tracks.clone(),
+                rest: node.transform,
+                rest_weights: node.weights.clone(),
+            });
+        }
+        if !node.weights.is_empty() {
+            entity.insert(MorphWeights(node.weights.clone()));
+        }
+        entity.id()
+    }
+
+    /// Joints of drawn skins may lie outside the scene's trees (glTF does not forbid it): their
+    /// whole trees are spawned too, without meshes, so that their world matrices exist.
+    fn spawn_outside_joints(&self, world: &mut World, entities: &mut [Option<Entity>]) {
+        let mut parent = vec![None; self.nodes.len()];
+        for (n, node) in self.nodes.iter().enumerate() {
+            for &c in &node.children {
+                parent[c] = Some(n);
+            }
+        }
+        let used_skins = entities
+            .iter()
+            .zip(&self.nodes)
+            .filter_map(|(e, node)| e.and(node.skin));
+        let mut roots: Vec<usize> = used_skins
+            .filter_map(|s| self.skins.get(s))
+            .flat_map(|skin| skin.joints.iter().copied())
+            .filter(|&j| entities.get(j).is_some_and(Option::is_none))
+            .filter_map(|j| tree_root(&parent, j))
+            .collect();
+        roots.sort_unstable();
+        roots.dedup();
+        for (n, p) in self.depth_first_from(&roots) {
+            let id = self.spawn_node(world, n, p.and_then(|p| entities[p]));
+            entities[n] = Some(id);
+        }
+    }
+
+    /// [`Skin`] and [`SkinWeights`] (when the node has a skin), [`MorphTargets`] (when the
+    /// primitive has targets), and the bind pose as the initial [`PosedVertices`].
+    fn insert_deformation(
+        &self,
+        world: &mut World,
+        entity: Entity,
+        n: usize,
+        primitive: &PrimitiveData,
+        entities: &[Option<Entity>],
+    ) {
+        let mut e = world.entity_mut(entity);
+        let skin = self.nodes[n].skin.and_then(|s| self.skins.get(s));
+        if let (Some(skin), Some(influences)) = (skin, &primitive.influences) {
+            let joints: Option<Vec<Entity>> = skin
+                .joints
+                .iter()
+                .map(|&j| entities.get(j).copied().flatten())
+                .collect();
+            if let Some(joints) = joints {
+                e.insert((
+                    Skin {
+                        joints,
+                        inverse_bind: skin.inverse_bind.clone(),
+                    },
+                    SkinWeights(influences.clone()),
+                ));
+            }
+        }
+        if primitive.morph_targets() > 0 {
+            e.insert(MorphTargets(primitive.targets.clone()));
+        }
+        e.insert(PosedVertices {
+            positions: primitive.mesh.positions.clone(),
+            normals: primitive.mesh.normals.clone(),
+        });
     }
 
     /// A camera on the +Z side of the rest bounds, looking at their centre (down -Z), far
@@ -196,4 +279,16 @@ impl GltfScene {
             ))
             .id()
     }
+}
+
+/// The root of `node`'s tree, `None` when its parents form a cycle (which no scene root
+/// reaches, so the loader lets it through).
+fn tree_root(parent: &[Option<usize>], mut node: usize) -> Option<usize> {
+    for _ in 0..parent.len() {
+        match parent[node] {
+            Some(p) => node = p,
+            None => return Some(node),
+        }
+    }
+    None
 }

@@ -26,9 +26,9 @@ pub struct SceneSummary {
     pub instances: usize,
     /// The animations.
     pub clips: Vec<ClipInfo>,
-    /// Skins in the file (drawn in bind pose).
+    /// Skins in the file (posed each frame by linear blend skinning).
     pub skins: usize,
-    /// Morph targets over all primitives of the file (drawn at base positions).
+    /// Morph targets over all primitives of the file (blended each frame).
     pub morph_targets: usize,
     /// The camera used: its node's name and vertical field of view, or `None` when a default
     /// camera is made.
@@ -61,8 +61,13 @@ impl GltfScene {
             drawn_triangles: drawn.iter().map(|&m| triangles(m)).sum(),
             instances: drawn.len(),
             clips: self.clips.clone(),
-            skins: self.skins,
-            morph_targets: self.meshes.iter().flatten().map(|p| p.morph_targets).sum(),
+            skins: self.skins.len(),
+            morph_targets: self
+                .meshes
+                .iter()
+                .flatten()
+                .map(|p| p.morph_targets())
+                .sum(),
             camera: self
                 .camera_node()
                 .and_then(|n| Some((named(n), self.nodes[n].camera?))),
@@ -95,18 +100,18 @@ impl fmt::Display for SceneSummary {
             thousands(self.drawn_triangles)
         )?;
         self.fmt_clips(f)?;
-        let bind_pose = if self.skins > 0 {
-            " (drawn in bind pose)"
+        let skinning = if self.skins > 0 {
+            " (posed each frame: linear blend skinning)"
         } else {
             ""
         };
-        writeln!(f, "  skins:         {}{bind_pose}", self.skins)?;
-        let base = if self.morph_targets > 0 {
-            " (drawn at base positions)"
+        writeln!(f, "  skins:         {}{skinning}", self.skins)?;
+        let blended = if self.morph_targets > 0 {
+            " (blended each frame)"
         } else {
             ""
         };
-        writeln!(f, "  morph targets: {}{base}", self.morph_targets)?;
+        writeln!(f, "  morph targets: {}{blended}", self.morph_targets)?;
         match &self.camera {
             Some((node, yfov)) => {
                 writeln!(f, "  camera:        node {node:?}, yfov {yfov:.3} rad")?

@@ -1,10 +1,21 @@
 //! Malformed input is an error, never a panic: real files truncated at many lengths and with
-//! bytes flipped (seeded), and the hand-made glTF's JSON mangled.
+//! bytes flipped (seeded), and the hand-made glTFs' JSON mangled. What still loads is
+//! spawned and animated for two frames, so that posing never panics on it either.
 
 mod common;
 
-use common::{asset, handmade};
+use common::{app_with, asset, handmade, skinned};
+use kinetrace_engine::FrameClock;
 use kinetrace_gltf::load;
+use serde_json::Value;
+
+/// The hand-made files: JSON (buffer at `handmade.bin`) and buffer.
+fn handmade_files() -> [(Value, Vec<u8>); 2] {
+    [
+        (handmade::json("handmade.bin"), handmade::bin()),
+        (skinned::json("handmade.bin"), skinned::bin()),
+    ]
+}
 
 /// A small xorshift generator, seeded, so that failures reproduce.
 struct Rng(u64);
@@ -34,8 +45,15 @@ fn rounds(default: usize) -> usize {
 fn load_bytes(dir: &std::path::Path, name: &str, bytes: &[u8]) {
     let path = dir.join(name);
     std::fs::write(&path, bytes).unwrap();
-    if let Err(e) = load(&path) {
-        assert!(e.to_string().contains(name), "{e}");
+    match load(&path) {
+        Err(e) => assert!(e.to_string().contains(name), "{e}"),
+        Ok(scene) => {
+            let (mut app, _) = app_with(&scene);
+            for frame in [0, 5] {
+                app.world_mut().resource_mut::<FrameClock>().frame = frame;
+                app.update();
+            }
+        }
     }
 }
 
@@ -80,7 +98,7 @@ fn truncated_glbs_are_errors() {
 fn flipped_bytes_are_errors_or_scenes() {
     let dir = tempfile::tempdir().unwrap();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    for name in ["fox.glb", "SimpleSkin.gltf"] {
+    for name in ["fox.glb", "SimpleSkin.gltf", "features.glb"] {
         let whole = std::fs::read(asset(name)).unwrap();
         let header = if name.ends_with(".glb") {
             json_end(&whole)
@@ -105,9 +123,14 @@ fn flipped_bytes_are_errors_or_scenes() {
 
 #[test]
 fn mangled_json_values_are_errors_or_scenes() {
+    for (file, (json, bin)) in handmade_files().into_iter().enumerate() {
+        mangle_numbers(file, &json, &bin);
+    }
+}
+
+fn mangle_numbers(file: usize, json: &Value, bin: &[u8]) {
     let dir = tempfile::tempdir().unwrap();
-    let bin = handmade::bin();
-    let text = serde_json::to_string(&handmade::json("handmade.bin")).unwrap();
+    let text = serde_json::to_string(json).unwrap();
     // Replace numbers one at a time with values that break counts, offsets and indices.
     let numbers: Vec<usize> = text
         .match_indices(|c: char| c.is_ascii_digit())
@@ -137,9 +160,9 @@ fn mangled_json_values_are_errors_or_scenes() {
             replacements[rng.below(replacements.len())],
             &text[at + len..]
         );
-        let sub = dir.path().join(format!("r{round}"));
+        let sub = dir.path().join(format!("r{file}-{round}"));
         std::fs::create_dir(&sub).unwrap();
-        std::fs::write(sub.join("handmade.bin"), &bin).unwrap();
+        std::fs::write(sub.join("handmade.bin"), bin).unwrap();
         load_bytes(&sub, "handmade.gltf", mangled.as_bytes());
     }
 }
@@ -191,12 +214,16 @@ fn pointers(value: &serde_json::Value, at: String, out: &mut Vec<String>) {
 
 #[test]
 fn replaced_json_members_are_errors_or_scenes() {
+    for (file, (json, bin)) in handmade_files().into_iter().enumerate() {
+        replace_members(file, &json, &bin);
+    }
+}
+
+fn replace_members(file: usize, good: &Value, bin: &[u8]) {
     use serde_json::json;
     let dir = tempfile::tempdir().unwrap();
-    let bin = handmade::bin();
-    let good = handmade::json("handmade.bin");
     let mut all = Vec::new();
-    pointers(&good, String::new(), &mut all);
+    pointers(good, String::new(), &mut all);
     all.retain(|p| !p.is_empty());
     let values = [
         json!(null),
@@ -223,9 +250,9 @@ fn replaced_json_members_are_errors_or_scenes() {
                 *slot = values[rng.below(values.len())].clone();
             }
         }
-        let sub = dir.path().join(format!("m{round}"));
+        let sub = dir.path().join(format!("m{file}-{round}"));
         std::fs::create_dir(&sub).unwrap();
-        std::fs::write(sub.join("handmade.bin"), &bin).unwrap();
+        std::fs::write(sub.join("handmade.bin"), bin).unwrap();
         load_bytes(&sub, "handmade.gltf", &serde_json::to_vec(&json).unwrap());
     }
 }

@@ -48,7 +48,7 @@ fn fox_counts() {
     );
     assert!(
         s.to_string()
-            .contains("skins:         1 (drawn in bind pose)")
+            .contains("skins:         1 (posed each frame: linear blend skinning)")
     );
 }
 
@@ -58,7 +58,7 @@ fn simple_skin_counts() {
     let s = scene.summary();
     assert_eq!((s.unique_triangles, s.skins, s.clips.len()), (8, 1, 1));
     assert!(s.camera.is_none() && s.light.is_none());
-    assert!(scene.meshes[0][0].skinned);
+    assert!(scene.meshes[0][0].is_skinned());
 }
 
 #[test]

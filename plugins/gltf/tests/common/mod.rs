@@ -3,6 +3,7 @@
 #![allow(dead_code, reason = "each test binary uses a different subset")]
 
 pub mod handmade;
+pub mod skinned;
 
 use std::path::PathBuf;
 
@@ -10,7 +11,7 @@ use bevy_app::App;
 use bevy_transform::components::GlobalTransform;
 use glam::Vec3;
 use kinetrace_animation::AnimationPlugin;
-use kinetrace_engine::{EnginePlugin, FrameClock, Mesh};
+use kinetrace_engine::{EnginePlugin, FrameClock, Mesh, PosedVertices};
 use kinetrace_gltf::{GltfScene, SpawnedScene};
 
 /// A file in the repository's `assets/`.
@@ -35,6 +36,12 @@ pub fn world_triangles(scene: &GltfScene, frame: u64) -> Vec<[Vec3; 3]> {
     let (mut app, spawned) = app_with(scene);
     app.world_mut().resource_mut::<FrameClock>().frame = frame;
     app.update();
+    triangles_of(&app, &spawned)
+}
+
+/// The drawn world-space triangles of `spawned` as `app` holds them now: posed vertices
+/// where an entity has them, else its mesh, times its `GlobalTransform`.
+pub fn triangles_of(app: &App, spawned: &SpawnedScene) -> Vec<[Vec3; 3]> {
     let world = app.world();
     let mut out = Vec::new();
     for &entity in &spawned.primitives {
@@ -45,9 +52,12 @@ pub fn world_triangles(scene: &GltfScene, frame: u64) -> Vec<[Vec3; 3]> {
             .get::<GlobalTransform>(entity)
             .expect("and a GlobalTransform")
             .affine();
+        let triangles = match world.get::<PosedVertices>(entity) {
+            Some(posed) => posed.triangles(&mesh.0),
+            None => mesh.0.triangles(),
+        };
         out.extend(
-            mesh.0
-                .triangles()
+            triangles
                 .into_iter()
                 .map(|t| t.map(|p| affine.transform_point3(p))),
         );
