@@ -28,6 +28,19 @@ pub struct TraversalStats {
 }
 
 impl TraversalStats {
+    /// Runs one ray's traversal `f` with counters in a local (so they stay in registers),
+    /// then adds them, with the ray itself, into `self` once.
+    #[inline(always)]
+    pub fn count_ray<R>(&mut self, f: impl FnOnce(&mut TraversalStats) -> R) -> R {
+        let mut local = TraversalStats {
+            rays: 1,
+            ..TraversalStats::default()
+        };
+        let r = f(&mut local);
+        self.add(&local);
+        r
+    }
+
     /// Adds another set of counts into this one.
     pub fn add(&mut self, other: &TraversalStats) {
         self.rays += other.rays;

@@ -239,23 +239,11 @@ impl Tlas {
 
 impl Intersector for Tlas {
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        let mut c = TraversalStats {
-            rays: 1,
-            ..TraversalStats::default()
-        };
-        let hit = self.closest(ray, &mut c);
-        stats.add(&c);
-        hit
+        stats.count_ray(|c| self.closest(ray, c))
     }
 
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        let mut c = TraversalStats {
-            rays: 1,
-            ..TraversalStats::default()
-        };
-        let hit = self.any(ray, &mut c);
-        stats.add(&c);
-        hit
+        stats.count_ray(|c| self.any(ray, c))
     }
 
     fn bounds(&self) -> Aabb {

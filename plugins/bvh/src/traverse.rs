@@ -144,24 +144,12 @@ impl Bvh {
     /// Closest hit walking the binary tree with one scalar triangle test at a time: the
     /// reference the 4-wide traversal is tested against (it reports the same hits).
     pub fn intersect_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        let mut c = TraversalStats {
-            rays: 1,
-            ..TraversalStats::default()
-        };
-        let hit = self.closest_hit_binary(ray, &mut c);
-        stats.add(&c);
-        hit
+        stats.count_ray(|c| self.closest_hit_binary(ray, c))
     }
 
     /// Any hit walking the binary tree: the reference for [`Intersector::occluded`].
     pub fn occluded_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        let mut c = TraversalStats {
-            rays: 1,
-            ..TraversalStats::default()
-        };
-        let hit = self.any_hit_binary(ray, &mut c);
-        stats.add(&c);
-        hit
+        stats.count_ray(|c| self.any_hit_binary(ray, c))
     }
 
     fn closest_hit_binary(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
@@ -328,23 +316,11 @@ pub(crate) fn walk_any(
 
 impl Intersector for Bvh {
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        let mut c = TraversalStats {
-            rays: 1,
-            ..TraversalStats::default()
-        };
-        let hit = self.closest_hit(ray, &mut c);
-        stats.add(&c);
-        hit
+        stats.count_ray(|c| self.closest_hit(ray, c))
     }
 
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        let mut c = TraversalStats {
-            rays: 1,
-            ..TraversalStats::default()
-        };
-        let hit = self.any_hit(ray, &mut c);
-        stats.add(&c);
-        hit
+        stats.count_ray(|c| self.any_hit(ray, c))
     }
 
     fn bounds(&self) -> Aabb {
