@@ -128,21 +128,23 @@ fn degradation_is_zero_after_a_build_and_rises_on_explode_until_a_rebuild() {
 
 #[test]
 fn degradation_stays_low_over_the_fox_walk() {
-    let auto = UpdateSettings::auto();
-    let frames = degradations("fox.glb", auto, 60);
+    // Refit only, so nothing resets it: a coherent walk cycle stays near the tree built at
+    // frame 0 (below 0.1), where explode passes 0.2 (the test above).
+    let frames = degradations("fox.glb", UpdateSettings::refit(), 60);
     let worst = frames
         .iter()
         .flatten()
         .map(|o| o.degradation)
         .fold(0.0f32, f32::max);
+    assert!(worst < 0.1, "walk cycle degradation {worst}");
+    let explode = degradations("explode.glb", UpdateSettings::refit(), 60);
+    let explode_worst = explode
+        .iter()
+        .flatten()
+        .map(|o| o.degradation)
+        .fold(0.0f32, f32::max);
     assert!(
-        worst < auto.rebuild_threshold,
-        "walk cycle degradation {worst}"
-    );
-    assert!(
-        frames
-            .iter()
-            .flatten()
-            .all(|o| o.action != UpdateAction::Rebuild)
+        explode_worst > 2.0 * worst,
+        "explode {explode_worst} vs fox {worst}"
     );
 }

@@ -38,15 +38,20 @@ pub struct UpdateSettings {
 }
 
 impl UpdateSettings {
-    /// The default: [`UpdateMode::Auto`] with a threshold of 0.1. PERF: over the protocol's
-    /// deforming scenes that never rebuilds the skinned fox and robot (whose degradation
-    /// stays below 0.07) and keeps explode and marbles within about 10 % and 3 % of a fresh
-    /// build's SAH cost with 4 and 22 rebuilds in 60 frames; the 0.3–0.4 of Lauterbach et
-    /// al. would never rebuild explode (see `quality.rs`).
+    /// The default: [`UpdateMode::Auto`] with a threshold of 0.05.
+    ///
+    /// PERF: chosen from `kinetrace tradeoff` on the protocol's deforming scenes (whole
+    /// 60-frame sequence time, update + primary + shadow, BENCHMARKS.md): 0.05 is the one
+    /// threshold tried (0.05, 0.1, 0.2, 0.35, 0.5) that stays within 5 % of the better of
+    /// refit-only and rebuild-every-frame on every scene (explode 3.7 % behind rebuilding,
+    /// marbles 3 %, robot 2 %, fox ahead of both). At 0.1 explode falls 11 % behind; at
+    /// 0.35, the 0.3–0.4 of Lauterbach et al., explode never rebuilds and its sequence takes
+    /// 4.8x as long (this formula saturates near 0.23 with 4-triangle leaves, see
+    /// `quality.rs`).
     pub const fn auto() -> Self {
         Self {
             mode: UpdateMode::Auto,
-            rebuild_threshold: 0.1,
+            rebuild_threshold: 0.05,
         }
     }
 
