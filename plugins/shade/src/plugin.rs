@@ -63,15 +63,18 @@ impl PngOutput {
     }
 }
 
+/// What shading reads of a drawn entity.
+type ShadeRow = (
+    Entity,
+    &'static Mesh,
+    Option<&'static PosedVertices>,
+    &'static GlobalTransform,
+    Option<&'static Material>,
+);
+
 fn shade_frame(
     result: Res<TraceResult>,
-    objects: Query<(
-        Entity,
-        &Mesh,
-        Option<&PosedVertices>,
-        &GlobalTransform,
-        Option<&Material>,
-    )>,
+    objects: Query<ShadeRow>,
     lights: Query<&PointLight>,
     settings: Res<ShadingSettings>,
     mut fb: ResMut<Framebuffer>,
