@@ -12,7 +12,7 @@ use kinetrace_engine::{Ray, TraversalStats};
 
 use crate::build_binned::MAX_DEPTH;
 use crate::traverse::EXIT_PAD;
-use crate::tri4::{LaneHit, MollerTrumbore4, Tri4, WatertightRay4};
+use crate::tri4::BlockTest;
 use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
 
 /// Entries a traversal stack may need: each level pushes at most three.
@@ -103,43 +103,6 @@ fn min_keep(x: Vec4, acc: Vec4) -> Vec4 {
     )))]
     {
         Vec4::select(x.cmplt(acc), x, acc)
-    }
-}
-
-/// The leaf test's per-ray constants.
-pub(crate) trait BlockTest: Copy {
-    fn new(ray: &Ray) -> Self;
-    fn intersect(&self, b: &Tri4, count: u32, tfar: f32) -> Option<LaneHit>;
-    fn occluded(&self, b: &Tri4, count: u32, tfar: f32) -> bool;
-}
-
-impl BlockTest for WatertightRay4 {
-    #[inline(always)]
-    fn new(ray: &Ray) -> Self {
-        WatertightRay4::new(ray)
-    }
-    #[inline(always)]
-    fn intersect(&self, b: &Tri4, count: u32, tfar: f32) -> Option<LaneHit> {
-        WatertightRay4::intersect(self, b, count, tfar)
-    }
-    #[inline(always)]
-    fn occluded(&self, b: &Tri4, count: u32, tfar: f32) -> bool {
-        WatertightRay4::occluded(self, b, count, tfar)
-    }
-}
-
-impl BlockTest for MollerTrumbore4 {
-    #[inline(always)]
-    fn new(ray: &Ray) -> Self {
-        MollerTrumbore4::new(ray)
-    }
-    #[inline(always)]
-    fn intersect(&self, b: &Tri4, count: u32, tfar: f32) -> Option<LaneHit> {
-        MollerTrumbore4::intersect(self, b, count, tfar)
-    }
-    #[inline(always)]
-    fn occluded(&self, b: &Tri4, count: u32, tfar: f32) -> bool {
-        MollerTrumbore4::occluded(self, b, count, tfar)
     }
 }
 

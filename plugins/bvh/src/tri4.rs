@@ -84,6 +84,31 @@ fn closest_lane(t: Vec4, valid: BVec4A) -> Option<usize> {
 /// A hit in a block: `(t, u, v, lane)`.
 pub(crate) type LaneHit = (f32, f32, f32, usize);
 
+/// A leaf-block triangle test with its per-ray constants: the watertight and the
+/// Möller–Trumbore tests, four lanes at a time.
+pub(crate) trait BlockTest: Copy {
+    /// The constants of `ray`.
+    fn new(ray: &Ray) -> Self;
+
+    /// The four lanes' `t`, `u`, `v` and which of the first `count` hit within
+    /// `(tnear, tfar]`.
+    fn test(&self, b: &Tri4, count: u32, tfar: f32) -> (Vec4, Vec4, Vec4, BVec4A);
+
+    /// The closest hit among the block's first `count` lanes with `tnear < t <= tfar`.
+    #[inline(always)]
+    fn intersect(&self, b: &Tri4, count: u32, tfar: f32) -> Option<LaneHit> {
+        let (t, u, v, valid) = self.test(b, count, tfar);
+        let lane = closest_lane(t, valid)?;
+        Some((t[lane], u[lane], v[lane], lane))
+    }
+
+    /// Whether any of the block's first `count` lanes is hit with `tnear < t <= tfar`.
+    #[inline(always)]
+    fn occluded(&self, b: &Tri4, count: u32, tfar: f32) -> bool {
+        self.test(b, count, tfar).3.any()
+    }
+}
+
 /// The watertight test's per-ray constants, as `WatertightRay` holds them.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct WatertightRay4 {
@@ -93,10 +118,10 @@ pub(crate) struct WatertightRay4 {
     tnear: Vec4,
 }
 
-impl WatertightRay4 {
+impl BlockTest for WatertightRay4 {
     /// The constants of `ray` (the same choice of axes and shear as the engine's).
     #[inline]
-    pub fn new(ray: &Ray) -> Self {
+    fn new(ray: &Ray) -> Self {
         let w = WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar);
         let [kx, ky, kz] = w.axes();
         let s = w.shear();
@@ -109,20 +134,8 @@ impl WatertightRay4 {
         }
     }
 
-    /// The closest hit among the block's first `count` lanes with `tnear < t <= tfar`.
-    #[inline(always)]
-    pub fn intersect(&self, b: &Tri4, count: u32, tfar: f32) -> Option<LaneHit> {
-        let (t, u, v, valid) = self.test(b, count, tfar);
-        let lane = closest_lane(t, valid)?;
-        Some((t[lane], u[lane], v[lane], lane))
-    }
-
-    /// Whether any of the block's first `count` lanes is hit with `tnear < t <= tfar`.
-    #[inline(always)]
-    pub fn occluded(&self, b: &Tri4, count: u32, tfar: f32) -> bool {
-        self.test(b, count, tfar).3.any()
-    }
-
+    /// The four lanes' `t`, `u`, `v` and which of the first `count` hit within
+    /// `(tnear, tfar]`.
     #[inline(always)]
     fn test(&self, b: &Tri4, count: u32, tfar: f32) -> (Vec4, Vec4, Vec4, BVec4A) {
         let [kx, ky, kz] = self.k;
@@ -187,10 +200,10 @@ pub(crate) struct MollerTrumbore4 {
     tnear: Vec4,
 }
 
-impl MollerTrumbore4 {
+impl BlockTest for MollerTrumbore4 {
     /// The constants of `ray`.
     #[inline]
-    pub fn new(ray: &Ray) -> Self {
+    fn new(ray: &Ray) -> Self {
         let (o, d) = (ray.origin, ray.dir);
         Self {
             origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
@@ -199,20 +212,8 @@ impl MollerTrumbore4 {
         }
     }
 
-    /// The closest hit among the block's first `count` lanes with `tnear < t <= tfar`.
-    #[inline(always)]
-    pub fn intersect(&self, b: &Tri4, count: u32, tfar: f32) -> Option<LaneHit> {
-        let (t, u, v, valid) = self.test(b, count, tfar);
-        let lane = closest_lane(t, valid)?;
-        Some((t[lane], u[lane], v[lane], lane))
-    }
-
-    /// Whether any of the block's first `count` lanes is hit with `tnear < t <= tfar`.
-    #[inline(always)]
-    pub fn occluded(&self, b: &Tri4, count: u32, tfar: f32) -> bool {
-        self.test(b, count, tfar).3.any()
-    }
-
+    /// The four lanes' `t`, `u`, `v` and which of the first `count` hit within
+    /// `(tnear, tfar]`.
     #[inline(always)]
     fn test(&self, b: &Tri4, count: u32, tfar: f32) -> (Vec4, Vec4, Vec4, BVec4A) {
         let v = &b.v;
