@@ -183,6 +183,10 @@ pub struct RenderSettings {
     pub tile: u32,
     /// Trace shadow rays toward the point light.
     pub shadows: bool,
+    /// Packets or single rays.
+    pub trace: TraceMode,
+    /// Packet edge in pixels (4, 8 or 16: 16, 64 or 256 rays per packet).
+    pub packet: u32,
 }
 
 impl Default for RenderSettings {
@@ -192,6 +196,44 @@ impl Default for RenderSettings {
             height: 1024,
             tile: 16,
             shadows: true,
+            trace: TraceMode::Auto,
+            packet: 8,
+        }
+    }
+}
+
+/// How the trace stage hands rays to the acceleration structure. The hits are the same
+/// either way; only the time differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TraceMode {
+    /// Packets for coherent rays (a tile's primary rays; a tile's shadow rays when enough of
+    /// its pixels hit), single rays otherwise.
+    #[default]
+    Auto,
+    /// Every ray alone.
+    Single,
+    /// Every tile's rays as packets, however few of its pixels hit (a structure may still
+    /// trace fewer than four rays one by one).
+    Packet,
+}
+
+impl TraceMode {
+    /// The mode called `name` (`auto`, `single`, `packet`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "auto" => Some(Self::Auto),
+            "single" => Some(Self::Single),
+            "packet" => Some(Self::Packet),
+            _ => None,
+        }
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Single => "single",
+            Self::Packet => "packet",
         }
     }
 }

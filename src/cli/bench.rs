@@ -164,6 +164,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         height: args.size,
         tile: args.tile,
         shadows: true,
+        ..RenderSettings::default()
     };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
     args.options.options()?.apply(&mut sa, &args.scene)?;

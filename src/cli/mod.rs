@@ -111,31 +111,91 @@ pub struct SceneArgs {
     /// Degradation past which auto rebuilds, as a fraction (default: the BVH plugin's).
     #[arg(long)]
     pub threshold: Option<f32>,
+    /// Ray packets or single rays: auto (packets for coherent rays), single, packet.
+    #[arg(long, default_value = "auto")]
+    pub trace: String,
+    /// Packet edge in pixels: 4, 8 or 16 (16, 64 or 256 rays).
+    #[arg(long, default_value_t = 8)]
+    pub packet: u32,
+    /// Instruction set of the packet kernels: auto (the best the CPU has), baseline, avx2,
+    /// avx512 (capped at what the CPU has).
+    #[arg(long, default_value = "auto")]
+    pub simd: String,
 }
 
 impl SceneArgs {
     /// The checked options.
     pub fn options(&self) -> Result<SceneOptions, Error> {
+        let trace = kinetrace::engine::TraceMode::from_name(&self.trace).ok_or_else(|| {
+            Error::Usage(format!(
+                "--trace {}: expected auto, single or packet",
+                self.trace
+            ))
+        })?;
+        if ![4, 8, 16].contains(&self.packet) {
+            return Err(Error::Usage(format!(
+                "--packet {}: expected 4, 8 or 16",
+                self.packet
+            )));
+        }
+        let simd = match self.simd.as_str() {
+            "auto" => None,
+            name => Some(kinetrace::bvh::SimdLevel::from_name(name).ok_or_else(|| {
+                Error::Usage(format!(
+                    "--simd {name}: expected auto, baseline, avx2 or avx512"
+                ))
+            })?),
+        };
         Ok(SceneOptions {
             clip: self.clip.clone(),
             update: UpdateChoice::parse(&self.update, self.threshold).map_err(Error::Usage)?,
+            trace,
+            packet: self.packet,
+            simd,
         })
     }
 }
 
 /// How a scene plays.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Clone)]
 pub struct SceneOptions {
     /// The clip to play, or all.
     pub clip: Option<String>,
     /// The update strategy for deforming objects.
     pub update: UpdateChoice,
+    /// Packets or single rays.
+    pub trace: kinetrace::engine::TraceMode,
+    /// Packet edge in pixels.
+    pub packet: u32,
+    /// Cap on the packet kernels' instruction set (`None`: the best the CPU has).
+    pub simd: Option<kinetrace::bvh::SimdLevel>,
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        Self {
+            clip: None,
+            update: UpdateChoice::default(),
+            trace: kinetrace::engine::TraceMode::Auto,
+            packet: 8,
+            simd: None,
+        }
+    }
 }
 
 impl SceneOptions {
     /// Applies the options to a loaded scene.
     pub fn apply(&self, sa: &mut kinetrace::SceneApp, path: &std::path::Path) -> Result<(), Error> {
         self.update.apply(sa.app.world_mut());
+        kinetrace::bvh::set_simd_level(self.simd);
+        if let Some(mut r) = sa
+            .app
+            .world_mut()
+            .get_resource_mut::<kinetrace::engine::RenderSettings>()
+        {
+            r.trace = self.trace;
+            r.packet = self.packet;
+        }
         if let Some(clip) = &self.clip {
             let world = sa.app.world_mut();
             let mut lib = world

@@ -52,11 +52,13 @@ fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> 
         height: args.size,
         tile: 16,
         shadows: true,
+        ..RenderSettings::default()
     };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
     let options = SceneOptions {
         clip: args.clip.clone(),
         update: choice,
+        ..SceneOptions::default()
     };
     options.apply(&mut sa, &args.scene)?;
     super::bench::pass(&mut sa, args.frames);

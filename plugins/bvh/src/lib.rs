@@ -14,7 +14,8 @@
 //!
 //! One file per operation: `node.rs` (the binary node), `build_binned.rs` (the build),
 //! `wide.rs` (the 4-wide traversal copy) and `tri4.rs` (its four-triangle leaf test),
-//! `traverse.rs` / `traverse_wide.rs` (the walks), `refit.rs`, `quality.rs` (the refit's
+//! `traverse.rs` / `traverse_wide.rs` (the single-ray walks), `packet/` (packets of rays,
+//! SIMD over rays, run-time instruction-set dispatch), `refit.rs`, `quality.rs` (the refit's
 //! quality monitor), `update.rs` (the per-object refit-or-rebuild choice), `tlas.rs`,
 //! `validate.rs`, `plugin.rs` and `deform.rs` (the systems). The core knows nothing of the
 //! ECS (it takes slices and returns data); [`BvhPlugin`] keeps it up to date with the
@@ -34,6 +35,7 @@
 mod build_binned;
 mod deform;
 mod node;
+mod packet;
 mod plugin;
 mod quality;
 mod refit;
@@ -56,6 +58,8 @@ use rayon::prelude::*;
 pub use build_binned::{MAX_BINS, MAX_DEPTH};
 pub use deform::DeformingBlas;
 pub use node::{BvhNode, NodePair};
+pub use packet::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
+pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
 pub use settings::{BvhSettings, TriangleTest};
 pub use tlas::{Instance, Tlas};

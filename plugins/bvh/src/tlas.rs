@@ -149,6 +149,11 @@ impl Tlas {
         &self.instances
     }
 
+    /// The 4-wide copy rays walk (a leaf reference names an instance in leaf order).
+    pub(crate) fn wide_nodes(&self) -> &[Bvh4Node] {
+        &self.wide
+    }
+
     /// The object-space BVHs the instances refer to.
     pub fn blases(&self) -> &[Arc<Bvh>] {
         &self.blases
@@ -244,6 +249,29 @@ impl Intersector for Tlas {
 
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         stats.count_ray(|c| self.any(ray, c))
+    }
+
+    /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:
+    /// one by one).
+    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+        if rays.len() < crate::MIN_PACKET {
+            for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                *h = self.intersect(r, stats);
+            }
+        } else {
+            crate::packet::tlas::closest(self, rays, hits, stats);
+        }
+    }
+
+    /// As packets (see [`Tlas::intersect_many`]).
+    fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+        if rays.len() < crate::MIN_PACKET {
+            for (r, o) in rays.iter().zip(occluded.iter_mut()) {
+                *o = self.occluded(r, stats);
+            }
+        } else {
+            crate::packet::tlas::occluded(self, rays, occluded, stats);
+        }
     }
 
     fn bounds(&self) -> Aabb {

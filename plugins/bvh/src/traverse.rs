@@ -323,6 +323,29 @@ impl Intersector for Bvh {
         stats.count_ray(|c| self.any_hit(ray, c))
     }
 
+    /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:
+    /// one by one); the hits are those of [`Bvh::intersect`].
+    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+        if rays.len() < crate::MIN_PACKET {
+            for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                *h = self.intersect(r, stats);
+            }
+        } else {
+            crate::packet::bvh::closest(self, rays, hits, stats);
+        }
+    }
+
+    /// As packets (see [`Bvh::intersect_many`]).
+    fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+        if rays.len() < crate::MIN_PACKET {
+            for (r, o) in rays.iter().zip(occluded.iter_mut()) {
+                *o = self.occluded(r, stats);
+            }
+        } else {
+            crate::packet::bvh::occluded(self, rays, occluded, stats);
+        }
+    }
+
     fn bounds(&self) -> Aabb {
         Bvh::bounds(self)
     }

@@ -159,10 +159,21 @@ impl Bvh4 {
         ray: &Ray,
         c: &mut TraversalStats,
     ) -> Option<WideHit> {
+        self.closest_from::<T>(0, ray, c)
+    }
+
+    /// [`Bvh4::closest`] in the subtree of the child reference `start`.
+    #[inline(always)]
+    pub(crate) fn closest_from<T: BlockTest>(
+        &self,
+        start: u32,
+        ray: &Ray,
+        c: &mut TraversalStats,
+    ) -> Option<WideHit> {
         let test = T::new(ray);
         let mut best: Option<WideHit> = None;
         let mut tris = 0u64;
-        walk_closest4(&self.nodes, ray, c, |leaf, tfar| {
+        walk_closest4_from(&self.nodes, start, ray, c, |leaf, tfar| {
             let (block, count) = leaf_ref(leaf);
             let b = &self.blocks[block];
             tris += u64::from(count);
@@ -178,9 +189,20 @@ impl Bvh4 {
     /// Whether anything lies on `ray` with `tnear < t <= ray.tfar`, counting into `c`.
     #[inline]
     pub(crate) fn occluded<T: BlockTest>(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+        self.occluded_from::<T>(0, ray, c)
+    }
+
+    /// [`Bvh4::occluded`] in the subtree of the child reference `start`.
+    #[inline(always)]
+    pub(crate) fn occluded_from<T: BlockTest>(
+        &self,
+        start: u32,
+        ray: &Ray,
+        c: &mut TraversalStats,
+    ) -> bool {
         let test = T::new(ray);
         let mut tris = 0u64;
-        let found = walk_any4(&self.nodes, ray, c, |leaf| {
+        let found = walk_any4_from(&self.nodes, start, ray, c, |leaf| {
             let (block, count) = leaf_ref(leaf);
             tris += u64::from(count);
             test.occluded(&self.blocks[block], count, ray.tfar)
@@ -198,6 +220,19 @@ pub(crate) fn walk_closest4(
     nodes: &[Bvh4Node],
     ray: &Ray,
     c: &mut TraversalStats,
+    leaf: impl FnMut(u32, &mut f32),
+) {
+    walk_closest4_from(nodes, 0, ray, c, leaf);
+}
+
+/// [`walk_closest4`] from the child reference `start` (a node index or a leaf reference)
+/// instead of the root: how a packet hands a subtree to the one ray that entered it.
+#[inline(always)]
+pub(crate) fn walk_closest4_from(
+    nodes: &[Bvh4Node],
+    start: u32,
+    ray: &Ray,
+    c: &mut TraversalStats,
     mut leaf: impl FnMut(u32, &mut f32),
 ) {
     if nodes.is_empty() {
@@ -213,7 +248,7 @@ pub(crate) fn walk_closest4(
         n: 0,
     };
     let mut sp = 0usize;
-    let mut cur = 0u32;
+    let mut cur = start;
     loop {
         visited += 1;
         if cur & LEAF_BIT == 0 {
@@ -256,6 +291,18 @@ pub(crate) fn walk_any4(
     nodes: &[Bvh4Node],
     ray: &Ray,
     c: &mut TraversalStats,
+    leaf: impl FnMut(u32) -> bool,
+) -> bool {
+    walk_any4_from(nodes, 0, ray, c, leaf)
+}
+
+/// [`walk_any4`] from the child reference `start` instead of the root.
+#[inline(always)]
+pub(crate) fn walk_any4_from(
+    nodes: &[Bvh4Node],
+    start: u32,
+    ray: &Ray,
+    c: &mut TraversalStats,
     mut leaf: impl FnMut(u32) -> bool,
 ) -> bool {
     if nodes.is_empty() {
@@ -270,7 +317,7 @@ pub(crate) fn walk_any4(
         n: 0,
     };
     let mut sp = 0usize;
-    let mut cur = 0u32;
+    let mut cur = start;
     let found = loop {
         visited += 1;
         if cur & LEAF_BIT == 0 {

@@ -54,7 +54,7 @@ fn trace_frame(
     result.eye = view.origin;
 
     let start = Instant::now();
-    stats.primary = trace_primary(accel, &view, settings.tile, &mut result.primary);
+    stats.primary = trace_primary(accel, &view, &settings, &mut result.primary);
     stats.primary_ms = start.elapsed().as_secs_f64() * 1e3;
 
     result.light = lights.iter().next().map(|l| l.translation());
@@ -68,7 +68,7 @@ fn trace_frame(
             &result.primary,
             light,
             tnear,
-            settings.tile,
+            &settings,
             &mut result.occluded,
         );
         stats.shadow_ms = start.elapsed().as_secs_f64() * 1e3;

@@ -2,7 +2,7 @@
 //! toward the point light (`bench/PROTOCOL.md` step 3).
 
 use glam::Vec3;
-use kinetrace_engine::{Hit, Intersector, Ray, TraversalStats};
+use kinetrace_engine::{Hit, Intersector, Ray, RenderSettings, TraceMode, TraversalStats};
 use rayon::prelude::*;
 
 use crate::View;
@@ -18,32 +18,67 @@ pub fn shadow_ray(view: &View, x: u32, y: u32, t: f32, light: Vec3, tnear: f32) 
 }
 
 /// Traces the shadow rays of all hit pixels into `out` (false where the primary ray missed)
-/// and returns the summed counters.
+/// and returns the summed counters: one band of `settings.tile` rows per rayon task, the
+/// hit pixels of each `settings.packet` x `settings.packet` block as one packet
+/// ([`TraceMode::Auto`] traces a block one ray at a time when fewer than a quarter of its
+/// pixels hit; [`TraceMode::Single`] always does).
 pub fn trace_shadow(
     accel: &dyn Intersector,
     view: &View,
     primary: &[Option<Hit>],
     light: Vec3,
     tnear: f32,
-    tile: u32,
+    settings: &RenderSettings,
     out: &mut [bool],
 ) -> TraversalStats {
     let width = view.width as usize;
-    let band = width * tile.max(1) as usize;
+    let tile = settings.tile.max(1);
+    let edge = settings.packet.clamp(1, 16);
+    let band = width * tile as usize;
     out.par_chunks_mut(band)
         .zip(primary.par_chunks(band))
         .enumerate()
         .map(|(b, (occ, hits))| {
             let mut stats = TraversalStats::default();
-            for (i, (o, h)) in occ.iter_mut().zip(hits).enumerate() {
-                *o = match h {
-                    Some(h) => {
-                        let p = b * band + i;
-                        let (x, y) = ((p % width) as u32, (p / width) as u32);
-                        accel.occluded(&shadow_ray(view, x, y, h.t, light, tnear), &mut stats)
+            let y0 = b as u32 * tile;
+            let y1 = y0 + (occ.len() / width) as u32;
+            let mut rays = Vec::with_capacity((edge * edge) as usize);
+            let mut pix = Vec::with_capacity((edge * edge) as usize);
+            let mut answers = vec![false; (edge * edge) as usize];
+            for py in (y0..y1).step_by(edge as usize) {
+                let py1 = (py + edge).min(y1);
+                for px in (0..view.width).step_by(edge as usize) {
+                    let px1 = (px + edge).min(view.width);
+                    rays.clear();
+                    pix.clear();
+                    for y in py..py1 {
+                        for x in px..px1 {
+                            let i = (y - y0) as usize * width + x as usize;
+                            occ[i] = false;
+                            if let Some(h) = hits[i] {
+                                rays.push(shadow_ray(view, x, y, h.t, light, tnear));
+                                pix.push(i);
+                            }
+                        }
                     }
-                    None => false,
-                };
+                    let block = ((px1 - px) * (py1 - py)) as usize;
+                    let single = match settings.trace {
+                        TraceMode::Single => true,
+                        TraceMode::Auto => 4 * rays.len() < block,
+                        TraceMode::Packet => false,
+                    };
+                    if single {
+                        for (r, &i) in rays.iter().zip(&pix) {
+                            occ[i] = accel.occluded(r, &mut stats);
+                        }
+                    } else {
+                        let a = &mut answers[..rays.len()];
+                        accel.occluded_many(&rays, a, &mut stats);
+                        for (&o, &i) in a.iter().zip(&pix) {
+                            occ[i] = o;
+                        }
+                    }
+                }
             }
             stats
         })

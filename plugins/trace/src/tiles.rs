@@ -1,6 +1,6 @@
 //! Screen tiles, the unit of parallel work, and the primary pass over them.
 
-use kinetrace_engine::{Hit, Intersector, TraversalStats};
+use kinetrace_engine::{Hit, Intersector, RenderSettings, TraceMode, TraversalStats};
 use rayon::prelude::*;
 
 use crate::View;
@@ -37,29 +37,53 @@ pub fn tiles(width: u32, height: u32, tile: u32) -> Vec<Tile> {
 }
 
 /// Traces one closest-hit ray per pixel into `out` (row-major, row 0 at the top), one band
-/// of `tile` rows per rayon task and tile by tile inside a band, and returns the summed
-/// counters.
+/// of `settings.tile` rows per rayon task, and returns the summed counters. Inside a band the
+/// rays go to the structure as packets of `settings.packet` x `settings.packet` pixels, or
+/// one by one for [`TraceMode::Single`].
 pub fn trace_primary(
     accel: &dyn Intersector,
     view: &View,
-    tile: u32,
+    settings: &RenderSettings,
     out: &mut [Option<Hit>],
 ) -> TraversalStats {
     let width = view.width as usize;
     assert_eq!(out.len(), view.pixels(), "one hit slot per pixel");
-    let tile = tile.max(1);
+    let tile = settings.tile.max(1);
+    let edge = settings.packet.clamp(1, 16);
+    let single = settings.trace == TraceMode::Single;
     out.par_chunks_mut(width * tile as usize)
         .enumerate()
         .map(|(band, rows)| {
             let y0 = band as u32 * tile;
             let y1 = y0 + (rows.len() / width) as u32;
             let mut stats = TraversalStats::default();
-            for x0 in (0..view.width).step_by(tile as usize) {
-                let x1 = (x0 + tile).min(view.width);
-                for y in y0..y1 {
-                    let row = &mut rows[(y - y0) as usize * width..][..width];
-                    for x in x0..x1 {
-                        row[x as usize] = accel.intersect(&view.ray(x, y), &mut stats);
+            let mut rays = Vec::with_capacity((edge * edge) as usize);
+            let mut hits = vec![None; (edge * edge) as usize];
+            for py in (y0..y1).step_by(edge as usize) {
+                let py1 = (py + edge).min(y1);
+                for px in (0..view.width).step_by(edge as usize) {
+                    let px1 = (px + edge).min(view.width);
+                    if single {
+                        for y in py..py1 {
+                            let row = &mut rows[(y - y0) as usize * width..][..width];
+                            for x in px..px1 {
+                                row[x as usize] = accel.intersect(&view.ray(x, y), &mut stats);
+                            }
+                        }
+                        continue;
+                    }
+                    rays.clear();
+                    for y in py..py1 {
+                        for x in px..px1 {
+                            rays.push(view.ray(x, y));
+                        }
+                    }
+                    let hits = &mut hits[..rays.len()];
+                    accel.intersect_many(&rays, hits, &mut stats);
+                    let w = (px1 - px) as usize;
+                    for (k, y) in (py..py1).enumerate() {
+                        let row = &mut rows[(y - y0) as usize * width..][..width];
+                        row[px as usize..px1 as usize].copy_from_slice(&hits[k * w..][..w]);
                     }
                 }
             }

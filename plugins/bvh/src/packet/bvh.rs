@@ -1,0 +1,138 @@
+//! Packets through one object-space [`Bvh`], and the scratch space each thread keeps for
+//! packet walks (two packets and two stacks: the top level's and an instance's).
+
+use std::cell::RefCell;
+
+use kinetrace_engine::{Hit, Ray, TraversalStats};
+
+use super::simd::{Isa, SimdTask, dispatch};
+use super::walk::{Stack, TriangleLeaves, new_stack, walk};
+use super::{MAX_PACKET, Packet};
+use crate::tri4::{MollerTrumbore4, WatertightRay4};
+use crate::{Bvh, TriangleTest};
+
+/// Fewer rays than this are traced one by one: a packet would not pay for its setup.
+pub const MIN_PACKET: usize = 4;
+
+/// Per-thread packet buffers.
+pub(crate) struct Scratch {
+    /// The packet as the caller gave it (world space).
+    pub world: Box<Packet>,
+    /// Its rays moved into an instance's object space.
+    pub object: Box<Packet>,
+    /// The stack of the outer walk.
+    pub stack: Stack,
+    /// The stack of the walk inside an instance.
+    pub inner: Stack,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Option<Box<Scratch>>> = const { RefCell::new(None) };
+}
+
+/// Runs `f` with this thread's scratch (made on first use).
+pub(crate) fn with_scratch<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
+    SCRATCH.with(|s| {
+        let mut s = s.borrow_mut();
+        let s = s.get_or_insert_with(|| {
+            Box::new(Scratch {
+                world: Packet::boxed(),
+                object: Packet::boxed(),
+                stack: new_stack(),
+                inner: new_stack(),
+            })
+        });
+        f(s)
+    })
+}
+
+/// Walks `bvh` with every ray of `p`: closest hits (`ANY = false`) or occlusion.
+#[inline(always)]
+pub(crate) fn walk_bvh<const ANY: bool>(
+    bvh: &Bvh,
+    p: &mut Packet,
+    stack: &mut Stack,
+    c: &mut TraversalStats,
+) {
+    let start = p.all();
+    let wide = bvh.wide();
+    match bvh.triangle_test() {
+        TriangleTest::Watertight => {
+            let mut v = TriangleLeaves::<WatertightRay4, ANY> {
+                wide,
+                test: core::marker::PhantomData,
+            };
+            walk(&wide.nodes, p, start, stack, &mut v, c);
+        }
+        TriangleTest::MollerTrumbore => {
+            let mut v = TriangleLeaves::<MollerTrumbore4, ANY> {
+                wide,
+                test: core::marker::PhantomData,
+            };
+            walk(&wide.nodes, p, start, stack, &mut v, c);
+        }
+    }
+}
+
+struct BvhTask<'a, const ANY: bool> {
+    rays: &'a [Ray],
+    bvh: &'a Bvh,
+    p: &'a mut Packet,
+    stack: &'a mut Stack,
+    c: &'a mut TraversalStats,
+}
+
+impl<const ANY: bool> SimdTask for BvhTask<'_, ANY> {
+    type Out = ();
+    #[inline(always)]
+    fn run<S: Isa>(self) {
+        self.p.load(self.rays);
+        walk_bvh::<ANY>(self.bvh, self.p, self.stack, self.c);
+    }
+}
+
+/// Closest hits of `rays` in `bvh`, as packets of up to [`MAX_PACKET`] rays.
+pub(crate) fn closest(
+    bvh: &Bvh,
+    rays: &[Ray],
+    hits: &mut [Option<Hit>],
+    stats: &mut TraversalStats,
+) {
+    with_scratch(|s| {
+        for (rs, hs) in rays.chunks(MAX_PACKET).zip(hits.chunks_mut(MAX_PACKET)) {
+            let p = &mut *s.world;
+            dispatch(BvhTask::<false> {
+                rays: rs,
+                bvh,
+                p,
+                stack: &mut s.stack,
+                c: stats,
+            });
+            stats.rays += rs.len() as u64;
+            for (i, h) in hs.iter_mut().enumerate() {
+                *h = (p.prim.0[i] != u32::MAX)
+                    .then(|| Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i]));
+            }
+        }
+    });
+}
+
+/// Whether each of `rays` is occluded in `bvh`, as packets.
+pub(crate) fn occluded(bvh: &Bvh, rays: &[Ray], out: &mut [bool], stats: &mut TraversalStats) {
+    with_scratch(|s| {
+        for (rs, os) in rays.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
+            let p = &mut *s.world;
+            dispatch(BvhTask::<true> {
+                rays: rs,
+                bvh,
+                p,
+                stack: &mut s.stack,
+                c: stats,
+            });
+            stats.rays += rs.len() as u64;
+            for (i, o) in os.iter_mut().enumerate() {
+                *o = p.tfar.0[i] == f32::NEG_INFINITY;
+            }
+        }
+    });
+}

@@ -1,0 +1,242 @@
+//! The per-chunk kernels: one box or one triangle against sixteen rays, written as loops over
+//! the lanes that LLVM vectorises (AVX-512: one register per value; AVX2: two; SSE2 or
+//! NEON: four). Each lane performs exactly the operations, in the same order, of the
+//! single-ray tests ([`crate::traverse_wide::SlabRay4`], [`crate::tri4`]), so packet and
+//! single-ray traversal agree bit for bit on every box and triangle they test. (Rust never
+//! fuses a multiply and an add on its own, so enabling FMA changes no result.)
+
+use super::{LANES, Packet};
+use crate::tri4::Tri4;
+
+/// The rays of chunk `c` set in `active` that enter the box `b` (`[min x, max x, min y,
+/// max y, min z, max z]`) within their `(tnear, tfar]`: the slab test of
+/// [`crate::traverse_wide::SlabRay4::enter`], NaN (`0 * inf`) dropped.
+#[inline(always)]
+pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 {
+    let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];
+    let inv = [p.inv[0].chunk(c), p.inv[1].chunk(c), p.inv[2].chunk(c)];
+    let invf = [
+        p.inv_far[0].chunk(c),
+        p.inv_far[1].chunk(c),
+        p.inv_far[2].chunk(c),
+    ];
+    let tnear = p.tnear.chunk(c);
+    let tfar = p.tfar.chunk(c);
+    let mut enter = [false; LANES];
+    for l in 0..LANES {
+        let mut tmin = tnear[l];
+        let mut tmax = tfar[l];
+        for a in 0..3 {
+            let neg = inv[a][l] < 0.0;
+            let near = if neg { b[2 * a + 1] } else { b[2 * a] };
+            let far = if neg { b[2 * a] } else { b[2 * a + 1] };
+            let tn = (near - o[a][l]) * inv[a][l];
+            let tf = (far - o[a][l]) * invf[a][l];
+            tmin = if tn > tmin { tn } else { tmin };
+            tmax = if tf < tmax { tf } else { tmax };
+        }
+        enter[l] = tmin <= tmax;
+    }
+    bits(&enter) & active
+}
+
+/// The lanes set in `m` as bits.
+///
+/// PERF: the bytes (0 or 1) are gathered eight at a time by one multiplication (each byte's
+/// bit lands in the top byte, at its lane's place, with no carries: `8 i - 7 j` is distinct
+/// for every `i, j < 8`). LLVM lowered the loop `b |= x << l` to a shuffle-and-or
+/// reduction about twice as long.
+#[inline(always)]
+pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
+    const GATHER: u64 = 0x0102_0408_1020_4080;
+    let b = m.map(u8::from);
+    let lo = u64::from_le_bytes(b[..8].try_into().expect("8 bytes"));
+    let hi = u64::from_le_bytes(b[8..].try_into().expect("8 bytes"));
+    let lo = lo.wrapping_mul(GATHER) >> 56;
+    let hi = hi.wrapping_mul(GATHER) >> 56;
+    (lo | (hi << 8)) as u16
+}
+
+/// Triangle `lane` of block `tri` against the rays of chunk `c` set in `active`, with the
+/// watertight test (Woop, Benthin and Wald 2013) as [`crate::tri4::WatertightRay4`] computes
+/// it; returns the rays that hit within `(tnear, tfar]`, with their `t`, `u`, `v`.
+#[inline(always)]
+pub(crate) fn watertight_chunk(
+    p: &Packet,
+    c: usize,
+    tri: &Tri4,
+    lane: usize,
+    active: u16,
+) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
+    let k = [p.k[0].chunk(c), p.k[1].chunk(c), p.k[2].chunk(c)];
+    let ok = [p.ok[0].chunk(c), p.ok[1].chunk(c), p.ok[2].chunk(c)];
+    let s = [
+        p.shear[0].chunk(c),
+        p.shear[1].chunk(c),
+        p.shear[2].chunk(c),
+    ];
+    let corner = |q: usize| {
+        [
+            tri.v[3 * q][lane],
+            tri.v[3 * q + 1][lane],
+            tri.v[3 * q + 2][lane],
+        ]
+    };
+    let (a, b, cc) = (corner(0), corner(1), corner(2));
+    // Corner coordinates relative to the origin on each lane's permuted axes, sheared.
+    let mut e = [[0.0f32; LANES]; 6];
+    let mut z = [[0.0f32; LANES]; 3];
+    let mut edge = [[0.0f32; LANES]; 3];
+    let mut zero = [false; LANES];
+    for l in 0..LANES {
+        let pick = |v: &[f32; 3], axis: u32| {
+            if axis == 0 {
+                v[0]
+            } else if axis == 1 {
+                v[1]
+            } else {
+                v[2]
+            }
+        };
+        let rel = |v: &[f32; 3]| {
+            (
+                pick(v, k[0][l]) - ok[0][l],
+                pick(v, k[1][l]) - ok[1][l],
+                pick(v, k[2][l]) - ok[2][l],
+            )
+        };
+        let (ra, rb, rc) = (rel(&a), rel(&b), rel(&cc));
+        let (sx, sy) = (s[0][l], s[1][l]);
+        let (ax, ay) = (ra.0 - sx * ra.2, ra.1 - sy * ra.2);
+        let (bx, by) = (rb.0 - sx * rb.2, rb.1 - sy * rb.2);
+        let (cx, cy) = (rc.0 - sx * rc.2, rc.1 - sy * rc.2);
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        e[0][l] = ax;
+        e[1][l] = ay;
+        e[2][l] = bx;
+        e[3][l] = by;
+        e[4][l] = cx;
+        e[5][l] = cy;
+        z[0][l] = ra.2;
+        z[1][l] = rb.2;
+        z[2][l] = rc.2;
+        edge[0][l] = u;
+        edge[1][l] = v;
+        edge[2][l] = w;
+        zero[l] = u == 0.0 || v == 0.0 || w == 0.0;
+    }
+    let zero = bits(&zero) & active;
+    if zero != 0 {
+        fix_zero_edges(zero, &e, &mut edge);
+    }
+    let tnear = p.tnear.chunk(c);
+    let tfar = p.tfar.chunk(c);
+    let mut hit = [false; LANES];
+    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for l in 0..LANES {
+        let (u, v, w) = (edge[0][l], edge[1][l], edge[2][l]);
+        let neg = u < 0.0 || v < 0.0 || w < 0.0;
+        let pos = u > 0.0 || v > 0.0 || w > 0.0;
+        let det = u + v + w;
+        let sz = s[2][l];
+        let t_scaled = u * (sz * z[0][l]) + v * (sz * z[1][l]) + w * (sz * z[2][l]);
+        let inv_det = 1.0 / det;
+        let tl = t_scaled * inv_det;
+        hit[l] = !(neg && pos)
+            && det != 0.0
+            && det.abs() < f32::INFINITY
+            && tl > tnear[l]
+            && tl <= tfar[l];
+        t[l] = tl;
+        bu[l] = v * inv_det;
+        bv[l] = w * inv_det;
+    }
+    (bits(&hit) & active, t, bu, bv)
+}
+
+/// The edge functions of the lanes in `zero` recomputed in f64, as the single-ray tests do.
+#[inline(never)]
+#[cold]
+fn fix_zero_edges(zero: u16, e: &[[f32; LANES]; 6], edge: &mut [[f32; LANES]; 3]) {
+    for l in 0..LANES {
+        if zero & (1 << l) != 0 {
+            let [ax, ay, bx, by, cx, cy] = core::array::from_fn(|i| f64::from(e[i][l]));
+            edge[0][l] = (cx * by - cy * bx) as f32;
+            edge[1][l] = (ax * cy - ay * cx) as f32;
+            edge[2][l] = (bx * ay - by * ax) as f32;
+        }
+    }
+}
+
+/// Triangle `lane` of block `tri` against the rays of chunk `c` set in `active`, with
+/// Möller–Trumbore as [`crate::tri4::MollerTrumbore4`] computes it.
+#[inline(always)]
+pub(crate) fn moller_trumbore_chunk(
+    p: &Packet,
+    c: usize,
+    tri: &Tri4,
+    lane: usize,
+    active: u16,
+) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
+    let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];
+    let d = [p.d[0].chunk(c), p.d[1].chunk(c), p.d[2].chunk(c)];
+    let tnear = p.tnear.chunk(c);
+    let tfar = p.tfar.chunk(c);
+    let v = |i: usize| tri.v[i][lane];
+    let v0 = [v(0), v(1), v(2)];
+    let e1 = [v(3) - v0[0], v(4) - v0[1], v(5) - v0[2]];
+    let e2 = [v(6) - v0[0], v(7) - v0[1], v(8) - v0[2]];
+    let mut hit = [false; LANES];
+    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for l in 0..LANES {
+        let dir = [d[0][l], d[1][l], d[2][l]];
+        let cross = |a: [f32; 3], r: [f32; 3]| {
+            [
+                a[1] * r[2] - r[1] * a[2],
+                a[2] * r[0] - r[2] * a[0],
+                a[0] * r[1] - r[0] * a[1],
+            ]
+        };
+        let dot = |a: [f32; 3], r: [f32; 3]| a[0] * r[0] + a[1] * r[1] + a[2] * r[2];
+        let pv = cross(dir, e2);
+        let det = dot(e1, pv);
+        let inv_det = 1.0 / det;
+        let s = [o[0][l] - v0[0], o[1][l] - v0[1], o[2][l] - v0[2]];
+        let u = dot(s, pv) * inv_det;
+        let q = cross(s, e1);
+        let vv = dot(dir, q) * inv_det;
+        let tl = dot(e2, q) * inv_det;
+        hit[l] = det != 0.0
+            && det.abs() < f32::INFINITY
+            && u >= 0.0
+            && u <= 1.0
+            && !(vv < 0.0 || u + vv > 1.0)
+            && tl > tnear[l]
+            && tl <= tfar[l];
+        t[l] = tl;
+        bu[l] = u;
+        bv[l] = vv;
+    }
+    (bits(&hit) & active, t, bu, bv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bits_gathers_every_lane_pattern() {
+        for pattern in [
+            0u16, 1, 0x8000, 0xFFFF, 0xA5A5, 0x0F0F, 0x1234, 0x8001, 0x7FFE,
+        ] {
+            let m: [bool; LANES] = core::array::from_fn(|l| pattern & (1 << l) != 0);
+            assert_eq!(bits(&m), pattern);
+        }
+        for l in 0..LANES {
+            let m: [bool; LANES] = core::array::from_fn(|k| k == l);
+            assert_eq!(bits(&m), 1 << l);
+        }
+    }
+}

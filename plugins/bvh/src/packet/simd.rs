@@ -1,0 +1,166 @@
+//! Run-time choice of the instruction set the packet kernels are compiled for.
+//!
+//! Every packet entry point is a [`SimdTask`], generic over a marker type; [`dispatch`]
+//! runs it through a function compiled with `#[target_feature]` for the best level the CPU
+//! has (AVX-512, AVX2 + FMA) or through the baseline build (SSE2 on x86-64, NEON on
+//! aarch64). Because the marker makes each level's copy of the task, and of everything it
+//! inlines, a separate instantiation with a single caller, the whole traversal is compiled
+//! for that level, without `-C target-cpu=native`.
+//!
+//! `KINETRACE_SIMD=baseline|avx2|avx512` in the environment, or [`set_simd_level`], caps the
+//! level (a level the CPU lacks is never used).
+
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// An instruction-set level the packet kernels are compiled for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum SimdLevel {
+    /// The target's baseline: SSE2 on x86-64, NEON on aarch64.
+    Baseline,
+    /// AVX2 with FMA, BMI1/2, LZCNT and POPCNT (x86-64-v3).
+    Avx2,
+    /// AVX-512 F, VL, BW, DQ on top of AVX2 (x86-64-v4).
+    Avx512,
+}
+
+impl SimdLevel {
+    /// The name used by `KINETRACE_SIMD` and printed by the CLI.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Baseline => "baseline",
+            Self::Avx2 => "avx2",
+            Self::Avx512 => "avx512",
+        }
+    }
+
+    /// The level called `name`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "baseline" | "scalar" | "sse2" | "neon" => Some(Self::Baseline),
+            "avx2" => Some(Self::Avx2),
+            "avx512" => Some(Self::Avx512),
+            _ => None,
+        }
+    }
+
+    fn code(self) -> u8 {
+        self as u8 + 1
+    }
+}
+
+/// The best level this CPU supports.
+pub fn detected_simd_level() -> SimdLevel {
+    static DETECTED: OnceLock<SimdLevel> = OnceLock::new();
+    *DETECTED.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            let v3 = has!("avx2")
+                && has!("fma")
+                && has!("bmi1")
+                && has!("bmi2")
+                && has!("lzcnt")
+                && has!("popcnt");
+            let v4 =
+                v3 && has!("avx512f") && has!("avx512vl") && has!("avx512bw") && has!("avx512dq");
+            if v4 {
+                return SimdLevel::Avx512;
+            }
+            if v3 {
+                return SimdLevel::Avx2;
+            }
+        }
+        SimdLevel::Baseline
+    })
+}
+
+/// 0: not capped yet (read `KINETRACE_SIMD` on first use); else `SimdLevel::code`.
+static CAP: AtomicU8 = AtomicU8::new(0);
+
+/// Caps the level the packet kernels use (`None`: the best the CPU has) and returns the
+/// level now in use.
+pub fn set_simd_level(cap: Option<SimdLevel>) -> SimdLevel {
+    let level = cap.map_or(detected_simd_level(), |c| c.min(detected_simd_level()));
+    CAP.store(level.code(), Ordering::Relaxed);
+    level
+}
+
+/// The level the packet kernels use.
+pub fn simd_level() -> SimdLevel {
+    match CAP.load(Ordering::Relaxed) {
+        1 => SimdLevel::Baseline,
+        2 => SimdLevel::Avx2,
+        3 => SimdLevel::Avx512,
+        _ => {
+            let env = std::env::var("KINETRACE_SIMD").ok();
+            set_simd_level(env.as_deref().and_then(SimdLevel::from_name))
+        }
+    }
+}
+
+/// Marker of the level a task's copy is compiled for.
+pub(crate) trait Isa {}
+
+/// Baseline marker.
+pub(crate) struct Baseline;
+impl Isa for Baseline {}
+
+/// AVX2 marker.
+#[cfg(target_arch = "x86_64")]
+pub(crate) struct Avx2;
+#[cfg(target_arch = "x86_64")]
+impl Isa for Avx2 {}
+
+/// AVX-512 marker.
+#[cfg(target_arch = "x86_64")]
+pub(crate) struct Avx512;
+#[cfg(target_arch = "x86_64")]
+impl Isa for Avx512 {}
+
+/// A piece of work compiled once per level: `run::<S>` must be `#[inline(always)]`.
+pub(crate) trait SimdTask {
+    /// What the task returns.
+    type Out;
+    /// Does the work; `S` only makes the copies distinct.
+    fn run<S: Isa>(self) -> Self::Out;
+}
+
+/// Runs `task` compiled for [`simd_level`].
+#[inline]
+pub(crate) fn dispatch<K: SimdTask>(task: K) -> K::Out {
+    #[cfg(target_arch = "x86_64")]
+    match simd_level() {
+        SimdLevel::Avx512 => {
+            // SAFETY: `simd_level` never exceeds `detected_simd_level`, which found every
+            // feature `run_avx512` enables.
+            #[expect(
+                unsafe_code,
+                reason = "calling a target_feature function after detection"
+            )]
+            return unsafe { run_avx512(task) };
+        }
+        SimdLevel::Avx2 => {
+            // SAFETY: as above, for the features of `run_avx2`.
+            #[expect(
+                unsafe_code,
+                reason = "calling a target_feature function after detection"
+            )]
+            return unsafe { run_avx2(task) };
+        }
+        SimdLevel::Baseline => {}
+    }
+    task.run::<Baseline>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn run_avx512<K: SimdTask>(task: K) -> K::Out {
+    task.run::<Avx512>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn run_avx2<K: SimdTask>(task: K) -> K::Out {
+    task.run::<Avx2>()
+}

@@ -1,0 +1,181 @@
+//! Packets through the top level: at an instance, the packet's rays that reached it are moved
+//! into the instance's object space (each exactly as the single-ray path moves it) to form a
+//! second packet, which walks the instance's BVH; its hits are copied back.
+
+use kinetrace_engine::{Hit, Ray, TraversalStats};
+
+use super::bvh::{walk_bvh, with_scratch};
+use super::simd::{Isa, SimdTask, dispatch};
+use super::walk::{Stack, Visitor, walk};
+use super::{MAX_PACKET, Mask, Packet};
+use crate::Tlas;
+use crate::traverse_wide::{walk_any4_from, walk_closest4_from};
+use crate::wide::leaf_ref;
+
+/// The leaf work of the top level: a packet into each instance.
+struct InstanceLeaves<'a, const ANY: bool> {
+    tlas: &'a Tlas,
+    object: &'a mut Packet,
+    inner: &'a mut Stack,
+}
+
+impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
+    const ANY: bool = ANY;
+
+    #[inline(always)]
+    fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32 {
+        let k = leaf_ref(leaf).0;
+        let inst = &self.tlas.instances()[k];
+        let q = &mut *self.object;
+        let mut src = [0u16; MAX_PACKET];
+        let mut j = 0usize;
+        super::for_each(m, p.chunks, |i| {
+            let r = p.ray(i).transformed(&inst.object_from_world);
+            q.set_ray(j, r.origin, r.dir, r.tnear, r.tfar);
+            src[j] = i as u16;
+            j += 1;
+        });
+        q.finish(j);
+        c.instances_entered += j as u64;
+        walk_bvh::<ANY>(&self.tlas.blases()[inst.blas as usize], q, self.inner, c);
+        let mut done = 0;
+        for (jj, &i) in src[..j].iter().enumerate() {
+            let i = usize::from(i);
+            if ANY {
+                if q.tfar.0[jj] == f32::NEG_INFINITY {
+                    p.tfar.0[i] = f32::NEG_INFINITY;
+                    done += 1;
+                }
+            } else if q.prim.0[jj] != u32::MAX {
+                p.tfar.0[i] = q.tfar.0[jj];
+                p.u.0[i] = q.u.0[jj];
+                p.v.0[i] = q.v.0[jj];
+                p.prim.0[i] = q.prim.0[jj];
+                p.inst.0[i] = k as u32;
+            }
+        }
+        done
+    }
+
+    #[inline(always)]
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+        let ray = p.ray(i);
+        let tlas = self.tlas;
+        let mut inner = TraversalStats::default();
+        let mut done = 0;
+        if ANY {
+            let hit = walk_any4_from(tlas.wide_nodes(), start, &ray, c, |leaf| {
+                let inst = &tlas.instances()[leaf_ref(leaf).0];
+                inner.instances_entered += 1;
+                let local = ray.transformed(&inst.object_from_world);
+                tlas.blases()[inst.blas as usize].any_hit(&local, &mut inner)
+            });
+            if hit {
+                p.tfar.0[i] = f32::NEG_INFINITY;
+                done = 1;
+            }
+        } else {
+            walk_closest4_from(tlas.wide_nodes(), start, &ray, c, |leaf, tfar| {
+                let k = leaf_ref(leaf).0;
+                let inst = &tlas.instances()[k];
+                let mut local = ray.transformed(&inst.object_from_world);
+                local.tfar = *tfar;
+                inner.instances_entered += 1;
+                if let Some(hit) = tlas.blases()[inst.blas as usize].closest_hit(&local, &mut inner)
+                {
+                    *tfar = hit.t;
+                    p.tfar.0[i] = hit.t;
+                    p.u.0[i] = hit.u;
+                    p.v.0[i] = hit.v;
+                    p.prim.0[i] = hit.prim;
+                    p.inst.0[i] = k as u32;
+                }
+            });
+        }
+        c.add(&inner);
+        done
+    }
+}
+
+struct TlasTask<'a, const ANY: bool> {
+    rays: &'a [Ray],
+    tlas: &'a Tlas,
+    world: &'a mut Packet,
+    object: &'a mut Packet,
+    stack: &'a mut Stack,
+    inner: &'a mut Stack,
+    c: &'a mut TraversalStats,
+}
+
+impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
+    type Out = ();
+    #[inline(always)]
+    fn run<S: Isa>(self) {
+        self.world.load(self.rays);
+        let start = self.world.all();
+        let mut v = InstanceLeaves::<ANY> {
+            tlas: self.tlas,
+            object: self.object,
+            inner: self.inner,
+        };
+        walk(
+            self.tlas.wide_nodes(),
+            self.world,
+            start,
+            self.stack,
+            &mut v,
+            self.c,
+        );
+    }
+}
+
+/// Closest hits of `rays` in `tlas`, as packets.
+pub(crate) fn closest(
+    tlas: &Tlas,
+    rays: &[Ray],
+    hits: &mut [Option<Hit>],
+    stats: &mut TraversalStats,
+) {
+    with_scratch(|s| {
+        for (rs, hs) in rays.chunks(MAX_PACKET).zip(hits.chunks_mut(MAX_PACKET)) {
+            dispatch(TlasTask::<false> {
+                rays: rs,
+                tlas,
+                world: &mut s.world,
+                object: &mut s.object,
+                stack: &mut s.stack,
+                inner: &mut s.inner,
+                c: stats,
+            });
+            stats.rays += rs.len() as u64;
+            let p = &*s.world;
+            for (i, h) in hs.iter_mut().enumerate() {
+                *h = (p.prim.0[i] != u32::MAX).then(|| Hit {
+                    entity: tlas.instances()[p.inst.0[i] as usize].entity,
+                    ..Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i])
+                });
+            }
+        }
+    });
+}
+
+/// Whether each of `rays` is occluded in `tlas`, as packets.
+pub(crate) fn occluded(tlas: &Tlas, rays: &[Ray], out: &mut [bool], stats: &mut TraversalStats) {
+    with_scratch(|s| {
+        for (rs, os) in rays.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
+            dispatch(TlasTask::<true> {
+                rays: rs,
+                tlas,
+                world: &mut s.world,
+                object: &mut s.object,
+                stack: &mut s.stack,
+                inner: &mut s.inner,
+                c: stats,
+            });
+            stats.rays += rs.len() as u64;
+            for (i, o) in os.iter_mut().enumerate() {
+                *o = s.world.tfar.0[i] == f32::NEG_INFINITY;
+            }
+        }
+    });
+}

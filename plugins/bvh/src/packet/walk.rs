@@ -1,0 +1,322 @@
+//! The packet walk over a 4-wide BVH (shared by object-space BVHs and the top level), and
+//! the leaf work of both.
+//!
+//! Per node: one frustum test of the four children ([`Frustum::test`]), then each surviving
+//! child against the active rays ([`box_chunk`]); children are visited nearest first by the
+//! frustum's entry bound, a popped entry is skipped when its entry bound lies beyond every
+//! one of its rays' closest hit so far, and an entry holding one ray is finished by the
+//! single-ray walk.
+
+use kinetrace_engine::TraversalStats;
+
+use super::frustum::Frustum;
+use super::kernels::{bits, box_chunk, moller_trumbore_chunk, watertight_chunk};
+use super::{CHUNKS, LANES, Mask, Packet, count, only};
+use crate::build_binned::MAX_DEPTH;
+use crate::tri4::{BlockTest, MollerTrumbore4, Tri4, WatertightRay4};
+use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
+
+/// A traversal stack entry: child reference, the frustum's entry bound, the rays.
+pub(crate) type Entry = (u32, f32, Mask);
+
+/// Entries a walk may need: each level pushes at most three.
+pub(crate) const STACK: usize = 3 * MAX_DEPTH + 1;
+
+/// A walk's stack, kept between walks so it is allocated once per thread.
+pub(crate) type Stack = Vec<Entry>;
+
+/// A new, empty stack of [`STACK`] entries.
+pub(crate) fn new_stack() -> Stack {
+    vec![(0, 0.0, [0; CHUNKS]); STACK]
+}
+
+/// What a walk does at a leaf and with a ray left alone in a subtree.
+pub(crate) trait Visitor {
+    /// Any-hit walk: a ray stops at its first hit (its `tfar` set to `-inf`).
+    const ANY: bool;
+
+    /// Tests leaf reference `leaf` against the rays of `m`; returns the rays it finished
+    /// (occluded, for any-hit walks; 0 otherwise).
+    fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32;
+
+    /// Walks the subtree of child reference `start` with ray `i` alone; returns 1 when that
+    /// finished the ray (any-hit walks), else 0.
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32;
+}
+
+/// Walks `nodes` (root first) with the rays of `p` set in `start`.
+#[inline(always)]
+pub(crate) fn walk<V: Visitor>(
+    nodes: &[Bvh4Node],
+    p: &mut Packet,
+    start: Mask,
+    stack: &mut Stack,
+    v: &mut V,
+    c: &mut TraversalStats,
+) {
+    let nc = p.chunks;
+    let mut remaining = count(&start, nc);
+    if nodes.is_empty() || remaining == 0 {
+        return;
+    }
+    let frustum = Frustum::of(p, &start);
+    let mut alive = start;
+    let mut sp = 0usize;
+    let (mut cur, mut m) = (0u32, start);
+    let (mut visited, mut boxes) = (0u64, 0u64);
+    'walk: loop {
+        if count(&m, nc) == 1 {
+            let done = v.single(p, cur, only(&m, nc), c);
+            if V::ANY && done > 0 {
+                remaining -= done;
+                if remaining == 0 {
+                    break 'walk;
+                }
+                retire(p, &mut alive);
+            }
+        } else if cur & LEAF_BIT == 0 {
+            visited += 1;
+            let node = &nodes[cur as usize];
+            let (tmin, fbits) = frustum.test(node);
+            let mut kids: [(f32, u32, Mask); 4] = [(0.0, 0, [0; CHUNKS]); 4];
+            let mut n = 0;
+            let mut b = fbits;
+            while b != 0 {
+                let i = b.trailing_zeros() as usize;
+                b &= b - 1;
+                let bx = [
+                    node.bounds[0][i],
+                    node.bounds[1][i],
+                    node.bounds[2][i],
+                    node.bounds[3][i],
+                    node.bounds[4][i],
+                    node.bounds[5][i],
+                ];
+                let mut cm = [0u16; CHUNKS];
+                let mut any = 0u16;
+                for k in 0..nc {
+                    if m[k] != 0 {
+                        boxes += u64::from(m[k].count_ones());
+                        cm[k] = box_chunk(p, k, &bx, m[k]);
+                        any |= cm[k];
+                    }
+                }
+                if any != 0 {
+                    // Insertion by entry bound, nearest first.
+                    let d = tmin[i];
+                    let mut j = n;
+                    while j > 0 && kids[j - 1].0 > d {
+                        kids[j] = kids[j - 1];
+                        j -= 1;
+                    }
+                    kids[j] = (d, node.child[i], cm);
+                    n += 1;
+                }
+            }
+            if n > 0 {
+                for k in (1..n).rev() {
+                    stack[sp] = (kids[k].1, kids[k].0, kids[k].2);
+                    sp += 1;
+                }
+                (cur, m) = (kids[0].1, kids[0].2);
+                continue;
+            }
+        } else {
+            visited += 1;
+            let done = v.leaf(p, cur, &m, c);
+            if V::ANY && done > 0 {
+                remaining -= done;
+                if remaining == 0 {
+                    break 'walk;
+                }
+                retire(p, &mut alive);
+            }
+        }
+        // Pop the next entry that still has a ray that may find something in it.
+        loop {
+            if sp == 0 {
+                break 'walk;
+            }
+            sp -= 1;
+            let (r, d, mut mm) = stack[sp];
+            if V::ANY {
+                for k in 0..nc {
+                    mm[k] &= alive[k];
+                }
+                if mm[..nc].iter().all(|&x| x == 0) {
+                    continue;
+                }
+            } else if d > max_tfar(p, &mm) {
+                continue;
+            }
+            (cur, m) = (r, mm);
+            break;
+        }
+    }
+    c.nodes_visited += visited;
+    c.ray_box_tests += boxes;
+}
+
+/// Clears from `alive` the rays an any-hit walk has finished (`tfar = -inf`).
+#[inline(always)]
+fn retire(p: &Packet, alive: &mut Mask) {
+    for (k, a) in alive.iter_mut().enumerate().take(p.chunks) {
+        if *a != 0 {
+            let tfar = p.tfar.chunk(k);
+            let done: [bool; LANES] = core::array::from_fn(|l| tfar[l] == f32::NEG_INFINITY);
+            *a &= !bits(&done);
+        }
+    }
+}
+
+/// The largest `tfar` among the rays of `m`.
+#[inline(always)]
+fn max_tfar(p: &Packet, m: &Mask) -> f32 {
+    let mut best = f32::NEG_INFINITY;
+    for k in 0..p.chunks {
+        if m[k] != 0 {
+            let tfar = p.tfar.chunk(k);
+            for (l, &t) in tfar.iter().enumerate() {
+                let t = if m[k] & (1 << l) != 0 {
+                    t
+                } else {
+                    f32::NEG_INFINITY
+                };
+                best = if t > best { t } else { best };
+            }
+        }
+    }
+    best
+}
+
+/// A packet test of one triangle of a block against one chunk.
+pub(crate) trait PacketTest: BlockTest {
+    /// The rays of chunk `c` in `active` that hit triangle `lane` of `tri`, with `t, u, v`.
+    fn chunk(
+        p: &Packet,
+        c: usize,
+        tri: &Tri4,
+        lane: usize,
+        active: u16,
+    ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]);
+}
+
+impl PacketTest for WatertightRay4 {
+    #[inline(always)]
+    fn chunk(
+        p: &Packet,
+        c: usize,
+        tri: &Tri4,
+        lane: usize,
+        active: u16,
+    ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
+        watertight_chunk(p, c, tri, lane, active)
+    }
+}
+
+impl PacketTest for MollerTrumbore4 {
+    #[inline(always)]
+    fn chunk(
+        p: &Packet,
+        c: usize,
+        tri: &Tri4,
+        lane: usize,
+        active: u16,
+    ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
+        moller_trumbore_chunk(p, c, tri, lane, active)
+    }
+}
+
+/// The leaf work of an object-space BVH: each triangle of the block against the rays.
+pub(crate) struct TriangleLeaves<'a, T, const ANY: bool> {
+    /// The 4-wide BVH.
+    pub wide: &'a Bvh4,
+    /// The triangle test (only its type is used).
+    pub test: core::marker::PhantomData<T>,
+}
+
+impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
+    const ANY: bool = ANY;
+
+    #[inline(always)]
+    fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32 {
+        let (block, n) = leaf_ref(leaf);
+        let b = &self.wide.blocks[block];
+        let mut done = 0u32;
+        let mut tris = 0u64;
+        let mut m = *m;
+        for lane in 0..n as usize {
+            for k in 0..p.chunks {
+                if m[k] == 0 {
+                    continue;
+                }
+                tris += u64::from(m[k].count_ones());
+                let (hit, t, u, v) = T::chunk(p, k, b, lane, m[k]);
+                if hit == 0 {
+                    continue;
+                }
+                if ANY {
+                    let tfar = p.tfar.chunk_mut(k);
+                    for (l, tf) in tfar.iter_mut().enumerate() {
+                        if hit & (1 << l) != 0 {
+                            *tf = f32::NEG_INFINITY;
+                        }
+                    }
+                    done += hit.count_ones();
+                    m[k] &= !hit;
+                } else {
+                    let id = b.ids[lane];
+                    store_hits(p, k, hit, &t, &u, &v, id);
+                }
+            }
+        }
+        c.ray_tri_tests += tris;
+        done
+    }
+
+    #[inline(always)]
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+        let ray = p.ray(i);
+        if ANY {
+            if self.wide.occluded_from::<T>(start, &ray, c) {
+                p.tfar.0[i] = f32::NEG_INFINITY;
+                return 1;
+            }
+        } else if let Some((t, u, v, prim)) = self.wide.closest_from::<T>(start, &ray, c) {
+            p.tfar.0[i] = t;
+            p.u.0[i] = u;
+            p.v.0[i] = v;
+            p.prim.0[i] = prim;
+        }
+        0
+    }
+}
+
+/// Writes the hits `hit` of chunk `k` (`t`, `u`, `v`, triangle `id`) as the closest so far.
+#[inline(always)]
+fn store_hits(
+    p: &mut Packet,
+    k: usize,
+    hit: u16,
+    t: &[f32; LANES],
+    u: &[f32; LANES],
+    v: &[f32; LANES],
+    id: u32,
+) {
+    let sel = |dst: &mut [f32; LANES], src: &[f32; LANES]| {
+        for l in 0..LANES {
+            if hit & (1 << l) != 0 {
+                dst[l] = src[l];
+            }
+        }
+    };
+    sel(p.tfar.chunk_mut(k), t);
+    sel(p.u.chunk_mut(k), u);
+    sel(p.v.chunk_mut(k), v);
+    let prim = p.prim.chunk_mut(k);
+    for (l, pr) in prim.iter_mut().enumerate() {
+        if hit & (1 << l) != 0 {
+            *pr = id;
+        }
+    }
+}
