@@ -13,7 +13,7 @@ mod view;
 
 pub use bounds::{VertexBounds, shadow_tnear};
 pub use plugin::TracePlugin;
-pub use shadow::trace_shadow;
+pub use shadow::{shadow_ray, shadow_ray_from, trace_shadow};
 pub use tiles::{Tile, tiles, trace_primary};
 pub use view::View;
 

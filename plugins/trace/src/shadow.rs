@@ -11,7 +11,13 @@ use crate::View;
 /// with a unit direction, `tnear` as given, `tfar = distance * (1 - 1e-4)`.
 #[inline]
 pub fn shadow_ray(view: &View, x: u32, y: u32, t: f32, light: Vec3, tnear: f32) -> Ray {
-    let p = view.origin + t * view.dir(x, y);
+    shadow_ray_from(view.origin, view.dir(x, y), t, light, tnear)
+}
+
+/// [`shadow_ray`] of a primary ray from `eye` along `dir` that hit at `t`.
+#[inline]
+pub fn shadow_ray_from(eye: Vec3, dir: Vec3, t: f32, light: Vec3, tnear: f32) -> Ray {
+    let p = eye + t * dir;
     let l = light - p;
     let dist = l.length();
     Ray::new(p, l / dist, tnear, dist * (1.0 - 1e-4))
@@ -35,6 +41,7 @@ pub fn trace_shadow(
     let tile = settings.tile.max(1);
     let edge = settings.packet.clamp(1, 16);
     let band = width * tile as usize;
+    let (us, vs) = view.tables();
     out.par_chunks_mut(band)
         .zip(primary.par_chunks(band))
         .enumerate()
@@ -56,7 +63,8 @@ pub fn trace_shadow(
                             let i = (y - y0) as usize * width + x as usize;
                             occ[i] = false;
                             if let Some(h) = hits[i] {
-                                rays.push(shadow_ray(view, x, y, h.t, light, tnear));
+                                let dir = view.dir_uv(us[x as usize], vs[y as usize]);
+                                rays.push(shadow_ray_from(view.origin, dir, h.t, light, tnear));
                                 pix.push(i);
                             }
                         }

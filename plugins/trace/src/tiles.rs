@@ -1,6 +1,6 @@
 //! Screen tiles, the unit of parallel work, and the primary pass over them.
 
-use kinetrace_engine::{Hit, Intersector, RenderSettings, TraceMode, TraversalStats};
+use kinetrace_engine::{Hit, Intersector, Ray, RenderSettings, TraceMode, TraversalStats};
 use rayon::prelude::*;
 
 use crate::View;
@@ -51,6 +51,9 @@ pub fn trace_primary(
     let tile = settings.tile.max(1);
     let edge = settings.packet.clamp(1, 16);
     let single = settings.trace == TraceMode::Single;
+    let (us, vs) = view.tables();
+    let ray =
+        |x: u32, y: u32| Ray::infinite(view.origin, view.dir_uv(us[x as usize], vs[y as usize]));
     out.par_chunks_mut(width * tile as usize)
         .enumerate()
         .map(|(band, rows)| {
@@ -67,7 +70,7 @@ pub fn trace_primary(
                         for y in py..py1 {
                             let row = &mut rows[(y - y0) as usize * width..][..width];
                             for x in px..px1 {
-                                row[x as usize] = accel.intersect(&view.ray(x, y), &mut stats);
+                                row[x as usize] = accel.intersect(&ray(x, y), &mut stats);
                             }
                         }
                         continue;
@@ -75,7 +78,7 @@ pub fn trace_primary(
                     rays.clear();
                     for y in py..py1 {
                         for x in px..px1 {
-                            rays.push(view.ray(x, y));
+                            rays.push(ray(x, y));
                         }
                     }
                     let hits = &mut hits[..rays.len()];

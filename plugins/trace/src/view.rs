@@ -39,12 +39,37 @@ impl View {
     /// `v = (1 - 2 (y + 0.5) / H) tan(yfov / 2)`.
     #[inline]
     pub fn dir(&self, x: u32, y: u32) -> Vec3 {
+        self.dir_uv(self.u(x), self.v(y))
+    }
+
+    /// The screen coordinate `u` of column `x`.
+    #[inline]
+    pub fn u(&self, x: u32) -> f32 {
         let aspect = self.width as f32 / self.height as f32;
-        let u = (2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0) * self.tan_half_fov * aspect;
-        let v = (1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32) * self.tan_half_fov;
+        (2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0) * self.tan_half_fov * aspect
+    }
+
+    /// The screen coordinate `v` of row `y`.
+    #[inline]
+    pub fn v(&self, y: u32) -> f32 {
+        (1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32) * self.tan_half_fov
+    }
+
+    /// The unit direction through screen coordinates `(u, v)` ([`View::u`], [`View::v`]):
+    /// callers that trace many pixels compute those once per column and row.
+    #[inline]
+    pub fn dir_uv(&self, u: f32, v: f32) -> Vec3 {
         let [r, up, back] = self.basis;
         let d = r * u + up * v - back;
         d * (1.0 / d.length())
+    }
+
+    /// `u` of every column and `v` of every row.
+    pub fn tables(&self) -> (Vec<f32>, Vec<f32>) {
+        (
+            (0..self.width).map(|x| self.u(x)).collect(),
+            (0..self.height).map(|y| self.v(y)).collect(),
+        )
     }
 
     /// The primary ray of pixel `(x, y)`: `tnear = 0`, `tfar = +inf`.

@@ -15,7 +15,7 @@
 use glam::Vec4;
 
 use super::kernels::bits;
-use super::{LANES, Mask, Packet};
+use super::{LANES, Packet};
 use crate::wide::Bvh4Node;
 
 /// Interval bounds of a packet's rays (the rays of a mask).
@@ -36,19 +36,17 @@ pub(crate) struct Frustum {
 }
 
 impl Frustum {
-    /// The bounds of the rays of `p` set in `m` (at least one).
+    /// The bounds of every lane of `p`'s chunks in use: its rays and the padding lanes,
+    /// which copy the first ray's origin and direction ([`Packet::finish`]).
+    ///
+    /// PERF: plain minima and maxima over whole chunks (no mask) vectorise to one min and one
+    /// max per value and chunk; the masked version was 17 % of primary-ray time on bunny.
     #[inline(always)]
-    pub fn of(p: &Packet, m: &Mask) -> Self {
-        // Per-lane running bounds over the chunks, reduced across lanes at the end.
+    pub fn of(p: &Packet) -> Self {
         let mut lo = [[f32::INFINITY; LANES]; 11];
         let mut hi = [[f32::NEG_INFINITY; LANES]; 11];
         let mut neg = [0u32; 3];
-        let mut rays = 0u32;
-        for (c, &bits_c) in m.iter().enumerate().take(p.chunks) {
-            if bits_c == 0 {
-                continue;
-            }
-            rays += bits_c.count_ones();
+        for c in 0..p.chunks {
             let vals = [
                 p.o[0].chunk(c),
                 p.inv[0].chunk(c),
@@ -62,39 +60,40 @@ impl Frustum {
                 p.tnear.chunk(c),
                 p.tfar.chunk(c),
             ];
-            let on: [bool; LANES] = core::array::from_fn(|l| bits_c & (1 << l) != 0);
-            for (j, v) in vals.iter().enumerate() {
+            for j in 0..11 {
                 for l in 0..LANES {
-                    let x = v[l];
-                    let (a, b) = if on[l] {
-                        (x, x)
-                    } else {
-                        (f32::INFINITY, f32::NEG_INFINITY)
-                    };
-                    lo[j][l] = if a < lo[j][l] { a } else { lo[j][l] };
-                    hi[j][l] = if b > hi[j][l] { b } else { hi[j][l] };
+                    let x = vals[j][l];
+                    lo[j][l] = if x < lo[j][l] { x } else { lo[j][l] };
+                    hi[j][l] = if x > hi[j][l] { x } else { hi[j][l] };
                 }
             }
             for (a, n) in neg.iter_mut().enumerate() {
                 let inv = p.inv[a].chunk(c);
                 let below: [bool; LANES] = core::array::from_fn(|l| inv[l] < 0.0);
-                *n += (bits(&below) & bits_c).count_ones();
+                *n += bits(&below).count_ones();
             }
         }
-        let lo: [f32; 11] = lo.map(|v| v.into_iter().fold(f32::INFINITY, f32::min));
-        let hi: [f32; 11] = hi.map(|v| v.into_iter().fold(f32::NEG_INFINITY, f32::max));
-        let pair = |a: usize, j: usize| [Vec4::splat(lo[3 * a + j]), Vec4::splat(hi[3 * a + j])];
+        let lanes = (p.chunks * LANES) as u32;
+        let reduce_lo = |v: &[f32; LANES]| v.iter().fold(f32::INFINITY, |m, &x| m.min(x));
+        let reduce_hi = |v: &[f32; LANES]| v.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
+        let pair = |a: usize, j: usize| {
+            [
+                Vec4::splat(reduce_lo(&lo[3 * a + j])),
+                Vec4::splat(reduce_hi(&hi[3 * a + j])),
+            ]
+        };
         Self {
             near: core::array::from_fn(|a| match neg[a] {
                 0 => Some(2 * a),
-                n if n == rays => Some(2 * a + 1),
+                n if n == lanes => Some(2 * a + 1),
                 _ => None,
             }),
             o: core::array::from_fn(|a| pair(a, 0)),
             inv: core::array::from_fn(|a| pair(a, 1)),
             inv_far: core::array::from_fn(|a| pair(a, 2)),
-            tnear: Vec4::splat(lo[9]),
-            tfar: Vec4::splat(hi[10]),
+            tnear: Vec4::splat(reduce_lo(&lo[9])),
+            // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
+            tfar: Vec4::splat(reduce_hi(&hi[10])),
         }
     }
 

@@ -60,6 +60,11 @@ pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
 /// Triangle `lane` of block `tri` against the rays of chunk `c` set in `active`, with the
 /// watertight test (Woop, Benthin and Wald 2013) as [`crate::tri4::WatertightRay4`] computes
 /// it; returns the rays that hit within `(tnear, tfar]`, with their `t`, `u`, `v`.
+///
+/// PERF: when the chunk's rays share one axis permutation (the usual case for a tile), the
+/// corners are permuted once for all lanes instead of by a select per lane and coordinate;
+/// lanes whose edge functions are exactly zero are redone by [`watertight_lane`], which
+/// falls back to f64 as the single-ray test does, so the vector loop stores nothing extra.
 #[inline(always)]
 pub(crate) fn watertight_chunk(
     p: &Packet,
@@ -68,13 +73,6 @@ pub(crate) fn watertight_chunk(
     lane: usize,
     active: u16,
 ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
-    let k = [p.k[0].chunk(c), p.k[1].chunk(c), p.k[2].chunk(c)];
-    let ok = [p.ok[0].chunk(c), p.ok[1].chunk(c), p.ok[2].chunk(c)];
-    let s = [
-        p.shear[0].chunk(c),
-        p.shear[1].chunk(c),
-        p.shear[2].chunk(c),
-    ];
     let corner = |q: usize| {
         [
             tri.v[3 * q][lane],
@@ -82,66 +80,94 @@ pub(crate) fn watertight_chunk(
             tri.v[3 * q + 2][lane],
         ]
     };
-    let (a, b, cc) = (corner(0), corner(1), corner(2));
-    // Corner coordinates relative to the origin on each lane's permuted axes, sheared.
-    let mut e = [[0.0f32; LANES]; 6];
-    let mut z = [[0.0f32; LANES]; 3];
-    let mut edge = [[0.0f32; LANES]; 3];
-    let mut zero = [false; LANES];
-    for l in 0..LANES {
-        let pick = |v: &[f32; 3], axis: u32| {
-            if axis == 0 {
-                v[0]
-            } else if axis == 1 {
-                v[1]
-            } else {
-                v[2]
+    let tri_c = [corner(0), corner(1), corner(2)];
+    let (mut hit, mut zero, mut t, mut u, mut v) = match p.axes[c] {
+        MIXED_AXES => {
+            let k = [p.k[0].chunk(c), p.k[1].chunk(c), p.k[2].chunk(c)];
+            watertight_lanes(p, c, |l, q| {
+                let pick = |axis: u32| {
+                    if axis == 0 {
+                        tri_c[q][0]
+                    } else if axis == 1 {
+                        tri_c[q][1]
+                    } else {
+                        tri_c[q][2]
+                    }
+                };
+                [pick(k[0][l]), pick(k[1][l]), pick(k[2][l])]
+            })
+        }
+        code => {
+            let [kx, ky, kz] = unpack_axes(code);
+            let permuted = tri_c.map(|v| [v[kx], v[ky], v[kz]]);
+            watertight_lanes(p, c, |_, q| permuted[q])
+        }
+    };
+    zero &= active;
+    if zero != 0 {
+        for l in 0..LANES {
+            if zero & (1 << l) != 0 {
+                let (h, tl, ul, vl) = watertight_lane(p, c * LANES + l, &tri_c);
+                hit = (hit & !(1 << l)) | (u16::from(h) << l);
+                (t[l], u[l], v[l]) = (tl, ul, vl);
             }
+        }
+    }
+    (hit & active, t, u, v)
+}
+
+/// `axes` code of a chunk whose rays do not share one permutation.
+pub(crate) const MIXED_AXES: u8 = u8::MAX;
+
+/// The permutation packed as `kx | ky << 2 | kz << 4`.
+#[inline(always)]
+pub(crate) fn pack_axes(kx: u32, ky: u32, kz: u32) -> u8 {
+    (kx | (ky << 2) | (kz << 4)) as u8
+}
+
+#[inline(always)]
+fn unpack_axes(code: u8) -> [usize; 3] {
+    let c = usize::from(code);
+    [c & 3, (c >> 2) & 3, (c >> 4) & 3]
+}
+
+/// The vector part of [`watertight_chunk`]: `corner(l, q)` is corner `q` on lane `l`'s
+/// permuted axes. Returns the hit and zero-edge lanes, `t`, `u`, `v`.
+#[inline(always)]
+fn watertight_lanes(
+    p: &Packet,
+    c: usize,
+    corner: impl Fn(usize, usize) -> [f32; 3],
+) -> (u16, u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
+    let ok = [p.ok[0].chunk(c), p.ok[1].chunk(c), p.ok[2].chunk(c)];
+    let s = [
+        p.shear[0].chunk(c),
+        p.shear[1].chunk(c),
+        p.shear[2].chunk(c),
+    ];
+    let tnear = p.tnear.chunk(c);
+    let tfar = p.tfar.chunk(c);
+    let mut hit = [false; LANES];
+    let mut zero = [false; LANES];
+    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for l in 0..LANES {
+        let rel = |q: usize| {
+            let v = corner(l, q);
+            (v[0] - ok[0][l], v[1] - ok[1][l], v[2] - ok[2][l])
         };
-        let rel = |v: &[f32; 3]| {
-            (
-                pick(v, k[0][l]) - ok[0][l],
-                pick(v, k[1][l]) - ok[1][l],
-                pick(v, k[2][l]) - ok[2][l],
-            )
-        };
-        let (ra, rb, rc) = (rel(&a), rel(&b), rel(&cc));
-        let (sx, sy) = (s[0][l], s[1][l]);
+        let (ra, rb, rc) = (rel(0), rel(1), rel(2));
+        let (sx, sy, sz) = (s[0][l], s[1][l], s[2][l]);
         let (ax, ay) = (ra.0 - sx * ra.2, ra.1 - sy * ra.2);
         let (bx, by) = (rb.0 - sx * rb.2, rb.1 - sy * rb.2);
         let (cx, cy) = (rc.0 - sx * rc.2, rc.1 - sy * rc.2);
         let u = cx * by - cy * bx;
         let v = ax * cy - ay * cx;
         let w = bx * ay - by * ax;
-        e[0][l] = ax;
-        e[1][l] = ay;
-        e[2][l] = bx;
-        e[3][l] = by;
-        e[4][l] = cx;
-        e[5][l] = cy;
-        z[0][l] = ra.2;
-        z[1][l] = rb.2;
-        z[2][l] = rc.2;
-        edge[0][l] = u;
-        edge[1][l] = v;
-        edge[2][l] = w;
         zero[l] = u == 0.0 || v == 0.0 || w == 0.0;
-    }
-    let zero = bits(&zero) & active;
-    if zero != 0 {
-        fix_zero_edges(zero, &e, &mut edge);
-    }
-    let tnear = p.tnear.chunk(c);
-    let tfar = p.tfar.chunk(c);
-    let mut hit = [false; LANES];
-    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-    for l in 0..LANES {
-        let (u, v, w) = (edge[0][l], edge[1][l], edge[2][l]);
         let neg = u < 0.0 || v < 0.0 || w < 0.0;
         let pos = u > 0.0 || v > 0.0 || w > 0.0;
         let det = u + v + w;
-        let sz = s[2][l];
-        let t_scaled = u * (sz * z[0][l]) + v * (sz * z[1][l]) + w * (sz * z[2][l]);
+        let t_scaled = u * (sz * ra.2) + v * (sz * rb.2) + w * (sz * rc.2);
         let inv_det = 1.0 / det;
         let tl = t_scaled * inv_det;
         hit[l] = !(neg && pos)
@@ -153,21 +179,43 @@ pub(crate) fn watertight_chunk(
         bu[l] = v * inv_det;
         bv[l] = w * inv_det;
     }
-    (bits(&hit) & active, t, bu, bv)
+    (bits(&hit), bits(&zero), t, bu, bv)
 }
 
-/// The edge functions of the lanes in `zero` recomputed in f64, as the single-ray tests do.
+/// Ray `i` of `p` against the triangle `tri` with the watertight test, one lane's worth,
+/// the zero edge functions recomputed in f64 (the rare lanes of [`watertight_chunk`]).
 #[inline(never)]
 #[cold]
-fn fix_zero_edges(zero: u16, e: &[[f32; LANES]; 6], edge: &mut [[f32; LANES]; 3]) {
-    for l in 0..LANES {
-        if zero & (1 << l) != 0 {
-            let [ax, ay, bx, by, cx, cy] = core::array::from_fn(|i| f64::from(e[i][l]));
-            edge[0][l] = (cx * by - cy * bx) as f32;
-            edge[1][l] = (ax * cy - ay * cx) as f32;
-            edge[2][l] = (bx * ay - by * ax) as f32;
-        }
+fn watertight_lane(p: &Packet, i: usize, tri: &[[f32; 3]; 3]) -> (bool, f32, f32, f32) {
+    let k = [p.k[0].0[i], p.k[1].0[i], p.k[2].0[i]].map(|a| a as usize);
+    let ok = [p.ok[0].0[i], p.ok[1].0[i], p.ok[2].0[i]];
+    let [sx, sy, sz] = [p.shear[0].0[i], p.shear[1].0[i], p.shear[2].0[i]];
+    let rel = |v: &[f32; 3]| (v[k[0]] - ok[0], v[k[1]] - ok[1], v[k[2]] - ok[2]);
+    let (ra, rb, rc) = (rel(&tri[0]), rel(&tri[1]), rel(&tri[2]));
+    let (ax, ay) = (ra.0 - sx * ra.2, ra.1 - sy * ra.2);
+    let (bx, by) = (rb.0 - sx * rb.2, rb.1 - sy * rb.2);
+    let (cx, cy) = (rc.0 - sx * rc.2, rc.1 - sy * rc.2);
+    let mut u = cx * by - cy * bx;
+    let mut v = ax * cy - ay * cx;
+    let mut w = bx * ay - by * ax;
+    if u == 0.0 || v == 0.0 || w == 0.0 {
+        let [ax, ay, bx, by, cx, cy] = [ax, ay, bx, by, cx, cy].map(f64::from);
+        u = (cx * by - cy * bx) as f32;
+        v = (ax * cy - ay * cx) as f32;
+        w = (bx * ay - by * ax) as f32;
     }
+    let neg = u < 0.0 || v < 0.0 || w < 0.0;
+    let pos = u > 0.0 || v > 0.0 || w > 0.0;
+    let det = u + v + w;
+    let t_scaled = u * (sz * ra.2) + v * (sz * rb.2) + w * (sz * rc.2);
+    let inv_det = 1.0 / det;
+    let t = t_scaled * inv_det;
+    let hit = !(neg && pos)
+        && det != 0.0
+        && det.abs() < f32::INFINITY
+        && t > p.tnear.0[i]
+        && t <= p.tfar.0[i];
+    (hit, t, v * inv_det, w * inv_det)
 }
 
 /// Triangle `lane` of block `tri` against the rays of chunk `c` set in `active`, with

@@ -96,6 +96,9 @@ pub(crate) struct Packet {
     pub shear: [Lanes<f32>; 3],
     /// The origin on the permuted axes, `o[kx], o[ky], o[kz]`.
     pub ok: [Lanes<f32>; 3],
+    /// Per chunk: the permutation its rays share ([`kernels::pack_axes`]), or
+    /// [`kernels::MIXED_AXES`].
+    pub axes: [u8; CHUNKS],
     /// Barycentrics of the closest hit so far.
     pub u: Lanes<f32>,
     /// See `u`.
@@ -123,6 +126,7 @@ impl Packet {
             k: [z; 3],
             shear: [f; 3],
             ok: [f; 3],
+            axes: [0; CHUNKS],
             u: f,
             v: f,
             prim: z,
@@ -152,14 +156,19 @@ impl Packet {
         self.tfar.0[i] = tfar;
     }
 
-    /// Takes the first `n` rays written by [`Packet::set_ray`]: pads the last chunk with rays
-    /// that enter nothing, computes every ray's constants, clears the hits.
+    /// Takes the first `n` rays written by [`Packet::set_ray`]: pads the last chunk with
+    /// copies of the first ray that enter nothing (`tfar = -inf`), computes every ray's constants, clears the hits.
     #[inline(always)]
     pub fn finish(&mut self, n: usize) {
         self.n = n;
         self.chunks = n.div_ceil(LANES);
-        for i in n..self.chunks * LANES {
-            self.set_ray(i, Vec3::ZERO, Vec3::X, 1.0, f32::NEG_INFINITY);
+        // Padding lanes copy the first ray (so they widen no frustum) with an empty interval.
+        if n > 0 {
+            let (o, d) = (self.ray(0).origin, self.ray(0).dir);
+            let tnear = self.tnear.0[0];
+            for i in n..self.chunks * LANES {
+                self.set_ray(i, o, d, tnear, f32::NEG_INFINITY);
+            }
         }
         for c in 0..self.chunks {
             self.constants(c);
@@ -226,6 +235,14 @@ impl Packet {
             ok[1][l] = pick(&o, ky);
             ok[2][l] = pick(&o, kz);
         }
+        let first = kernels::pack_axes(k[0][0], k[1][0], k[2][0]);
+        let same: [bool; LANES] =
+            core::array::from_fn(|l| kernels::pack_axes(k[0][l], k[1][l], k[2][l]) == first);
+        self.axes[c] = if kernels::bits(&same) == u16::MAX {
+            first
+        } else {
+            kernels::MIXED_AXES
+        };
         for a in 0..3 {
             *self.inv[a].chunk_mut(c) = inv[a];
             *self.inv_far[a].chunk_mut(c) = invf[a];

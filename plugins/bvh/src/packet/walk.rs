@@ -44,7 +44,8 @@ pub(crate) trait Visitor {
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32;
 }
 
-/// Walks `nodes` (root first) with the rays of `p` set in `start`.
+/// Walks `nodes` (root first) with the rays of `p` set in `start` (the frustum bounds all of
+/// `p`'s lanes).
 #[inline(always)]
 pub(crate) fn walk<V: Visitor>(
     nodes: &[Bvh4Node],
@@ -59,7 +60,7 @@ pub(crate) fn walk<V: Visitor>(
     if nodes.is_empty() || remaining == 0 {
         return;
     }
-    let frustum = Frustum::of(p, &start);
+    let frustum = Frustum::of(p);
     let mut alive = start;
     let mut sp = 0usize;
     let (mut cur, mut m) = (0u32, start);
