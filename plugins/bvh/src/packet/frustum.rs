@@ -14,7 +14,7 @@
 
 use glam::Vec4;
 
-use super::kernels::bits;
+use crate::traverse::EXIT_PAD;
 use super::{LANES, Packet};
 use crate::wide::Bvh4Node;
 
@@ -43,57 +43,52 @@ impl Frustum {
     /// max per value and chunk; the masked version was 17 % of primary-ray time on bunny.
     #[inline(always)]
     pub fn of(p: &Packet) -> Self {
-        let mut lo = [[f32::INFINITY; LANES]; 11];
-        let mut hi = [[f32::NEG_INFINITY; LANES]; 11];
-        let mut neg = [0u32; 3];
+        // Per-lane running bounds over the chunks, then reduced across lanes: origins and
+        // inverse directions by axis, `tnear`, `tfar`.
+        let mut lo = [[f32::INFINITY; LANES]; 8];
+        let mut hi = [[f32::NEG_INFINITY; LANES]; 8];
         for c in 0..p.chunks {
             let vals = [
                 p.o[0].chunk(c),
-                p.inv[0].chunk(c),
-                p.inv_far[0].chunk(c),
                 p.o[1].chunk(c),
-                p.inv[1].chunk(c),
-                p.inv_far[1].chunk(c),
                 p.o[2].chunk(c),
+                p.inv[0].chunk(c),
+                p.inv[1].chunk(c),
                 p.inv[2].chunk(c),
-                p.inv_far[2].chunk(c),
                 p.tnear.chunk(c),
                 p.tfar.chunk(c),
             ];
-            for j in 0..11 {
-                for l in 0..LANES {
-                    let x = vals[j][l];
-                    lo[j][l] = if x < lo[j][l] { x } else { lo[j][l] };
-                    hi[j][l] = if x > hi[j][l] { x } else { hi[j][l] };
-                }
-            }
-            for (a, n) in neg.iter_mut().enumerate() {
-                let inv = p.inv[a].chunk(c);
-                let below: [bool; LANES] = core::array::from_fn(|l| inv[l] < 0.0);
-                *n += bits(&below).count_ones();
+            for ((lo, hi), x) in lo.iter_mut().zip(hi.iter_mut()).zip(vals) {
+                widen(lo, hi, x);
             }
         }
-        let lanes = (p.chunks * LANES) as u32;
-        let reduce_lo = |v: &[f32; LANES]| v.iter().fold(f32::INFINITY, |m, &x| m.min(x));
-        let reduce_hi = |v: &[f32; LANES]| v.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
-        let pair = |a: usize, j: usize| {
-            [
-                Vec4::splat(reduce_lo(&lo[3 * a + j])),
-                Vec4::splat(reduce_hi(&hi[3 * a + j])),
-            ]
-        };
+        let lo = lo.map(|v| reduce(v, |a, b| if b < a { b } else { a }));
+        let hi = hi.map(|v| reduce(v, |a, b| if b > a { b } else { a }));
+        let splat = |j: usize| [Vec4::splat(lo[j]), Vec4::splat(hi[j])];
         Self {
-            near: core::array::from_fn(|a| match neg[a] {
-                0 => Some(2 * a),
-                n if n == lanes => Some(2 * a + 1),
-                _ => None,
+            // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
+            near: core::array::from_fn(|a| {
+                if lo[3 + a] >= 0.0 {
+                    Some(2 * a)
+                } else if hi[3 + a] < 0.0 {
+                    Some(2 * a + 1)
+                } else {
+                    None
+                }
             }),
-            o: core::array::from_fn(|a| pair(a, 0)),
-            inv: core::array::from_fn(|a| pair(a, 1)),
-            inv_far: core::array::from_fn(|a| pair(a, 2)),
-            tnear: Vec4::splat(reduce_lo(&lo[9])),
+            o: core::array::from_fn(splat),
+            inv: core::array::from_fn(|a| splat(3 + a)),
+            // `fl(x * EXIT_PAD)` is monotonic in `x`: the padded reciprocals' range is the
+            // padded range.
+            inv_far: core::array::from_fn(|a| {
+                [
+                    Vec4::splat(lo[3 + a] * EXIT_PAD),
+                    Vec4::splat(hi[3 + a] * EXIT_PAD),
+                ]
+            }),
+            tnear: Vec4::splat(lo[6]),
             // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
-            tfar: Vec4::splat(reduce_hi(&hi[10])),
+            tfar: Vec4::splat(hi[7]),
         }
     }
 
@@ -114,6 +109,28 @@ impl Frustum {
         }
         (tmin, tmin.cmple(tmax).bitmask())
     }
+}
+
+/// `lo` and `hi` widened lane by lane to take in `x`.
+#[inline(always)]
+fn widen(lo: &mut [f32; LANES], hi: &mut [f32; LANES], x: &[f32; LANES]) {
+    for l in 0..LANES {
+        lo[l] = if x[l] < lo[l] { x[l] } else { lo[l] };
+        hi[l] = if x[l] > hi[l] { x[l] } else { hi[l] };
+    }
+}
+
+/// `v` folded by `f` pairwise, halving the lanes each step (vectorises to shuffles).
+#[inline(always)]
+fn reduce(mut v: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
+    let mut n = LANES / 2;
+    while n > 0 {
+        for l in 0..n {
+            v[l] = f(v[l], v[l + n]);
+        }
+        n /= 2;
+    }
+    v[0]
 }
 
 /// The smallest of the four products of two intervals' ends; `-inf` if one is NaN.

@@ -8,6 +8,7 @@
 mod brute;
 mod deform_system;
 mod edge;
+mod packet;
 mod refit;
 mod system;
 mod tlas;
