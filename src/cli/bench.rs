@@ -81,9 +81,14 @@ struct Summary {
     total_ms: f64,
     mrays_primary: f64,
     mrays_shadow: f64,
+    box_tests_per_ray: f64,
+    tri_tests_per_ray: f64,
     threads: usize,
     size: u32,
     tile: u32,
+    trace: &'static str,
+    packet: u32,
+    simd: &'static str,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -167,7 +172,9 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         ..RenderSettings::default()
     };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
-    args.options.options()?.apply(&mut sa, &args.scene)?;
+    let options = args.options.options()?;
+    options.apply(&mut sa, &args.scene)?;
+    let (trace, packet) = (options.trace, options.packet);
     super::render::print_warnings(&sa);
     let frames = args
         .frames
@@ -202,9 +209,14 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         ),
         mrays_primary: median(rows.iter().map(|r| r.mrays_primary).collect()),
         mrays_shadow: median(rows.iter().map(|r| r.mrays_shadow).collect()),
+        box_tests_per_ray: median(rows.iter().map(|r| r.box_tests_per_ray).collect()),
+        tri_tests_per_ray: median(rows.iter().map(|r| r.tri_tests_per_ray).collect()),
         threads: rayon::current_num_threads(),
         size: args.size,
         tile: args.tile,
+        trace: trace.name(),
+        packet,
+        simd: kinetrace::bvh::simd_level().name(),
     };
     if args.json {
         for r in &rows {
@@ -270,7 +282,7 @@ fn print_table(rows: &[Row], s: &Summary) {
         );
     }
     println!(
-        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms",
+        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms; trace {} ({}x{} packets, {})",
         s.frames,
         s.scene,
         s.triangles,
@@ -282,6 +294,10 @@ fn print_table(rows: &[Row], s: &Summary) {
         s.mrays_shadow,
         s.total_ms,
         s.load_ms,
-        s.initial_build_ms
+        s.initial_build_ms,
+        s.trace,
+        s.packet,
+        s.packet,
+        s.simd
     );
 }

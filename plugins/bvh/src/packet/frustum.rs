@@ -14,8 +14,8 @@
 
 use glam::Vec4;
 
-use crate::traverse::EXIT_PAD;
 use super::{LANES, Packet};
+use crate::traverse::EXIT_PAD;
 use crate::wide::Bvh4Node;
 
 /// Interval bounds of a packet's rays (the rays of a mask).

@@ -113,9 +113,19 @@ pub(crate) fn watertight_chunk(
             })
         }
         code => {
-            let [kx, ky, kz] = unpack_axes(code);
-            let permuted = tri_c.map(|v| [v[kx], v[ky], v[kz]]);
-            watertight_lanes(p, c, |_, q| permuted[q])
+            // The six permutations, each with its corner offsets known at compile time.
+            macro_rules! perm {
+                ($($kx:literal $ky:literal $kz:literal),*) => {
+                    match unpack_axes(code) {
+                        $([$kx, $ky, $kz] => watertight_lanes(p, c, |_, q| {
+                            let v = &tri.v;
+                            [v[3 * q + $kx][lane], v[3 * q + $ky][lane], v[3 * q + $kz][lane]]
+                        }),)*
+                        _ => unreachable!("a permutation of the three axes"),
+                    }
+                };
+            }
+            perm!(1 2 0, 2 1 0, 2 0 1, 0 2 1, 0 1 2, 1 0 2)
         }
     };
     zero &= active;

@@ -1,0 +1,101 @@
+#!/usr/bin/env python3
+"""Issue 4's measurement: kinetrace's single rays and packets beside Embree's `--trace single`
+and `--trace packet16`, on every protocol scene, the tracers taking turns scene by scene in one
+run, and the animated scenes' median total frame time against Embree's best configuration.
+
+    python3 scripts/bench_packets.py [--scenes bunny,dragon,...] [--out rows.jsonl]
+
+Needs target/release/kinetrace (cargo build --release) and the harness
+(make -C ../shared/tools/embree-bench BUILD=$PWD/target/embree-bench deps all).
+Prints a markdown table (the one in BENCHMARKS.md).
+"""
+import argparse, json, os, platform, subprocess, sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENES = os.path.join(ROOT, "..", "shared", "bench", "scenes")
+EMBREE = os.path.join(ROOT, "target", "embree-bench", "embree-bench")
+KT = os.path.join(ROOT, "target", "release", "kinetrace")
+ALL = "bunny,dragon,fox,robot,marbles,explode,toys,forest"
+STATIC = {"bunny", "dragon"}
+
+# Embree update configurations per scene; the first is the one single/packet throughput is
+# compared with, all of them (with packet16) compete for "Embree's best" total frame time.
+UPDATE = {
+    "toys": [("rebuild", []), ("instancing+refit", ["--instancing", "on", "--update", "refit"])],
+    "forest": [("instancing+refit", ["--instancing", "on", "--update", "refit"]),
+               ("rebuild low", ["--update", "rebuild", "--quality", "low"])],
+}
+for _s in ("fox", "robot", "marbles", "explode"):
+    UPDATE[_s] = [("refit", ["--update", "refit"]), ("rebuild low", ["--update", "rebuild", "--quality", "low"])]
+
+
+def median(xs):
+    xs = sorted(xs)
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
+
+
+def run(cmd):
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    rows = [json.loads(l) for l in out.splitlines() if l.startswith("{")]
+    summary = [r for r in rows if r.get("summary")][0]
+    frames = [r for r in rows if not r.get("summary")]
+    summary["total_ms"] = median([r["update_ms"] + r["primary_ms"] + r["shadow_ms"] for r in frames])
+    return summary, frames
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scenes", default=ALL)
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--static-frames", type=int, default=10)
+    a = ap.parse_args()
+    log = open(a.out, "w") if a.out else None
+    head = ("| scene | tracer | primary Mray/s | shadow Mray/s | box/ray | tri/ray | total ms "
+            "| primary vs Embree | shadow vs Embree |")
+    lines = [head, "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    totals = ["| scene | Embree best (config) | ms | kinetrace packets ms | ratio |",
+              "| --- | --- | ---: | ---: | ---: |"]
+    for scene in a.scenes.split(","):
+        path = os.path.join(SCENES, scene + ".glb")
+        frames = ["--frames", str(a.static_frames)] if scene in STATIC else []
+        configs = UPDATE.get(scene, [("", [])])
+        res = {}
+        for trace in ("single", "packet16"):
+            for label, flags in configs:
+                s, rows = run([EMBREE, path, "--trace", trace] + frames + flags)
+                res[("embree", trace, label)] = s
+                if log:
+                    for r in rows + [s]:
+                        log.write(json.dumps({"tracer": f"embree {trace} {label}", **r}) + "\n")
+        for trace in ("single", "auto"):
+            s, rows = run([KT, "bench", path, "--json", "--trace", trace] + frames)
+            res[("kt", trace)] = s
+            if log:
+                for r in rows + [s]:
+                    log.write(json.dumps({"tracer": f"kinetrace {trace}", **r}) + "\n")
+        first = configs[0][0]
+        es, ep = res[("embree", "single", first)], res[("embree", "packet16", first)]
+        ks, kp = res[("kt", "single")], res[("kt", "auto")]
+        cfg = f" ({first})" if first else ""
+        lines.append(f"| {scene} | Embree single{cfg} | {es['mrays_primary']:.2f} | {es['mrays_shadow']:.2f} | | | {es['total_ms']:.2f} | | |")
+        lines.append(f"| {scene} | Embree packet16{cfg} | {ep['mrays_primary']:.2f} | {ep['mrays_shadow']:.2f} | | | {ep['total_ms']:.2f} | | |")
+        lines.append(f"| {scene} | kinetrace single | {ks['mrays_primary']:.2f} | {ks['mrays_shadow']:.2f} | "
+                     f"{ks['box_tests_per_ray']:.1f} | {ks['tri_tests_per_ray']:.1f} | {ks['total_ms']:.2f} | "
+                     f"**{ks['mrays_primary'] / es['mrays_primary']:.2f}x** single | **{ks['mrays_shadow'] / es['mrays_shadow']:.2f}x** single |")
+        lines.append(f"| {scene} | kinetrace packets | {kp['mrays_primary']:.2f} | {kp['mrays_shadow']:.2f} | "
+                     f"{kp['box_tests_per_ray']:.1f} | {kp['tri_tests_per_ray']:.1f} | {kp['total_ms']:.2f} | "
+                     f"**{kp['mrays_primary'] / ep['mrays_primary']:.2f}x** packet16 | **{kp['mrays_shadow'] / ep['mrays_shadow']:.2f}x** packet16 |")
+        best = min(((k, v) for k, v in res.items() if k[0] == "embree"), key=lambda kv: kv[1]["total_ms"])
+        (_, trace, label), bs = best
+        totals.append(f"| {scene} | {trace} {label} | {bs['total_ms']:.2f} | {kp['total_ms']:.2f} | "
+                      f"**{kp['total_ms'] / bs['total_ms']:.2f}x** |")
+        print(lines[-1], file=sys.stderr)
+    print("\n".join(lines))
+    print()
+    print("\n".join(totals))
+    print(f"\nmachine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; ratios are kinetrace / Embree.")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
