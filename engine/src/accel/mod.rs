@@ -75,14 +75,32 @@ pub trait Intersector: Send + Sync {
     /// Any hit.
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool;
 
-    /// Closest hits for many rays; the default traces them one by one.
+    /// Closest hits for many rays, each traced alone (no packets): what a caller that wants
+    /// single-ray traversal batches; the default calls [`Intersector::intersect`] per ray.
+    fn intersect_each(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+            *hit = self.intersect(ray, stats);
+        }
+    }
+
+    /// Any-hit answers for many rays, each traced alone; the default calls
+    /// [`Intersector::occluded`] per ray.
+    fn occluded_each(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+        for (ray, occ) in rays.iter().zip(occluded.iter_mut()) {
+            *occ = self.occluded(ray, stats);
+        }
+    }
+
+    /// Closest hits for many coherent rays (a tile's): a structure may trace them as packets;
+    /// the hits are those of [`Intersector::intersect`]. The default traces them one by one.
     fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
         for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
             *hit = self.intersect(ray, stats);
         }
     }
 
-    /// Any-hit answers for many rays; the default traces them one by one.
+    /// Any-hit answers for many coherent rays, as packets where the structure can; the
+    /// default traces them one by one.
     fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
         for (ray, occ) in rays.iter().zip(occluded.iter_mut()) {
             *occ = self.occluded(ray, stats);

@@ -123,7 +123,7 @@ pub(crate) type LocalHit = (f32, f32, f32, u32);
 impl Bvh {
     /// Closest hit of `ray` (in this BVH's space) through the 4-wide format, counting into
     /// `c`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn closest_hit(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
         let hit = match self.triangle_test() {
             TriangleTest::Watertight => self.wide().closest::<WatertightRay4>(ray, c),
@@ -133,7 +133,7 @@ impl Bvh {
     }
 
     /// Whether anything lies on `ray` (in this BVH's space), through the 4-wide format.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn any_hit(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
         match self.triangle_test() {
             TriangleTest::Watertight => self.wide().occluded::<WatertightRay4>(ray, c),
@@ -315,12 +315,24 @@ pub(crate) fn walk_any(
 }
 
 impl Intersector for Bvh {
+    #[inline(always)]
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         stats.count_ray(|c| self.closest_hit(ray, c))
     }
 
+    #[inline(always)]
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         stats.count_ray(|c| self.any_hit(ray, c))
+    }
+
+    /// Each ray alone, the traversal compiled for the best SIMD level the CPU has.
+    fn intersect_each(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+        crate::packet::single::intersect_each(self, rays, hits, stats);
+    }
+
+    /// Each ray alone (see `intersect_each`).
+    fn occluded_each(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+        crate::packet::single::occluded_each(self, rays, occluded, stats);
     }
 
     /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:

@@ -7,6 +7,8 @@
 //! sign of the precomputed inverse direction, NaN (`0 * inf`) dropped by a
 //! `select(x > acc, x, acc)` maximum, the exit padded by `1 + 2 gamma(3)` (Ize 2013).
 
+use core::mem::MaybeUninit;
+
 use glam::{BVec4A, Vec4};
 use kinetrace_engine::{Ray, TraversalStats};
 
@@ -17,6 +19,43 @@ use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
 
 /// Entries a traversal stack may need: each level pushes at most three.
 const STACK: usize = 3 * MAX_DEPTH;
+
+/// A traversal stack that is not initialised: one walk per ray, so zeroing 1.5 KB of stack
+/// per walk cost 11 % of single-ray time (a `memset` per ray and level).
+struct Stack<T: Copy> {
+    entries: [MaybeUninit<T>; STACK],
+}
+
+impl<T: Copy> Stack<T> {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            entries: [const { MaybeUninit::uninit() }; STACK],
+        }
+    }
+
+    /// Writes `x` at `*sp` and moves `sp` up.
+    #[inline(always)]
+    fn push(&mut self, sp: &mut usize, x: T) {
+        self.entries[*sp] = MaybeUninit::new(x);
+        *sp += 1;
+    }
+
+    /// Moves `sp` down (it is above 0) and reads the entry there.
+    #[inline(always)]
+    fn pop(&mut self, sp: &mut usize) -> T {
+        *sp -= 1;
+        // SAFETY: every index below `sp` was written by `push` before `sp` passed it, and
+        // `sp` only moves by `push` and `pop`, so entry `*sp` is initialised.
+        #[expect(
+            unsafe_code,
+            reason = "an uninitialised traversal stack, read below its top"
+        )]
+        unsafe {
+            self.entries[*sp].assume_init()
+        }
+    }
+}
 
 /// The slab test's per-ray constants for four boxes at once.
 #[derive(Clone, Copy, Debug)]
@@ -241,7 +280,7 @@ pub(crate) fn walk_closest4_from(
     let slab = SlabRay4::new(ray);
     let (mut visited, mut boxes) = (0u64, 0u64);
     let mut tfar = ray.tfar;
-    let mut stack = [(0u32, 0.0f32); STACK];
+    let mut stack = Stack::<(u32, f32)>::new();
     let mut entered = Entered {
         dist: [0.0; 4],
         child: [0; 4],
@@ -259,8 +298,7 @@ pub(crate) fn walk_closest4_from(
             if bits != 0 {
                 entered.gather(node, tmin, bits);
                 for k in (1..entered.n).rev() {
-                    stack[sp] = (entered.child[k], entered.dist[k]);
-                    sp += 1;
+                    stack.push(&mut sp, (entered.child[k], entered.dist[k]));
                 }
                 cur = entered.child[0];
                 continue;
@@ -275,8 +313,7 @@ pub(crate) fn walk_closest4_from(
                 c.ray_box_tests += boxes;
                 return;
             }
-            sp -= 1;
-            let (r, d) = stack[sp];
+            let (r, d) = stack.pop(&mut sp);
             if d <= tfar {
                 cur = r;
                 break;
@@ -310,7 +347,7 @@ pub(crate) fn walk_any4_from(
     }
     let slab = SlabRay4::new(ray);
     let (mut visited, mut boxes) = (0u64, 0u64);
-    let mut stack = [0u32; STACK];
+    let mut stack = Stack::<u32>::new();
     let mut entered = Entered {
         dist: [0.0; 4],
         child: [0; 4],
@@ -330,8 +367,7 @@ pub(crate) fn walk_any4_from(
             if bits != 0 {
                 entered.gather(node, tmin, bits);
                 for k in (1..entered.n).rev() {
-                    stack[sp] = entered.child[k];
-                    sp += 1;
+                    stack.push(&mut sp, entered.child[k]);
                 }
                 cur = entered.child[0];
                 continue;
@@ -342,8 +378,7 @@ pub(crate) fn walk_any4_from(
         if sp == 0 {
             break false;
         }
-        sp -= 1;
-        cur = stack[sp];
+        cur = stack.pop(&mut sp);
     };
     c.nodes_visited += visited;
     c.ray_box_tests += boxes;

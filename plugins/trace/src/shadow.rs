@@ -75,16 +75,14 @@ pub fn trace_shadow(
                         TraceMode::Auto => 4 * rays.len() < block,
                         TraceMode::Packet => false,
                     };
+                    let a = &mut answers[..rays.len()];
                     if single {
-                        for (r, &i) in rays.iter().zip(&pix) {
-                            occ[i] = accel.occluded(r, &mut stats);
-                        }
+                        accel.occluded_each(&rays, a, &mut stats);
                     } else {
-                        let a = &mut answers[..rays.len()];
                         accel.occluded_many(&rays, a, &mut stats);
-                        for (&o, &i) in a.iter().zip(&pix) {
-                            occ[i] = o;
-                        }
+                    }
+                    for (&o, &i) in a.iter().zip(&pix) {
+                        occ[i] = o;
                     }
                 }
             }

@@ -66,15 +66,6 @@ pub fn trace_primary(
                 let py1 = (py + edge).min(y1);
                 for px in (0..view.width).step_by(edge as usize) {
                     let px1 = (px + edge).min(view.width);
-                    if single {
-                        for y in py..py1 {
-                            let row = &mut rows[(y - y0) as usize * width..][..width];
-                            for x in px..px1 {
-                                row[x as usize] = accel.intersect(&ray(x, y), &mut stats);
-                            }
-                        }
-                        continue;
-                    }
                     rays.clear();
                     for y in py..py1 {
                         for x in px..px1 {
@@ -82,7 +73,11 @@ pub fn trace_primary(
                         }
                     }
                     let hits = &mut hits[..rays.len()];
-                    accel.intersect_many(&rays, hits, &mut stats);
+                    if single {
+                        accel.intersect_each(&rays, hits, &mut stats);
+                    } else {
+                        accel.intersect_many(&rays, hits, &mut stats);
+                    }
                     let w = (px1 - px) as usize;
                     for (k, y) in (py..py1).enumerate() {
                         let row = &mut rows[(y - y0) as usize * width..][..width];

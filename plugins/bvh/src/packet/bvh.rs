@@ -7,7 +7,7 @@ use kinetrace_engine::{Hit, Ray, TraversalStats};
 
 use super::simd::{Isa, SimdTask, dispatch};
 use super::walk::{Stack, TriangleLeaves, new_stack, walk};
-use super::{MAX_PACKET, Packet};
+use super::{MAX_PACKET, Mask, Packet};
 use crate::tri4::{MollerTrumbore4, WatertightRay4};
 use crate::{Bvh, TriangleTest};
 
@@ -55,6 +55,18 @@ pub(crate) fn walk_bvh<const ANY: bool>(
     c: &mut TraversalStats,
 ) {
     let start = p.all();
+    walk_bvh_masked::<ANY>(bvh, p, start, stack, c);
+}
+
+/// [`walk_bvh`] with the rays of `start` only.
+#[inline(always)]
+pub(crate) fn walk_bvh_masked<const ANY: bool>(
+    bvh: &Bvh,
+    p: &mut Packet,
+    start: Mask,
+    stack: &mut Stack,
+    c: &mut TraversalStats,
+) {
     let wide = bvh.wide();
     match bvh.triangle_test() {
         TriangleTest::Watertight => {
@@ -131,7 +143,7 @@ pub(crate) fn occluded(bvh: &Bvh, rays: &[Ray], out: &mut [bool], stats: &mut Tr
             });
             stats.rays += rs.len() as u64;
             for (i, o) in os.iter_mut().enumerate() {
-                *o = p.tfar.0[i] == f32::NEG_INFINITY;
+                *o = p.prim.0[i] != u32::MAX;
             }
         }
     });

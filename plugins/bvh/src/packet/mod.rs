@@ -23,6 +23,7 @@ pub(crate) mod bvh;
 pub(crate) mod frustum;
 pub(crate) mod kernels;
 pub mod simd;
+pub(crate) mod single;
 pub(crate) mod tlas;
 pub(crate) mod walk;
 

@@ -4,7 +4,7 @@
 
 use kinetrace_engine::{Hit, Ray, TraversalStats};
 
-use super::bvh::{walk_bvh, with_scratch};
+use super::bvh::{walk_bvh, walk_bvh_masked, with_scratch};
 use super::simd::{Isa, SimdTask, dispatch};
 use super::walk::{Stack, Visitor, walk};
 use super::{MAX_PACKET, Mask, Packet};
@@ -26,6 +26,10 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32 {
         let k = leaf_ref(leaf).0;
         let inst = &self.tlas.instances()[k];
+        let blas = &self.tlas.blases()[inst.blas as usize];
+        if inst.identity {
+            return identity_leaf::<ANY>(blas, k as u32, p, m, self.inner, c);
+        }
         let q = &mut *self.object;
         let mut src = [0u16; MAX_PACKET];
         let mut j = 0usize;
@@ -37,13 +41,14 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         });
         q.finish(j);
         c.instances_entered += j as u64;
-        walk_bvh::<ANY>(&self.tlas.blases()[inst.blas as usize], q, self.inner, c);
+        walk_bvh::<ANY>(blas, q, self.inner, c);
         let mut done = 0;
         for (jj, &i) in src[..j].iter().enumerate() {
             let i = usize::from(i);
             if ANY {
-                if q.tfar.0[jj] == f32::NEG_INFINITY {
+                if q.prim.0[jj] != u32::MAX {
                     p.tfar.0[i] = f32::NEG_INFINITY;
+                    p.prim.0[i] = q.prim.0[jj];
                     done += 1;
                 }
             } else if q.prim.0[jj] != u32::MAX {
@@ -72,6 +77,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
             });
             if hit {
                 p.tfar.0[i] = f32::NEG_INFINITY;
+                p.prim.0[i] = 0;
                 done = 1;
             }
         } else {
@@ -97,6 +103,32 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     }
 }
 
+/// An instance under the identity: the rays of `m` walk its BVH as they are; those that
+/// found their closest hit (or were occluded) there are marked with instance `k`.
+#[inline(always)]
+fn identity_leaf<const ANY: bool>(
+    blas: &crate::Bvh,
+    k: u32,
+    p: &mut Packet,
+    m: &Mask,
+    stack: &mut Stack,
+    c: &mut TraversalStats,
+) -> u32 {
+    let mut before = [0.0f32; MAX_PACKET];
+    super::for_each(m, p.chunks, |i| before[i] = p.tfar.0[i]);
+    c.instances_entered += u64::from(super::count(m, p.chunks));
+    walk_bvh_masked::<ANY>(blas, p, *m, stack, c);
+    let mut done = 0;
+    super::for_each(m, p.chunks, |i| {
+        if ANY {
+            done += u32::from(p.prim.0[i] != u32::MAX);
+        } else if p.tfar.0[i] != before[i] {
+            p.inst.0[i] = k;
+        }
+    });
+    done
+}
+
 struct TlasTask<'a, const ANY: bool> {
     rays: &'a [Ray],
     tlas: &'a Tlas,
@@ -112,6 +144,12 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
     #[inline(always)]
     fn run<S: Isa>(self) {
         self.world.load(self.rays);
+        if let Some(inst) = self.tlas.lone_identity() {
+            let blas = &self.tlas.blases()[inst.blas as usize];
+            walk_bvh::<ANY>(blas, self.world, self.stack, self.c);
+            self.world.inst.0[..self.world.n].fill(0);
+            return;
+        }
         let start = self.world.all();
         let mut v = InstanceLeaves::<ANY> {
             tlas: self.tlas,
@@ -174,7 +212,7 @@ pub(crate) fn occluded(tlas: &Tlas, rays: &[Ray], out: &mut [bool], stats: &mut 
             });
             stats.rays += rs.len() as u64;
             for (i, o) in os.iter_mut().enumerate() {
-                *o = s.world.tfar.0[i] == f32::NEG_INFINITY;
+                *o = s.world.prim.0[i] != u32::MAX;
             }
         }
     });

@@ -32,7 +32,9 @@ pub(crate) fn new_stack() -> Stack {
 
 /// What a walk does at a leaf and with a ray left alone in a subtree.
 pub(crate) trait Visitor {
-    /// Any-hit walk: a ray stops at its first hit (its `tfar` set to `-inf`).
+    /// Any-hit walk: a ray stops at its first hit (its `tfar` set to `-inf`, so it enters
+    /// nothing more, and its `prim` set, which is what says it is occluded: a ray may come
+    /// with `tfar = -inf`).
     const ANY: bool;
 
     /// Tests leaf reference `leaf` against the rays of `m`; returns the rays it finished
@@ -263,6 +265,12 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                             *tf = f32::NEG_INFINITY;
                         }
                     }
+                    let prim = p.prim.chunk_mut(k);
+                    for (l, pr) in prim.iter_mut().enumerate() {
+                        if hit & (1 << l) != 0 {
+                            *pr = b.ids[lane];
+                        }
+                    }
                     done += hit.count_ones();
                     m[k] &= !hit;
                 } else {
@@ -281,6 +289,7 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
         if ANY {
             if self.wide.occluded_from::<T>(start, &ray, c) {
                 p.tfar.0[i] = f32::NEG_INFINITY;
+                p.prim.0[i] = 0;
                 return 1;
             }
         } else if let Some((t, u, v, prim)) = self.wide.closest_from::<T>(start, &ray, c) {
