@@ -15,6 +15,7 @@ fn app(scene: &str) -> kinetrace::SceneApp {
         height: 32,
         tile: 8,
         shadows: true,
+        ..RenderSettings::default()
     };
     kinetrace::scene_app(&common::asset(scene), settings, false).unwrap()
 }

@@ -16,6 +16,7 @@ fn check(scene: &str, frame: u64, every: usize) {
             height: 8,
             tile: 8,
             shadows: false,
+            ..RenderSettings::default()
         },
         false,
     )

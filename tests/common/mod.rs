@@ -42,6 +42,7 @@ pub fn small_app(size: u32) -> App {
         height: size,
         tile: 4,
         shadows: true,
+        ..RenderSettings::default()
     });
     app.world_mut()
         .spawn((Camera { yfov: 0.9 }, Transform::from_xyz(0.0, 0.0, 5.0)));
