@@ -170,18 +170,18 @@ fn watertight_lanes(
         p.shear[1].chunk(c),
         p.shear[2].chunk(c),
     ];
-    let tnear = p.tnear.chunk(c);
-    let tfar = p.tfar.chunk(c);
-    let mut hit = [false; LANES];
+    // Pass 1: the edge functions. Most tests end here: no lane inside the triangle.
+    let mut edge = [[0.0f32; LANES]; 3];
+    let mut z = [[0.0f32; LANES]; 3];
+    let mut inside = [false; LANES];
     let mut zero = [false; LANES];
-    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for l in 0..LANES {
         let rel = |q: usize| {
             let v = corner(l, q);
             (v[0] - ok[0][l], v[1] - ok[1][l], v[2] - ok[2][l])
         };
         let (ra, rb, rc) = (rel(0), rel(1), rel(2));
-        let (sx, sy, sz) = (s[0][l], s[1][l], s[2][l]);
+        let (sx, sy) = (s[0][l], s[1][l]);
         let (ax, ay) = (ra.0 - sx * ra.2, ra.1 - sy * ra.2);
         let (bx, by) = (rb.0 - sx * rb.2, rb.1 - sy * rb.2);
         let (cx, cy) = (rc.0 - sx * rc.2, rc.1 - sy * rc.2);
@@ -191,20 +191,37 @@ fn watertight_lanes(
         zero[l] = u == 0.0 || v == 0.0 || w == 0.0;
         let neg = u < 0.0 || v < 0.0 || w < 0.0;
         let pos = u > 0.0 || v > 0.0 || w > 0.0;
+        inside[l] = !(neg && pos);
+        edge[0][l] = u;
+        edge[1][l] = v;
+        edge[2][l] = w;
+        z[0][l] = ra.2;
+        z[1][l] = rb.2;
+        z[2][l] = rc.2;
+    }
+    let (inside, zero) = (bits(&inside), bits(&zero));
+    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    if inside == 0 {
+        return (0, zero, t, bu, bv);
+    }
+    // Pass 2: distance and barycentrics, as the single-ray test computes them.
+    let tnear = p.tnear.chunk(c);
+    let tfar = p.tfar.chunk(c);
+    let mut hit = [false; LANES];
+    for l in 0..LANES {
+        let (u, v, w) = (edge[0][l], edge[1][l], edge[2][l]);
+        let sz = s[2][l];
         let det = u + v + w;
-        let t_scaled = u * (sz * ra.2) + v * (sz * rb.2) + w * (sz * rc.2);
+        let t_scaled = u * (sz * z[0][l]) + v * (sz * z[1][l]) + w * (sz * z[2][l]);
         let inv_det = 1.0 / det;
         let tl = t_scaled * inv_det;
-        hit[l] = !(neg && pos)
-            && det != 0.0
-            && det.abs() < f32::INFINITY
-            && tl > tnear[l]
-            && tl <= tfar[l];
+        hit[l] = det != 0.0 && det.abs() < f32::INFINITY && tl > tnear[l] && tl <= tfar[l];
         t[l] = tl;
         bu[l] = v * inv_det;
         bv[l] = w * inv_det;
     }
-    (bits(&hit), bits(&zero), t, bu, bv)
+    let hit = bits(&hit) & inside;
+    (hit, zero, t, bu, bv)
 }
 
 /// Ray `i` of `p` against the triangle `tri` with the watertight test, one lane's worth,

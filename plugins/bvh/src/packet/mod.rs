@@ -281,16 +281,6 @@ pub(crate) fn count(m: &Mask, chunks: usize) -> u32 {
     m[..chunks].iter().map(|b| b.count_ones()).sum()
 }
 
-/// The index of the only ray set in `m` (which has exactly one).
-#[inline(always)]
-pub(crate) fn only(m: &Mask, chunks: usize) -> usize {
-    let c = m[..chunks]
-        .iter()
-        .position(|&b| b != 0)
-        .expect("one ray set");
-    c * LANES + m[c].trailing_zeros() as usize
-}
-
 /// The rays of `m`, one index at a time.
 #[inline(always)]
 pub(crate) fn for_each(m: &Mask, chunks: usize, mut f: impl FnMut(usize)) {

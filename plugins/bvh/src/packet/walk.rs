@@ -11,13 +11,16 @@ use kinetrace_engine::TraversalStats;
 
 use super::frustum::Frustum;
 use super::kernels::{bits, box_chunk, moller_trumbore_chunk, watertight_chunk};
-use super::{CHUNKS, LANES, Mask, Packet, count, only};
+use super::{CHUNKS, LANES, Mask, Packet, count};
 use crate::build_binned::MAX_DEPTH;
 use crate::tri4::{BlockTest, MollerTrumbore4, Tri4, WatertightRay4};
 use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
 
 /// A traversal stack entry: child reference, the frustum's entry bound, the rays.
 pub(crate) type Entry = (u32, f32, Mask);
+
+/// An entry with at most this many rays is finished ray by ray with the single-ray walk.
+pub(crate) const SINGLE_BELOW: u32 = 4;
 
 /// Entries a walk may need: each level pushes at most three.
 pub(crate) const STACK: usize = 3 * MAX_DEPTH + 1;
@@ -68,8 +71,9 @@ pub(crate) fn walk<V: Visitor>(
     let (mut cur, mut m) = (0u32, start);
     let (mut visited, mut boxes) = (0u64, 0u64);
     'walk: loop {
-        if count(&m, nc) == 1 {
-            let done = v.single(p, cur, only(&m, nc), c);
+        if count(&m, nc) <= SINGLE_BELOW {
+            let mut done = 0;
+            super::for_each(&m, nc, |i| done += v.single(p, cur, i, c));
             if V::ANY && done > 0 {
                 remaining -= done;
                 if remaining == 0 {
