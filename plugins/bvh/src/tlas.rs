@@ -46,6 +46,16 @@ pub struct Instance {
 const _: () = assert!(size_of::<Instance>() == 192 && align_of::<Instance>() == 64);
 
 impl Instance {
+    /// `ray` in this instance's object space (itself under the identity).
+    #[inline(always)]
+    pub fn to_object(&self, ray: &Ray) -> Ray {
+        if self.identity {
+            *ray
+        } else {
+            ray.transformed(&self.object_from_world)
+        }
+    }
+
     /// An instance of `blas` (whose object-space bounds are `object_bounds`) placed by
     /// `world_from_object`.
     pub fn new(
@@ -238,7 +248,7 @@ impl Tlas {
         let mut inner = TraversalStats::default();
         walk_closest4(&self.wide, ray, c, |leaf, tfar| {
             let inst = &self.instances[leaf_ref(leaf).0];
-            let mut local = ray.transformed(&inst.object_from_world);
+            let mut local = inst.to_object(&ray);
             local.tfar = *tfar;
             inner.instances_entered += 1;
             if let Some(mut hit) = self.blases[inst.blas as usize].closest_hit(&local, &mut inner) {
@@ -260,7 +270,7 @@ impl Tlas {
         let found = walk_any4(&self.wide, ray, c, |leaf| {
             let inst = &self.instances[leaf_ref(leaf).0];
             inner.instances_entered += 1;
-            let local = ray.transformed(&inst.object_from_world);
+            let local = inst.to_object(&ray);
             self.blases[inst.blas as usize].any_hit(&local, &mut inner)
         });
         c.add(&inner);

@@ -6,6 +6,7 @@ use kinetrace_engine::{Hit, Intersector, Ray, RenderSettings, TraceMode, Travers
 use rayon::prelude::*;
 
 use crate::View;
+use crate::view::ROW_LANES;
 
 /// The shadow ray of a pixel whose primary ray hit at `t`: from the hit point toward `light`
 /// with a unit direction, `tnear` as given, `tfar = distance * (1 - 1e-4)`.
@@ -58,14 +59,45 @@ pub fn trace_shadow(
                     let px1 = (px + edge).min(view.width);
                     rays.clear();
                     pix.clear();
-                    for y in py..py1 {
-                        for x in px..px1 {
-                            let i = (y - y0) as usize * width + x as usize;
-                            occ[i] = false;
-                            if let Some(h) = hits[i] {
-                                let dir = view.dir_uv(us[x as usize], vs[y as usize]);
-                                rays.push(shadow_ray_from(view.origin, dir, h.t, light, tnear));
-                                pix.push(i);
+                    for (y, c0) in
+                        (py..py1).flat_map(|y| (px..px1).step_by(ROW_LANES).map(move |c0| (y, c0)))
+                    {
+                        let row = (y - y0) as usize * width;
+                        let cols = c0 as usize..(c0 as usize + ROW_LANES).min(px1 as usize);
+                        let d = view.row_dirs(&us[cols.clone()], vs[y as usize]);
+                        // `shadow_ray_from` lane by lane (misses get t = 0 and are dropped).
+                        let mut t = [0.0f32; ROW_LANES];
+                        for (l, x) in cols.clone().enumerate() {
+                            occ[row + x] = false;
+                            t[l] = hits[row + x].map_or(0.0, |h| h.t);
+                        }
+                        let mut r = [[0.0f32; ROW_LANES]; 7];
+                        let e = view.origin;
+                        for l in 0..ROW_LANES {
+                            let p = [
+                                e.x + t[l] * d[0][l],
+                                e.y + t[l] * d[1][l],
+                                e.z + t[l] * d[2][l],
+                            ];
+                            let v = [light.x - p[0], light.y - p[1], light.z - p[2]];
+                            let dist = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                            r[0][l] = p[0];
+                            r[1][l] = p[1];
+                            r[2][l] = p[2];
+                            r[3][l] = v[0] / dist;
+                            r[4][l] = v[1] / dist;
+                            r[5][l] = v[2] / dist;
+                            r[6][l] = dist * (1.0 - 1e-4);
+                        }
+                        for (l, x) in cols.enumerate() {
+                            if hits[row + x].is_some() {
+                                rays.push(Ray::new(
+                                    Vec3::new(r[0][l], r[1][l], r[2][l]),
+                                    Vec3::new(r[3][l], r[4][l], r[5][l]),
+                                    tnear,
+                                    r[6][l],
+                                ));
+                                pix.push(row + x);
                             }
                         }
                     }

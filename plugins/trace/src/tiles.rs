@@ -1,6 +1,6 @@
 //! Screen tiles, the unit of parallel work, and the primary pass over them.
 
-use kinetrace_engine::{Hit, Intersector, Ray, RenderSettings, TraceMode, TraversalStats};
+use kinetrace_engine::{Hit, Intersector, RenderSettings, TraceMode, TraversalStats};
 use rayon::prelude::*;
 
 use crate::View;
@@ -52,8 +52,6 @@ pub fn trace_primary(
     let edge = settings.packet.clamp(1, 16);
     let single = settings.trace == TraceMode::Single;
     let (us, vs) = view.tables();
-    let ray =
-        |x: u32, y: u32| Ray::infinite(view.origin, view.dir_uv(us[x as usize], vs[y as usize]));
     out.par_chunks_mut(width * tile as usize)
         .enumerate()
         .map(|(band, rows)| {
@@ -68,9 +66,11 @@ pub fn trace_primary(
                     let px1 = (px + edge).min(view.width);
                     rays.clear();
                     for y in py..py1 {
-                        for x in px..px1 {
-                            rays.push(ray(x, y));
-                        }
+                        view.push_row_rays(
+                            &us[px as usize..px1 as usize],
+                            vs[y as usize],
+                            &mut rays,
+                        );
                     }
                     let hits = &mut hits[..rays.len()];
                     if single {

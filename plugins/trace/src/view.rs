@@ -3,6 +3,9 @@
 use glam::{Affine3A, Vec3};
 use kinetrace_engine::Ray;
 
+/// Columns [`View::row_dirs`] computes at once.
+pub const ROW_LANES: usize = 8;
+
 /// A pinhole camera at a world position with an orthonormal basis, producing the protocol's
 /// ray for each pixel.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,6 +67,41 @@ impl View {
         d * (1.0 / d.length())
     }
 
+    /// The unit directions of up to [`ROW_LANES`] columns of a row (`us` their [`View::u`],
+    /// `v` the row's [`View::v`]), by axis: [`View::dir`]'s exact arithmetic, lane by lane, in
+    /// a loop that vectorises (the square root and the division were most of the scalar cost
+    /// of making rays).
+    #[inline]
+    pub fn row_dirs(&self, us: &[f32], v: f32) -> [[f32; ROW_LANES]; 3] {
+        let [r, up, back] = self.basis;
+        let mut u = [0.0f32; ROW_LANES];
+        u[..us.len()].copy_from_slice(us);
+        let mut d = [[0.0f32; ROW_LANES]; 3];
+        for l in 0..ROW_LANES {
+            // `r * u + up * v - back`, component by component as glam's `Vec3` does.
+            let x = r.x * u[l] + up.x * v - back.x;
+            let y = r.y * u[l] + up.y * v - back.y;
+            let z = r.z * u[l] + up.z * v - back.z;
+            let inv = 1.0 / (x * x + y * y + z * z).sqrt();
+            d[0][l] = x * inv;
+            d[1][l] = y * inv;
+            d[2][l] = z * inv;
+        }
+        d
+    }
+
+    /// The primary rays of columns `us` of row `v`, pushed onto `out`.
+    #[inline]
+    pub fn push_row_rays(&self, us: &[f32], v: f32, out: &mut Vec<Ray>) {
+        for us in us.chunks(ROW_LANES) {
+            let d = self.row_dirs(us, v);
+            out.extend(
+                (0..us.len())
+                    .map(|l| Ray::infinite(self.origin, Vec3::new(d[0][l], d[1][l], d[2][l]))),
+            );
+        }
+    }
+
     /// `u` of every column and `v` of every row.
     pub fn tables(&self) -> (Vec<f32>, Vec<f32>) {
         (
@@ -87,6 +125,31 @@ impl View {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn row_rays_equal_pixel_rays_bit_for_bit() {
+        let cam = Affine3A::from_rotation_translation(
+            glam::Quat::from_euler(glam::EulerRot::YXZ, 0.7, -0.3, 0.1),
+            Vec3::new(1.0, 2.0, 3.0),
+        );
+        let view = View::new(&cam, 0.8, 37, 23);
+        let (us, vs) = view.tables();
+        for y in 0..view.height {
+            for x0 in (0..view.width).step_by(ROW_LANES) {
+                let x1 = (x0 + ROW_LANES as u32).min(view.width);
+                let mut rays = Vec::new();
+                view.push_row_rays(&us[x0 as usize..x1 as usize], vs[y as usize], &mut rays);
+                for (x, r) in (x0..x1).zip(&rays) {
+                    let want = view.ray(x, y);
+                    assert_eq!(r.origin, want.origin);
+                    assert_eq!(
+                        r.dir.to_array().map(f32::to_bits),
+                        want.dir.to_array().map(f32::to_bits)
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn centre_ray_looks_down_minus_z_and_corners_span_the_fov() {

@@ -72,7 +72,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
             let hit = walk_any4_from(tlas.wide_nodes(), start, &ray, c, |leaf| {
                 let inst = &tlas.instances()[leaf_ref(leaf).0];
                 inner.instances_entered += 1;
-                let local = ray.transformed(&inst.object_from_world);
+                let local = inst.to_object(&ray);
                 tlas.blases()[inst.blas as usize].any_hit(&local, &mut inner)
             });
             if hit {
@@ -84,7 +84,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
             walk_closest4_from(tlas.wide_nodes(), start, &ray, c, |leaf, tfar| {
                 let k = leaf_ref(leaf).0;
                 let inst = &tlas.instances()[k];
-                let mut local = ray.transformed(&inst.object_from_world);
+                let mut local = inst.to_object(&ray);
                 local.tfar = *tfar;
                 inner.instances_entered += 1;
                 if let Some(hit) = tlas.blases()[inst.blas as usize].closest_hit(&local, &mut inner)
