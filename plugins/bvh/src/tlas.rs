@@ -248,7 +248,7 @@ impl Tlas {
         let mut inner = TraversalStats::default();
         walk_closest4(&self.wide, ray, c, |leaf, tfar| {
             let inst = &self.instances[leaf_ref(leaf).0];
-            let mut local = inst.to_object(&ray);
+            let mut local = inst.to_object(ray);
             local.tfar = *tfar;
             inner.instances_entered += 1;
             if let Some(mut hit) = self.blases[inst.blas as usize].closest_hit(&local, &mut inner) {
@@ -270,7 +270,7 @@ impl Tlas {
         let found = walk_any4(&self.wide, ray, c, |leaf| {
             let inst = &self.instances[leaf_ref(leaf).0];
             inner.instances_entered += 1;
-            let local = inst.to_object(&ray);
+            let local = inst.to_object(ray);
             self.blases[inst.blas as usize].any_hit(&local, &mut inner)
         });
         c.add(&inner);

@@ -43,17 +43,15 @@ impl<T: Copy> Stack<T> {
 
     /// Moves `sp` down (it is above 0) and reads the entry there.
     #[inline(always)]
+    #[expect(
+        unsafe_code,
+        reason = "an uninitialised traversal stack, read below its top"
+    )]
     fn pop(&mut self, sp: &mut usize) -> T {
         *sp -= 1;
         // SAFETY: every index below `sp` was written by `push` before `sp` passed it, and
         // `sp` only moves by `push` and `pop`, so entry `*sp` is initialised.
-        #[expect(
-            unsafe_code,
-            reason = "an uninitialised traversal stack, read below its top"
-        )]
-        unsafe {
-            self.entries[*sp].assume_init()
-        }
+        unsafe { self.entries[*sp].assume_init() }
     }
 }
 

@@ -48,13 +48,16 @@ pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 
 /// shuffle-and-or reduction, and gathering the bytes with a multiplication (the portable
 /// fallback) cost 6 % of primary-ray time.
 #[inline(always)]
+#[cfg_attr(
+    target_arch = "x86_64",
+    expect(unsafe_code, reason = "SSE2 intrinsics, part of the x86-64 baseline")
+)]
 pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
     #[cfg(target_arch = "x86_64")]
     {
         use core::arch::x86_64::{__m128i, _mm_movemask_epi8, _mm_slli_epi16};
         let v: __m128i = bytemuck::cast(m.map(u8::from));
         // SAFETY: SSE2 is part of the x86-64 baseline, so these run on every x86-64 CPU.
-        #[expect(unsafe_code, reason = "SSE2 intrinsics, part of the x86-64 baseline")]
         let b = unsafe { _mm_movemask_epi8(_mm_slli_epi16::<7>(v)) };
         b as u16
     }
@@ -300,8 +303,7 @@ pub(crate) fn moller_trumbore_chunk(
         let tl = dot(e2, q) * inv_det;
         hit[l] = det != 0.0
             && det.abs() < f32::INFINITY
-            && u >= 0.0
-            && u <= 1.0
+            && (0.0..=1.0).contains(&u)
             && !(vv < 0.0 || u + vv > 1.0)
             && tl > tnear[l]
             && tl <= tfar[l];

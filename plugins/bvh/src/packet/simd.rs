@@ -128,24 +128,20 @@ pub(crate) trait SimdTask {
 
 /// Runs `task` compiled for [`simd_level`].
 #[inline]
+#[expect(
+    unsafe_code,
+    reason = "calling target_feature functions after run-time detection"
+)]
 pub(crate) fn dispatch<K: SimdTask>(task: K) -> K::Out {
     #[cfg(target_arch = "x86_64")]
     match simd_level() {
         SimdLevel::Avx512 => {
             // SAFETY: `simd_level` never exceeds `detected_simd_level`, which found every
             // feature `run_avx512` enables.
-            #[expect(
-                unsafe_code,
-                reason = "calling a target_feature function after detection"
-            )]
             return unsafe { run_avx512(task) };
         }
         SimdLevel::Avx2 => {
             // SAFETY: as above, for the features of `run_avx2`.
-            #[expect(
-                unsafe_code,
-                reason = "calling a target_feature function after detection"
-            )]
             return unsafe { run_avx2(task) };
         }
         SimdLevel::Baseline => {}

@@ -180,11 +180,11 @@ fn retire(p: &Packet, alive: &mut Mask) {
 #[inline(always)]
 fn max_tfar(p: &Packet, m: &Mask) -> f32 {
     let mut best = f32::NEG_INFINITY;
-    for k in 0..p.chunks {
-        if m[k] != 0 {
+    for (k, &mk) in m.iter().enumerate().take(p.chunks) {
+        if mk != 0 {
             let tfar = p.tfar.chunk(k);
             for (l, &t) in tfar.iter().enumerate() {
-                let t = if m[k] & (1 << l) != 0 {
+                let t = if mk & (1 << l) != 0 {
                     t
                 } else {
                     f32::NEG_INFINITY
@@ -253,12 +253,12 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
         let mut tris = 0u64;
         let mut m = *m;
         for lane in 0..n as usize {
-            for k in 0..p.chunks {
-                if m[k] == 0 {
+            for (k, mk) in m.iter_mut().enumerate().take(p.chunks) {
+                if *mk == 0 {
                     continue;
                 }
-                tris += u64::from(m[k].count_ones());
-                let (hit, t, u, v) = T::chunk(p, k, b, lane, m[k]);
+                tris += u64::from(mk.count_ones());
+                let (hit, t, u, v) = T::chunk(p, k, b, lane, *mk);
                 if hit == 0 {
                     continue;
                 }
@@ -276,7 +276,7 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                         }
                     }
                     done += hit.count_ones();
-                    m[k] &= !hit;
+                    *mk &= !hit;
                 } else {
                     let id = b.ids[lane];
                     store_hits(p, k, hit, &t, &u, &v, id);
