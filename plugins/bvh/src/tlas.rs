@@ -246,17 +246,25 @@ impl Tlas {
         }
         let mut best: Option<Hit> = None;
         let mut inner = TraversalStats::default();
-        walk_closest4(&self.wide, ray, c, |leaf, tfar| {
-            let inst = &self.instances[leaf_ref(leaf).0];
-            let mut local = inst.to_object(ray);
-            local.tfar = *tfar;
-            inner.instances_entered += 1;
-            if let Some(mut hit) = self.blases[inst.blas as usize].closest_hit(&local, &mut inner) {
-                *tfar = hit.t;
-                hit.entity = inst.entity;
-                best = Some(hit);
-            }
-        });
+        walk_closest4(
+            &self.wide,
+            ray,
+            c,
+            #[inline(always)]
+            |leaf, tfar| {
+                let inst = &self.instances[leaf_ref(leaf).0];
+                let mut local = inst.to_object(ray);
+                local.tfar = *tfar;
+                inner.instances_entered += 1;
+                if let Some(mut hit) =
+                    self.blases[inst.blas as usize].closest_hit(&local, &mut inner)
+                {
+                    *tfar = hit.t;
+                    hit.entity = inst.entity;
+                    best = Some(hit);
+                }
+            },
+        );
         c.add(&inner);
         best
     }
@@ -267,12 +275,18 @@ impl Tlas {
             return self.blases[inst.blas as usize].any_hit(ray, c);
         }
         let mut inner = TraversalStats::default();
-        let found = walk_any4(&self.wide, ray, c, |leaf| {
-            let inst = &self.instances[leaf_ref(leaf).0];
-            inner.instances_entered += 1;
-            let local = inst.to_object(ray);
-            self.blases[inst.blas as usize].any_hit(&local, &mut inner)
-        });
+        let found = walk_any4(
+            &self.wide,
+            ray,
+            c,
+            #[inline(always)]
+            |leaf| {
+                let inst = &self.instances[leaf_ref(leaf).0];
+                inner.instances_entered += 1;
+                let local = inst.to_object(ray);
+                self.blases[inst.blas as usize].any_hit(&local, &mut inner)
+            },
+        );
         c.add(&inner);
         found
     }
@@ -281,12 +295,18 @@ impl Tlas {
 impl Intersector for Tlas {
     #[inline(always)]
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        stats.count_ray(|c| self.closest(ray, c))
+        stats.count_ray(
+            #[inline(always)]
+            |c| self.closest(ray, c),
+        )
     }
 
     #[inline(always)]
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        stats.count_ray(|c| self.any(ray, c))
+        stats.count_ray(
+            #[inline(always)]
+            |c| self.any(ray, c),
+        )
     }
 
     /// Each ray alone, the traversal compiled for the best SIMD level the CPU has.

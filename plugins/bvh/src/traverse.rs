@@ -317,12 +317,18 @@ pub(crate) fn walk_any(
 impl Intersector for Bvh {
     #[inline(always)]
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        stats.count_ray(|c| self.closest_hit(ray, c))
+        stats.count_ray(
+            #[inline(always)]
+            |c| self.closest_hit(ray, c),
+        )
     }
 
     #[inline(always)]
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        stats.count_ray(|c| self.any_hit(ray, c))
+        stats.count_ray(
+            #[inline(always)]
+            |c| self.any_hit(ray, c),
+        )
     }
 
     /// Each ray alone, the traversal compiled for the best SIMD level the CPU has.

@@ -210,15 +210,22 @@ impl Bvh4 {
         let test = T::new(ray);
         let mut best: Option<WideHit> = None;
         let mut tris = 0u64;
-        walk_closest4_from(&self.nodes, start, ray, c, |leaf, tfar| {
-            let (block, count) = leaf_ref(leaf);
-            let b = &self.blocks[block];
-            tris += u64::from(count);
-            if let Some((t, u, v, lane)) = test.intersect(b, count, *tfar) {
-                *tfar = t;
-                best = Some((t, u, v, b.ids[lane]));
-            }
-        });
+        walk_closest4_from(
+            &self.nodes,
+            start,
+            ray,
+            c,
+            #[inline(always)]
+            |leaf, tfar| {
+                let (block, count) = leaf_ref(leaf);
+                let b = &self.blocks[block];
+                tris += u64::from(count);
+                if let Some((t, u, v, lane)) = test.intersect(b, count, *tfar) {
+                    *tfar = t;
+                    best = Some((t, u, v, b.ids[lane]));
+                }
+            },
+        );
         c.ray_tri_tests += tris;
         best
     }
@@ -239,11 +246,18 @@ impl Bvh4 {
     ) -> bool {
         let test = T::new(ray);
         let mut tris = 0u64;
-        let found = walk_any4_from(&self.nodes, start, ray, c, |leaf| {
-            let (block, count) = leaf_ref(leaf);
-            tris += u64::from(count);
-            test.occluded(&self.blocks[block], count, ray.tfar)
-        });
+        let found = walk_any4_from(
+            &self.nodes,
+            start,
+            ray,
+            c,
+            #[inline(always)]
+            |leaf| {
+                let (block, count) = leaf_ref(leaf);
+                tris += u64::from(count);
+                test.occluded(&self.blocks[block], count, ray.tfar)
+            },
+        );
         c.ray_tri_tests += tris;
         found
     }
