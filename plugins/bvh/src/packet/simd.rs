@@ -128,9 +128,12 @@ pub(crate) trait SimdTask {
 
 /// Runs `task` compiled for [`simd_level`].
 #[inline]
-#[expect(
-    unsafe_code,
-    reason = "calling target_feature functions after run-time detection"
+#[cfg_attr(
+    target_arch = "x86_64",
+    expect(
+        unsafe_code,
+        reason = "calling target_feature functions after run-time detection"
+    )
 )]
 pub(crate) fn dispatch<K: SimdTask>(task: K) -> K::Out {
     #[cfg(target_arch = "x86_64")]
