@@ -120,10 +120,15 @@ pub(crate) fn watertight_chunk(
             macro_rules! perm {
                 ($($kx:literal $ky:literal $kz:literal),*) => {
                     match unpack_axes(code) {
-                        $([$kx, $ky, $kz] => watertight_lanes(p, c, |_, q| {
+                        $([$kx, $ky, $kz] => {
+                            // Loaded once, before the lane loop: inside it LLVM made each
+                            // corner coordinate a 16-lane gather.
                             let v = &tri.v;
-                            [v[3 * q + $kx][lane], v[3 * q + $ky][lane], v[3 * q + $kz][lane]]
-                        }),)*
+                            let corners: [[f32; 3]; 3] = core::array::from_fn(|q| {
+                                [v[3 * q + $kx][lane], v[3 * q + $ky][lane], v[3 * q + $kz][lane]]
+                            });
+                            watertight_lanes(p, c, move |_, q| corners[q])
+                        })*
                         _ => unreachable!("a permutation of the three axes"),
                     }
                 };
