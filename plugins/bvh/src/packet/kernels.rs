@@ -102,15 +102,12 @@ pub(crate) fn watertight_chunk(
     let (mut hit, mut zero, mut t, mut u, mut v) = match p.axes[c] {
         MIXED_AXES => {
             let k = [p.k[0].chunk(c), p.k[1].chunk(c), p.k[2].chunk(c)];
-            watertight_lanes(p, c, |l, q| {
+            watertight_lanes(p, c, move |l, q| {
+                // Selects between scalars (indexing by a lane's axis became gathers).
+                let [x, y, z] = tri_c[q];
                 let pick = |axis: u32| {
-                    if axis == 0 {
-                        tri_c[q][0]
-                    } else if axis == 1 {
-                        tri_c[q][1]
-                    } else {
-                        tri_c[q][2]
-                    }
+                    let xy = if axis == 0 { x } else { y };
+                    if axis == 2 { z } else { xy }
                 };
                 [pick(k[0][l]), pick(k[1][l]), pick(k[2][l])]
             })

@@ -199,14 +199,12 @@ impl Packet {
         let mut s = [[0.0f32; LANES]; 3];
         let mut ok = [[0.0f32; LANES]; 3];
         for l in 0..LANES {
+            // Selects between values already in registers: indexing the arrays by a lane's
+            // axis became gathers.
             let pick = |v: &[[f32; LANES]; 3], axis: u32| {
-                if axis == 0 {
-                    v[0][l]
-                } else if axis == 1 {
-                    v[1][l]
-                } else {
-                    v[2][l]
-                }
+                let (x, y, z) = (v[0][l], v[1][l], v[2][l]);
+                let xy = if axis == 0 { x } else { y };
+                if axis == 2 { z } else { xy }
             };
             for a in 0..3 {
                 inv[a][l] = 1.0 / d[a][l];
