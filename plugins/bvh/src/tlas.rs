@@ -19,7 +19,8 @@ use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, TraversalStats};
 
 use crate::build_binned::{self, Bounds};
 use crate::node::{BvhNode, NodePair};
-use crate::traverse_wide::{walk_any4, walk_closest4};
+use crate::traverse::SharedSetup;
+use crate::traverse_wide::{walk_any4_slab, walk_closest4_slab};
 use crate::validate::{validate_permutation, validate_tree};
 use crate::wide::{Bvh4Node, EMPTY_CHILD, LEAF_BIT, collapse, leaf_ref};
 use crate::{Bvh, BvhSettings};
@@ -246,19 +247,31 @@ impl Tlas {
         }
         let mut best: Option<Hit> = None;
         let mut inner = TraversalStats::default();
-        walk_closest4(
+        let mut shared = SharedSetup::new(ray);
+        let top = shared.slab;
+        walk_closest4_slab(
             &self.wide,
+            0,
+            &top,
             ray,
             c,
             #[inline(always)]
             |leaf, tfar| {
                 let inst = &self.instances[leaf_ref(leaf).0];
-                let mut local = inst.to_object(ray);
-                local.tfar = *tfar;
+                let blas = &self.blases[inst.blas as usize];
                 inner.instances_entered += 1;
-                if let Some(mut hit) =
-                    self.blases[inst.blas as usize].closest_hit(&local, &mut inner)
-                {
+                let found = if inst.identity {
+                    let local = Ray {
+                        tfar: *tfar,
+                        ..*ray
+                    };
+                    blas.closest_hit_shared(&local, &mut shared, &mut inner)
+                } else {
+                    let mut local = inst.to_object(ray);
+                    local.tfar = *tfar;
+                    blas.closest_hit(&local, &mut inner)
+                };
+                if let Some(mut hit) = found {
                     *tfar = hit.t;
                     hit.entity = inst.entity;
                     best = Some(hit);
@@ -275,16 +288,24 @@ impl Tlas {
             return self.blases[inst.blas as usize].any_hit(ray, c);
         }
         let mut inner = TraversalStats::default();
-        let found = walk_any4(
+        let mut shared = SharedSetup::new(ray);
+        let top = shared.slab;
+        let found = walk_any4_slab(
             &self.wide,
+            0,
+            &top,
             ray,
             c,
             #[inline(always)]
             |leaf| {
                 let inst = &self.instances[leaf_ref(leaf).0];
+                let blas = &self.blases[inst.blas as usize];
                 inner.instances_entered += 1;
-                let local = inst.to_object(ray);
-                self.blases[inst.blas as usize].any_hit(&local, &mut inner)
+                if inst.identity {
+                    blas.any_hit_shared(ray, &mut shared, &mut inner)
+                } else {
+                    blas.any_hit(&inst.to_object(ray), &mut inner)
+                }
             },
         );
         c.add(&inner);

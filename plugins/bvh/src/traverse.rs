@@ -16,7 +16,8 @@ use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, TraversalStats, 
 
 use crate::build_binned::MAX_DEPTH;
 use crate::node::BvhNode;
-use crate::tri4::{MollerTrumbore4, WatertightRay4};
+use crate::traverse_wide::SlabRay4;
+use crate::tri4::{BlockTest, MollerTrumbore4, WatertightRay4};
 use crate::{Bvh, TriangleTest};
 
 /// `1 + 2 gamma(3)`, `gamma(n) = n u / (1 - n u)`, `u = 2^-24` (Ize 2013, pbrt-v3 `Bounds3`).
@@ -120,7 +121,74 @@ impl LeafTest for MollerTrumbore {
 /// A closest hit inside one BVH: `(t, u, v, leaf-order triangle index)`.
 pub(crate) type LocalHit = (f32, f32, f32, u32);
 
+/// A world-space ray's traversal constants, made once per ray and reused by every instance
+/// under the identity it enters (and by the top level's walk): the slab test's, and each
+/// triangle test's when first needed.
+///
+/// PERF: dragon (the mesh and a ground, two identity instances) spent three slab setups and
+/// two triangle-test setups (nine divisions) per single ray.
+pub(crate) struct SharedSetup {
+    /// The slab test's constants.
+    pub slab: SlabRay4,
+    wt: Option<WatertightRay4>,
+    mt: Option<MollerTrumbore4>,
+}
+
+impl SharedSetup {
+    /// The constants of `ray` (those of the triangle tests are made on first use).
+    #[inline(always)]
+    pub fn new(ray: &Ray) -> Self {
+        Self {
+            slab: SlabRay4::new(ray),
+            wt: None,
+            mt: None,
+        }
+    }
+}
+
 impl Bvh {
+    /// [`Bvh::closest_hit`] of a ray whose constants are in `shared` (the ray itself may
+    /// have a lower `tfar` than when they were made).
+    #[inline(always)]
+    pub(crate) fn closest_hit_shared(
+        &self,
+        ray: &Ray,
+        shared: &mut SharedSetup,
+        c: &mut TraversalStats,
+    ) -> Option<Hit> {
+        let hit = match self.triangle_test() {
+            TriangleTest::Watertight => {
+                let t = *shared.wt.get_or_insert_with(|| WatertightRay4::new(ray));
+                self.wide().closest_with(0, ray, &shared.slab, &t, c)
+            }
+            TriangleTest::MollerTrumbore => {
+                let t = *shared.mt.get_or_insert_with(|| MollerTrumbore4::new(ray));
+                self.wide().closest_with(0, ray, &shared.slab, &t, c)
+            }
+        };
+        hit.map(|(t, u, v, prim)| Hit::soup(t, u, v, prim))
+    }
+
+    /// [`Bvh::any_hit`] of a ray whose constants are in `shared`.
+    #[inline(always)]
+    pub(crate) fn any_hit_shared(
+        &self,
+        ray: &Ray,
+        shared: &mut SharedSetup,
+        c: &mut TraversalStats,
+    ) -> bool {
+        match self.triangle_test() {
+            TriangleTest::Watertight => {
+                let t = *shared.wt.get_or_insert_with(|| WatertightRay4::new(ray));
+                self.wide().occluded_with(0, ray, &shared.slab, &t, c)
+            }
+            TriangleTest::MollerTrumbore => {
+                let t = *shared.mt.get_or_insert_with(|| MollerTrumbore4::new(ray));
+                self.wide().occluded_with(0, ray, &shared.slab, &t, c)
+            }
+        }
+    }
+
     /// Closest hit of `ray` (in this BVH's space) through the 4-wide format, counting into
     /// `c`.
     #[inline(always)]

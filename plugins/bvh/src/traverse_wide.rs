@@ -207,12 +207,26 @@ impl Bvh4 {
         ray: &Ray,
         c: &mut TraversalStats,
     ) -> Option<WideHit> {
-        let test = T::new(ray);
+        self.closest_with(start, ray, &SlabRay4::new(ray), &T::new(ray), c)
+    }
+
+    /// [`Bvh4::closest_from`] with the ray's constants already made (`slab` and `test` of
+    /// `ray`, whose `tfar` may have changed since).
+    #[inline(always)]
+    pub(crate) fn closest_with<T: BlockTest>(
+        &self,
+        start: u32,
+        ray: &Ray,
+        slab: &SlabRay4,
+        test: &T,
+        c: &mut TraversalStats,
+    ) -> Option<WideHit> {
         let mut best: Option<WideHit> = None;
         let mut tris = 0u64;
-        walk_closest4_from(
+        walk_closest4_slab(
             &self.nodes,
             start,
+            slab,
             ray,
             c,
             #[inline(always)]
@@ -244,11 +258,24 @@ impl Bvh4 {
         ray: &Ray,
         c: &mut TraversalStats,
     ) -> bool {
-        let test = T::new(ray);
+        self.occluded_with(start, ray, &SlabRay4::new(ray), &T::new(ray), c)
+    }
+
+    /// [`Bvh4::occluded_from`] with the ray's constants already made.
+    #[inline(always)]
+    pub(crate) fn occluded_with<T: BlockTest>(
+        &self,
+        start: u32,
+        ray: &Ray,
+        slab: &SlabRay4,
+        test: &T,
+        c: &mut TraversalStats,
+    ) -> bool {
         let mut tris = 0u64;
-        let found = walk_any4_from(
+        let found = walk_any4_slab(
             &self.nodes,
             start,
+            slab,
             ray,
             c,
             #[inline(always)]
@@ -265,23 +292,26 @@ impl Bvh4 {
 
 /// Walks 4-wide `nodes` (root first) front to back for the closest hit: `leaf(reference,
 /// tfar)` tests a leaf and lowers `tfar` when it finds a closer hit. Nodes visited and box
-/// tests are counted into `c` once at the end.
-#[inline(always)]
-pub(crate) fn walk_closest4(
-    nodes: &[Bvh4Node],
-    ray: &Ray,
-    c: &mut TraversalStats,
-    leaf: impl FnMut(u32, &mut f32),
-) {
-    walk_closest4_from(nodes, 0, ray, c, leaf);
-}
-
-/// [`walk_closest4`] from the child reference `start` (a node index or a leaf reference)
-/// instead of the root: how a packet hands a subtree to the one ray that entered it.
+/// tests are counted into `c` once at the end. Starts at the child reference `start` (a
+/// node index or a leaf reference; 0 is the root): how a packet hands a subtree to the one
+/// ray that entered it.
 #[inline(always)]
 pub(crate) fn walk_closest4_from(
     nodes: &[Bvh4Node],
     start: u32,
+    ray: &Ray,
+    c: &mut TraversalStats,
+    leaf: impl FnMut(u32, &mut f32),
+) {
+    walk_closest4_slab(nodes, start, &SlabRay4::new(ray), ray, c, leaf);
+}
+
+/// [`walk_closest4_from`] with the ray's slab constants already made (`slab` of `ray`).
+#[inline(always)]
+pub(crate) fn walk_closest4_slab(
+    nodes: &[Bvh4Node],
+    start: u32,
+    slab: &SlabRay4,
     ray: &Ray,
     c: &mut TraversalStats,
     mut leaf: impl FnMut(u32, &mut f32),
@@ -289,7 +319,6 @@ pub(crate) fn walk_closest4_from(
     if nodes.is_empty() {
         return;
     }
-    let slab = SlabRay4::new(ray);
     let (mut visited, mut boxes) = (0u64, 0u64);
     let mut tfar = ray.tfar;
     let mut stack = Stack::<(u32, f32)>::new();
@@ -334,22 +363,25 @@ pub(crate) fn walk_closest4_from(
     }
 }
 
-/// Walks 4-wide `nodes` until `leaf(reference)` reports a hit; returns whether one did.
-#[inline(always)]
-pub(crate) fn walk_any4(
-    nodes: &[Bvh4Node],
-    ray: &Ray,
-    c: &mut TraversalStats,
-    leaf: impl FnMut(u32) -> bool,
-) -> bool {
-    walk_any4_from(nodes, 0, ray, c, leaf)
-}
-
-/// [`walk_any4`] from the child reference `start` instead of the root.
+/// Walks 4-wide `nodes` from the child reference `start` until `leaf(reference)` reports a
+/// hit; returns whether one did.
 #[inline(always)]
 pub(crate) fn walk_any4_from(
     nodes: &[Bvh4Node],
     start: u32,
+    ray: &Ray,
+    c: &mut TraversalStats,
+    leaf: impl FnMut(u32) -> bool,
+) -> bool {
+    walk_any4_slab(nodes, start, &SlabRay4::new(ray), ray, c, leaf)
+}
+
+/// [`walk_any4_from`] with the ray's slab constants already made.
+#[inline(always)]
+pub(crate) fn walk_any4_slab(
+    nodes: &[Bvh4Node],
+    start: u32,
+    slab: &SlabRay4,
     ray: &Ray,
     c: &mut TraversalStats,
     mut leaf: impl FnMut(u32) -> bool,
@@ -357,7 +389,6 @@ pub(crate) fn walk_any4_from(
     if nodes.is_empty() {
         return false;
     }
-    let slab = SlabRay4::new(ray);
     let (mut visited, mut boxes) = (0u64, 0u64);
     let mut stack = Stack::<u32>::new();
     let mut entered = Entered {
