@@ -40,7 +40,8 @@ pub struct Instance {
     pub blas: u32,
     /// The entity reported in [`Hit::entity`].
     pub entity: Entity,
-    /// `world_from_object` is the identity: packets skip the move into object space.
+    /// `world_from_object` is the identity: rays and packets skip the move into object space
+    /// (and single rays reuse their world-space constants).
     pub identity: bool,
 }
 
@@ -233,7 +234,7 @@ impl Tlas {
     #[inline]
     pub(crate) fn lone_identity(&self) -> Option<&Instance> {
         match self.instances.as_slice() {
-            [only] if only.world_from_object == Affine3A::IDENTITY => Some(only),
+            [only] if only.identity => Some(only),
             _ => None,
         }
     }
@@ -245,19 +246,32 @@ impl Tlas {
             hit.entity = inst.entity;
             return Some(hit);
         }
-        let mut best: Option<Hit> = None;
+        self.closest_from(0, ray, c).map(|(hit, _)| hit)
+    }
+
+    /// The closest hit of `ray` in the subtree of top-level child reference `start` (0: the
+    /// whole top level), with the leaf-order index of the instance it lies in.
+    #[inline(always)]
+    pub(crate) fn closest_from(
+        &self,
+        start: u32,
+        ray: &Ray,
+        c: &mut TraversalStats,
+    ) -> Option<(Hit, u32)> {
+        let mut best: Option<(Hit, u32)> = None;
         let mut inner = TraversalStats::default();
         let mut shared = SharedSetup::new(ray);
         let top = shared.slab;
         walk_closest4_slab(
             &self.wide,
-            0,
+            start,
             &top,
             ray,
             c,
             #[inline(always)]
             |leaf, tfar| {
-                let inst = &self.instances[leaf_ref(leaf).0];
+                let k = leaf_ref(leaf).0;
+                let inst = &self.instances[k];
                 let blas = &self.blases[inst.blas as usize];
                 inner.instances_entered += 1;
                 let found = if inst.identity {
@@ -274,7 +288,7 @@ impl Tlas {
                 if let Some(mut hit) = found {
                     *tfar = hit.t;
                     hit.entity = inst.entity;
-                    best = Some(hit);
+                    best = Some((hit, k as u32));
                 }
             },
         );
@@ -287,12 +301,18 @@ impl Tlas {
         if let Some(inst) = self.lone_identity() {
             return self.blases[inst.blas as usize].any_hit(ray, c);
         }
+        self.any_from(0, ray, c)
+    }
+
+    /// Whether anything lies on `ray` in the subtree of top-level child reference `start`.
+    #[inline(always)]
+    pub(crate) fn any_from(&self, start: u32, ray: &Ray, c: &mut TraversalStats) -> bool {
         let mut inner = TraversalStats::default();
         let mut shared = SharedSetup::new(ray);
         let top = shared.slab;
         let found = walk_any4_slab(
             &self.wide,
-            0,
+            start,
             &top,
             ray,
             c,
@@ -343,24 +363,12 @@ impl Intersector for Tlas {
     /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:
     /// one by one).
     fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
-        if rays.len() < crate::MIN_PACKET {
-            for (r, h) in rays.iter().zip(hits.iter_mut()) {
-                *h = self.intersect(r, stats);
-            }
-        } else {
-            crate::packet::tlas::closest(self, rays, hits, stats);
-        }
+        crate::packet::tlas::closest(self, rays, hits, stats);
     }
 
     /// As packets (see [`Tlas::intersect_many`]).
     fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
-        if rays.len() < crate::MIN_PACKET {
-            for (r, o) in rays.iter().zip(occluded.iter_mut()) {
-                *o = self.occluded(r, stats);
-            }
-        } else {
-            crate::packet::tlas::occluded(self, rays, occluded, stats);
-        }
+        crate::packet::tlas::occluded(self, rays, occluded, stats);
     }
 
     fn bounds(&self) -> Aabb {

@@ -193,20 +193,13 @@ impl Bvh {
     /// `c`.
     #[inline(always)]
     pub(crate) fn closest_hit(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
-        let hit = match self.triangle_test() {
-            TriangleTest::Watertight => self.wide().closest::<WatertightRay4>(ray, c),
-            TriangleTest::MollerTrumbore => self.wide().closest::<MollerTrumbore4>(ray, c),
-        };
-        hit.map(|(t, u, v, prim)| Hit::soup(t, u, v, prim))
+        self.closest_hit_shared(ray, &mut SharedSetup::new(ray), c)
     }
 
     /// Whether anything lies on `ray` (in this BVH's space), through the 4-wide format.
     #[inline(always)]
     pub(crate) fn any_hit(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
-        match self.triangle_test() {
-            TriangleTest::Watertight => self.wide().occluded::<WatertightRay4>(ray, c),
-            TriangleTest::MollerTrumbore => self.wide().occluded::<MollerTrumbore4>(ray, c),
-        }
+        self.any_hit_shared(ray, &mut SharedSetup::new(ray), c)
     }
 
     /// Closest hit walking the binary tree with one scalar triangle test at a time: the
@@ -412,24 +405,12 @@ impl Intersector for Bvh {
     /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:
     /// one by one); the hits are those of [`Bvh::intersect`].
     fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
-        if rays.len() < crate::MIN_PACKET {
-            for (r, h) in rays.iter().zip(hits.iter_mut()) {
-                *h = self.intersect(r, stats);
-            }
-        } else {
-            crate::packet::bvh::closest(self, rays, hits, stats);
-        }
+        crate::packet::bvh::closest(self, rays, hits, stats);
     }
 
     /// As packets (see [`Bvh::intersect_many`]).
     fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
-        if rays.len() < crate::MIN_PACKET {
-            for (r, o) in rays.iter().zip(occluded.iter_mut()) {
-                *o = self.occluded(r, stats);
-            }
-        } else {
-            crate::packet::bvh::occluded(self, rays, occluded, stats);
-        }
+        crate::packet::bvh::occluded(self, rays, occluded, stats);
     }
 
     fn bounds(&self) -> Aabb {

@@ -189,17 +189,8 @@ impl Entered {
 }
 
 impl Bvh4 {
-    /// Closest hit of `ray` with `tnear < t <= ray.tfar`, counting into `c`.
-    #[inline]
-    pub(crate) fn closest<T: BlockTest>(
-        &self,
-        ray: &Ray,
-        c: &mut TraversalStats,
-    ) -> Option<WideHit> {
-        self.closest_from::<T>(0, ray, c)
-    }
-
-    /// [`Bvh4::closest`] in the subtree of the child reference `start`.
+    /// Closest hit of `ray` with `tnear < t <= ray.tfar` in the subtree of the child reference
+    /// `start` (0: the whole tree), counting into `c`.
     #[inline(always)]
     pub(crate) fn closest_from<T: BlockTest>(
         &self,
@@ -244,13 +235,8 @@ impl Bvh4 {
         best
     }
 
-    /// Whether anything lies on `ray` with `tnear < t <= ray.tfar`, counting into `c`.
-    #[inline]
-    pub(crate) fn occluded<T: BlockTest>(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
-        self.occluded_from::<T>(0, ray, c)
-    }
-
-    /// [`Bvh4::occluded`] in the subtree of the child reference `start`.
+    /// Whether anything lies on `ray` with `tnear < t <= ray.tfar` in the subtree of the
+    /// child reference `start`, counting into `c`.
     #[inline(always)]
     pub(crate) fn occluded_from<T: BlockTest>(
         &self,
@@ -290,23 +276,11 @@ impl Bvh4 {
     }
 }
 
-/// Walks 4-wide `nodes` (root first) front to back for the closest hit: `leaf(reference,
-/// tfar)` tests a leaf and lowers `tfar` when it finds a closer hit. Nodes visited and box
-/// tests are counted into `c` once at the end. Starts at the child reference `start` (a
-/// node index or a leaf reference; 0 is the root): how a packet hands a subtree to the one
-/// ray that entered it.
-#[inline(always)]
-pub(crate) fn walk_closest4_from(
-    nodes: &[Bvh4Node],
-    start: u32,
-    ray: &Ray,
-    c: &mut TraversalStats,
-    leaf: impl FnMut(u32, &mut f32),
-) {
-    walk_closest4_slab(nodes, start, &SlabRay4::new(ray), ray, c, leaf);
-}
-
-/// [`walk_closest4_from`] with the ray's slab constants already made (`slab` of `ray`).
+/// Walks 4-wide `nodes` front to back for the closest hit, from the child reference `start`
+/// (a node index or a leaf reference; 0 is the root: a packet hands a subtree to the one ray
+/// that entered it), with `slab` the constants of `ray`: `leaf(reference, tfar)` tests a
+/// leaf and lowers `tfar` when it finds a closer hit. Nodes visited and box tests are
+/// counted into `c` once at the end.
 #[inline(always)]
 pub(crate) fn walk_closest4_slab(
     nodes: &[Bvh4Node],
@@ -363,20 +337,8 @@ pub(crate) fn walk_closest4_slab(
     }
 }
 
-/// Walks 4-wide `nodes` from the child reference `start` until `leaf(reference)` reports a
-/// hit; returns whether one did.
-#[inline(always)]
-pub(crate) fn walk_any4_from(
-    nodes: &[Bvh4Node],
-    start: u32,
-    ray: &Ray,
-    c: &mut TraversalStats,
-    leaf: impl FnMut(u32) -> bool,
-) -> bool {
-    walk_any4_slab(nodes, start, &SlabRay4::new(ray), ray, c, leaf)
-}
-
-/// [`walk_any4_from`] with the ray's slab constants already made.
+/// Walks 4-wide `nodes` from the child reference `start` (with `slab` the constants of `ray`)
+/// until `leaf(reference)` reports a hit; returns whether one did.
 #[inline(always)]
 pub(crate) fn walk_any4_slab(
     nodes: &[Bvh4Node],

@@ -103,7 +103,8 @@ impl<const ANY: bool> SimdTask for BvhTask<'_, ANY> {
     }
 }
 
-/// Closest hits of `rays` in `bvh`, as packets of up to [`MAX_PACKET`] rays.
+/// Closest hits of `rays` in `bvh`, as packets of up to [`MAX_PACKET`] rays (fewer than
+/// [`MIN_PACKET`]: one by one).
 pub(crate) fn closest(
     bvh: &Bvh,
     rays: &[Ray],
@@ -131,6 +132,9 @@ pub(crate) fn closest(
 
 /// Whether each of `rays` is occluded in `bvh`, as packets.
 pub(crate) fn occluded(bvh: &Bvh, rays: &[Ray], out: &mut [bool], stats: &mut TraversalStats) {
+    if rays.len() < MIN_PACKET {
+        return super::single::occluded_each(bvh, rays, out, stats);
+    }
     with_scratch(|s| {
         for (rs, os) in rays.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
             let p = &mut *s.world;

@@ -7,9 +7,8 @@ use kinetrace_engine::{Hit, Ray, TraversalStats};
 use super::bvh::{walk_bvh, walk_bvh_masked, with_scratch};
 use super::simd::{Isa, SimdTask, dispatch};
 use super::walk::{Stack, Visitor, walk};
-use super::{MAX_PACKET, Mask, Packet};
+use super::{MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::Tlas;
-use crate::traverse_wide::{walk_any4_from, walk_closest4_from};
 use crate::wide::leaf_ref;
 
 /// The leaf work of the top level: a packet into each instance.
@@ -65,41 +64,20 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     #[inline(always)]
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
         let ray = p.ray(i);
-        let tlas = self.tlas;
-        let mut inner = TraversalStats::default();
-        let mut done = 0;
         if ANY {
-            let hit = walk_any4_from(tlas.wide_nodes(), start, &ray, c, |leaf| {
-                let inst = &tlas.instances()[leaf_ref(leaf).0];
-                inner.instances_entered += 1;
-                let local = inst.to_object(&ray);
-                tlas.blases()[inst.blas as usize].any_hit(&local, &mut inner)
-            });
-            if hit {
+            if self.tlas.any_from(start, &ray, c) {
                 p.tfar.0[i] = f32::NEG_INFINITY;
                 p.prim.0[i] = 0;
-                done = 1;
+                return 1;
             }
-        } else {
-            walk_closest4_from(tlas.wide_nodes(), start, &ray, c, |leaf, tfar| {
-                let k = leaf_ref(leaf).0;
-                let inst = &tlas.instances()[k];
-                let mut local = inst.to_object(&ray);
-                local.tfar = *tfar;
-                inner.instances_entered += 1;
-                if let Some(hit) = tlas.blases()[inst.blas as usize].closest_hit(&local, &mut inner)
-                {
-                    *tfar = hit.t;
-                    p.tfar.0[i] = hit.t;
-                    p.u.0[i] = hit.u;
-                    p.v.0[i] = hit.v;
-                    p.prim.0[i] = hit.prim;
-                    p.inst.0[i] = k as u32;
-                }
-            });
+        } else if let Some((hit, k)) = self.tlas.closest_from(start, &ray, c) {
+            p.tfar.0[i] = hit.t;
+            p.u.0[i] = hit.u;
+            p.v.0[i] = hit.v;
+            p.prim.0[i] = hit.prim;
+            p.inst.0[i] = k;
         }
-        c.add(&inner);
-        done
+        0
     }
 }
 
@@ -167,7 +145,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
     }
 }
 
-/// Closest hits of `rays` in `tlas`, as packets.
+/// Closest hits of `rays` in `tlas`, as packets (fewer than [`MIN_PACKET`] rays: one by one).
 pub(crate) fn closest(
     tlas: &Tlas,
     rays: &[Ray],
@@ -199,6 +177,9 @@ pub(crate) fn closest(
 
 /// Whether each of `rays` is occluded in `tlas`, as packets.
 pub(crate) fn occluded(tlas: &Tlas, rays: &[Ray], out: &mut [bool], stats: &mut TraversalStats) {
+    if rays.len() < MIN_PACKET {
+        return super::single::occluded_each(tlas, rays, out, stats);
+    }
     with_scratch(|s| {
         for (rs, os) in rays.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
             dispatch(TlasTask::<true> {
