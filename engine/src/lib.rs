@@ -7,16 +7,17 @@ pub mod accel;
 pub mod geometry;
 pub mod scene;
 pub mod schedule;
+pub mod simd;
 
 pub use accel::{AccelStats, BruteForce, Intersector, SceneAccel, TraversalStats};
-pub use geometry::{Aabb, Hit, Ray, Triangle};
+pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use scene::*;
 pub use schedule::{EnginePlugin, EngineSystems, FrameClock, Stage};
 
 /// The types a host or a plugin usually needs.
 pub mod prelude {
     pub use crate::accel::{AccelStats, BruteForce, Intersector, SceneAccel, TraversalStats};
-    pub use crate::geometry::{Aabb, Hit, Ray, Triangle};
+    pub use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
     pub use crate::scene::*;
     pub use crate::schedule::{EnginePlugin, EngineSystems, FrameClock, Stage};
 }

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use bevy_ecs::resource::Resource;
 
-use crate::geometry::{Aabb, Hit, Ray};
+use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket};
 
 /// What one traversal did, counted into a local and added once per ray (pbrt-v4's
 /// `bvhNodesVisited`), so the counters stay on in release builds.
@@ -91,19 +91,50 @@ pub trait Intersector: Send + Sync {
         }
     }
 
-    /// Closest hits for many coherent rays (a tile's): a structure may trace them as packets;
-    /// the hits are those of [`Intersector::intersect`]. The default traces them one by one.
-    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
-        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
-            *hit = self.intersect(ray, stats);
+    /// Closest hits of a packet of coherent rays (a screen tile's), into `hits[..rays.len()]`:
+    /// a structure may trace them together; the hits are those of [`Intersector::intersect`].
+    /// The default traces them one by one.
+    fn intersect_packet(
+        &self,
+        rays: &RayPacket,
+        hits: &mut [Option<Hit>],
+        stats: &mut TraversalStats,
+    ) {
+        for (i, hit) in hits[..rays.len()].iter_mut().enumerate() {
+            *hit = self.intersect(&rays.ray(i), stats);
         }
     }
 
-    /// Any-hit answers for many coherent rays, as packets where the structure can; the
+    /// Any-hit answers of a packet of coherent rays, into `occluded[..rays.len()]`; the
     /// default traces them one by one.
+    fn occluded_packet(&self, rays: &RayPacket, occluded: &mut [bool], stats: &mut TraversalStats) {
+        for (i, occ) in occluded[..rays.len()].iter_mut().enumerate() {
+            *occ = self.occluded(&rays.ray(i), stats);
+        }
+    }
+
+    /// Closest hits for many coherent rays: [`Intersector::intersect_packet`] on packets of
+    /// up to [`PACKET_RAYS`] of them, in order.
+    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+        let mut packet = RayPacket::boxed();
+        for (rs, hs) in rays.chunks(PACKET_RAYS).zip(hits.chunks_mut(PACKET_RAYS)) {
+            packet.clear();
+            rs.iter().for_each(|r| packet.push(r));
+            self.intersect_packet(&packet, hs, stats);
+        }
+    }
+
+    /// Any-hit answers for many coherent rays, as packets (see
+    /// [`Intersector::intersect_many`]).
     fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
-        for (ray, occ) in rays.iter().zip(occluded.iter_mut()) {
-            *occ = self.occluded(ray, stats);
+        let mut packet = RayPacket::boxed();
+        for (rs, os) in rays
+            .chunks(PACKET_RAYS)
+            .zip(occluded.chunks_mut(PACKET_RAYS))
+        {
+            packet.clear();
+            rs.iter().for_each(|r| packet.push(r));
+            self.occluded_packet(&packet, os, stats);
         }
     }
 

@@ -57,8 +57,8 @@ use rayon::prelude::*;
 
 pub use build_binned::{MAX_BINS, MAX_DEPTH};
 pub use deform::DeformingBlas;
+pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use node::{BvhNode, NodePair};
-pub use packet::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
 pub use settings::{BvhSettings, TriangleTest};

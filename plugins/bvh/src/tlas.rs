@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use bevy_ecs::entity::Entity;
 use glam::Affine3A;
-use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, TraversalStats};
+use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, RayPacket, TraversalStats};
 
 use crate::build_binned::{self, Bounds};
 use crate::node::{BvhNode, NodePair};
@@ -360,14 +360,19 @@ impl Intersector for Tlas {
         crate::packet::single::occluded_each(self, rays, occluded, stats);
     }
 
-    /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:
-    /// one by one).
-    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+    /// As one packet (fewer than [`crate::MIN_PACKET`] rays: one by one); the hits are
+    /// those of [`Intersector::intersect`], bit for bit.
+    fn intersect_packet(
+        &self,
+        rays: &RayPacket,
+        hits: &mut [Option<Hit>],
+        stats: &mut TraversalStats,
+    ) {
         crate::packet::tlas::closest(self, rays, hits, stats);
     }
 
-    /// As packets (see [`Tlas::intersect_many`]).
-    fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+    /// As one packet (see `intersect_packet`).
+    fn occluded_packet(&self, rays: &RayPacket, occluded: &mut [bool], stats: &mut TraversalStats) {
         crate::packet::tlas::occluded(self, rays, occluded, stats);
     }
 

@@ -12,7 +12,9 @@
 
 use glam::{BVec3A, Vec3, Vec3A};
 use kinetrace_engine::geometry::{WatertightRay, intersect_moller_trumbore, intersect_watertight};
-use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, TraversalStats, Triangle};
+use kinetrace_engine::{
+    Aabb, AccelStats, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle,
+};
 
 use crate::build_binned::MAX_DEPTH;
 use crate::node::BvhNode;
@@ -402,14 +404,19 @@ impl Intersector for Bvh {
         crate::packet::single::occluded_each(self, rays, occluded, stats);
     }
 
-    /// As packets of up to [`crate::MAX_PACKET`] rays (fewer than [`crate::MIN_PACKET`]:
-    /// one by one); the hits are those of [`Bvh::intersect`].
-    fn intersect_many(&self, rays: &[Ray], hits: &mut [Option<Hit>], stats: &mut TraversalStats) {
+    /// As one packet (fewer than [`crate::MIN_PACKET`] rays: one by one); the hits are
+    /// those of [`Intersector::intersect`], bit for bit.
+    fn intersect_packet(
+        &self,
+        rays: &RayPacket,
+        hits: &mut [Option<Hit>],
+        stats: &mut TraversalStats,
+    ) {
         crate::packet::bvh::closest(self, rays, hits, stats);
     }
 
-    /// As packets (see [`Bvh::intersect_many`]).
-    fn occluded_many(&self, rays: &[Ray], occluded: &mut [bool], stats: &mut TraversalStats) {
+    /// As one packet (see `intersect_packet`).
+    fn occluded_packet(&self, rays: &RayPacket, occluded: &mut [bool], stats: &mut TraversalStats) {
         crate::packet::bvh::occluded(self, rays, occluded, stats);
     }
 

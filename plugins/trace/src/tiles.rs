@@ -1,6 +1,7 @@
 //! Screen tiles, the unit of parallel work, and the primary pass over them.
 
-use kinetrace_engine::{Hit, Intersector, RenderSettings, TraceMode, TraversalStats};
+use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
+use kinetrace_engine::{Hit, Intersector, RayPacket, RenderSettings, TraceMode, TraversalStats};
 use rayon::prelude::*;
 
 use crate::View;
@@ -55,42 +56,87 @@ pub fn trace_primary(
     out.par_chunks_mut(width * tile as usize)
         .enumerate()
         .map(|(band, rows)| {
-            let y0 = band as u32 * tile;
-            let y1 = y0 + (rows.len() / width) as u32;
-            let mut stats = TraversalStats::default();
-            let mut rays = Vec::with_capacity((edge * edge) as usize);
-            let mut hits = vec![None; (edge * edge) as usize];
-            for py in (y0..y1).step_by(edge as usize) {
-                let py1 = (py + edge).min(y1);
-                for px in (0..view.width).step_by(edge as usize) {
-                    let px1 = (px + edge).min(view.width);
-                    rays.clear();
-                    for y in py..py1 {
-                        view.push_row_rays(
-                            &us[px as usize..px1 as usize],
-                            vs[y as usize],
-                            &mut rays,
-                        );
-                    }
-                    let hits = &mut hits[..rays.len()];
-                    if single {
-                        accel.intersect_each(&rays, hits, &mut stats);
-                    } else {
-                        accel.intersect_many(&rays, hits, &mut stats);
-                    }
-                    let w = (px1 - px) as usize;
-                    for (k, y) in (py..py1).enumerate() {
-                        let row = &mut rows[(y - y0) as usize * width..][..width];
-                        row[px as usize..px1 as usize].copy_from_slice(&hits[k * w..][..w]);
-                    }
-                }
-            }
-            stats
+            dispatch(PrimaryBand {
+                accel,
+                view,
+                us: &us,
+                vs: &vs,
+                y0: band as u32 * tile,
+                rows,
+                edge,
+                single,
+            })
         })
         .reduce(TraversalStats::default, |mut a, b| {
             a.add(&b);
             a
         })
+}
+
+/// One band of rows of the primary pass, compiled for the dispatched SIMD level (the ray
+/// making's square roots and divisions are most of the trace stage's own cost).
+struct PrimaryBand<'a> {
+    accel: &'a dyn Intersector,
+    view: &'a View,
+    us: &'a [f32],
+    vs: &'a [f32],
+    /// First row of the band.
+    y0: u32,
+    /// The band's hit slots, row-major.
+    rows: &'a mut [Option<Hit>],
+    edge: u32,
+    single: bool,
+}
+
+impl SimdTask for PrimaryBand<'_> {
+    type Out = TraversalStats;
+
+    #[inline(always)]
+    fn run<S: Isa>(self) -> TraversalStats {
+        let Self {
+            accel,
+            view,
+            us,
+            vs,
+            y0,
+            rows,
+            edge,
+            single,
+        } = self;
+        let width = view.width as usize;
+        let y1 = y0 + (rows.len() / width) as u32;
+        let mut stats = TraversalStats::default();
+        let mut packet = RayPacket::boxed();
+        let mut rays = Vec::new();
+        let mut hits = vec![None; (edge * edge) as usize];
+        for py in (y0..y1).step_by(edge as usize) {
+            let py1 = (py + edge).min(y1);
+            for px in (0..view.width).step_by(edge as usize) {
+                let px1 = (px + edge).min(view.width);
+                packet.clear();
+                for y in py..py1 {
+                    view.push_row_packet(
+                        &us[px as usize..px1 as usize],
+                        vs[y as usize],
+                        &mut packet,
+                    );
+                }
+                let hits = &mut hits[..packet.len()];
+                if single {
+                    packet.rays_into(&mut rays);
+                    accel.intersect_each(&rays, hits, &mut stats);
+                } else {
+                    accel.intersect_packet(&packet, hits, &mut stats);
+                }
+                let w = (px1 - px) as usize;
+                for (k, y) in (py..py1).enumerate() {
+                    let row = &mut rows[(y - y0) as usize * width..][..width];
+                    row[px as usize..px1 as usize].copy_from_slice(&hits[k * w..][..w]);
+                }
+            }
+        }
+        stats
+    }
 }
 
 #[cfg(test)]

@@ -1,10 +1,14 @@
 //! The camera's primary rays, as `bench/PROTOCOL.md` defines them.
 
-use glam::{Affine3A, Vec3};
-use kinetrace_engine::Ray;
+use glam::{Affine3A, Vec3, Vec4};
+use kinetrace_engine::{Ray, RayPacket};
 
 /// Columns [`View::row_dirs`] computes at once.
 pub const ROW_LANES: usize = 8;
+const _: () = assert!(
+    ROW_LANES.is_multiple_of(4),
+    "rows are made four lanes at a time"
+);
 
 /// A pinhole camera at a world position with an orthonormal basis, producing the protocol's
 /// ray for each pixel.
@@ -71,23 +75,32 @@ impl View {
     /// `v` the row's [`View::v`]), by axis: [`View::dir`]'s exact arithmetic, lane by lane, in
     /// a loop that vectorises (the square root and the division were most of the scalar cost
     /// of making rays).
-    #[inline]
+    #[inline(always)]
     pub fn row_dirs(&self, us: &[f32], v: f32) -> [[f32; ROW_LANES]; 3] {
-        let [r, up, back] = self.basis;
         let mut u = [0.0f32; ROW_LANES];
         u[..us.len()].copy_from_slice(us);
         let mut d = [[0.0f32; ROW_LANES]; 3];
-        for l in 0..ROW_LANES {
-            // `r * u + up * v - back`, component by component as glam's `Vec3` does.
-            let x = r.x * u[l] + up.x * v - back.x;
-            let y = r.y * u[l] + up.y * v - back.y;
-            let z = r.z * u[l] + up.z * v - back.z;
-            let inv = 1.0 / (x * x + y * y + z * z).sqrt();
-            d[0][l] = x * inv;
-            d[1][l] = y * inv;
-            d[2][l] = z * inv;
+        for h in (0..ROW_LANES).step_by(4) {
+            let [x, y, z] = self.dirs4(Vec4::from_slice(&u[h..]), v);
+            x.write_to_slice(&mut d[0][h..]);
+            y.write_to_slice(&mut d[1][h..]);
+            z.write_to_slice(&mut d[2][h..]);
         }
         d
+    }
+
+    /// The unit directions of four columns (`u` their [`View::u`]) of row `v`, by axis:
+    /// [`View::dir`]'s exact arithmetic in explicit SSE / NEON vectors (glam's `Vec4`; loops
+    /// over the lanes stayed scalar in the AVX copies).
+    #[inline(always)]
+    pub fn dirs4(&self, u: Vec4, v: f32) -> [Vec4; 3] {
+        let [r, up, back] = self.basis;
+        // `r * u + up * v - back`, component by component as glam's `Vec3` does.
+        let x = Vec4::splat(r.x) * u + Vec4::splat(up.x * v) - Vec4::splat(back.x);
+        let y = Vec4::splat(r.y) * u + Vec4::splat(up.y * v) - Vec4::splat(back.y);
+        let z = Vec4::splat(r.z) * u + Vec4::splat(up.z * v) - Vec4::splat(back.z);
+        let inv = Vec4::ONE / (x * x + y * y + z * z).sqrt();
+        [x * inv, y * inv, z * inv]
     }
 
     /// The primary rays of columns `us` of row `v`, pushed onto `out`.
@@ -100,6 +113,49 @@ impl View {
                     .map(|l| Ray::infinite(self.origin, Vec3::new(d[0][l], d[1][l], d[2][l]))),
             );
         }
+    }
+
+    /// The primary rays of columns `us` of row `v`, appended to `out` in SoA form (the same
+    /// rays as [`View::push_row_rays`]).
+    ///
+    /// # Panics
+    ///
+    /// If they do not fit in `out`.
+    #[inline(always)]
+    pub fn push_row_packet(&self, us: &[f32], v: f32, out: &mut RayPacket) {
+        let start = out.len();
+        let end = start + us.len();
+        assert!(
+            end <= kinetrace_engine::PACKET_RAYS,
+            "the row fits the packet"
+        );
+        let o = self.origin.to_array();
+        for (c, us) in us.chunks(4).enumerate() {
+            let at = start + 4 * c;
+            if let Ok(u) = <[f32; 4]>::try_from(us) {
+                // Straight from the vectors into the packet (a round trip through an array
+                // of eight lanes stalled store forwarding).
+                let d = self.dirs4(Vec4::from_array(u), v);
+                for a in 0..3 {
+                    d[a].write_to_slice(&mut out.dir[a][at..at + 4]);
+                    out.origin[a][at..at + 4].copy_from_slice(&[o[a]; 4]);
+                }
+                out.tnear[at..at + 4].copy_from_slice(&[0.0; 4]);
+                out.tfar[at..at + 4].copy_from_slice(&[f32::INFINITY; 4]);
+            } else {
+                // The row's last columns, fewer than four.
+                let d = self.row_dirs(us, v);
+                for (l, i) in (at..at + us.len()).enumerate() {
+                    for a in 0..3 {
+                        out.dir[a][i] = d[a][l];
+                        out.origin[a][i] = o[a];
+                    }
+                    out.tnear[i] = 0.0;
+                    out.tfar[i] = f32::INFINITY;
+                }
+            }
+        }
+        out.set_len(end);
     }
 
     /// `u` of every column and `v` of every row.
@@ -139,6 +195,12 @@ mod tests {
                 let x1 = (x0 + ROW_LANES as u32).min(view.width);
                 let mut rays = Vec::new();
                 view.push_row_rays(&us[x0 as usize..x1 as usize], vs[y as usize], &mut rays);
+                let mut packet = RayPacket::boxed();
+                view.push_row_packet(&us[x0 as usize..x1 as usize], vs[y as usize], &mut packet);
+                assert_eq!(packet.len(), rays.len());
+                for (i, r) in rays.iter().enumerate() {
+                    assert_eq!(packet.ray(i), *r);
+                }
                 for (x, r) in (x0..x1).zip(&rays) {
                     let want = view.ray(x, y);
                     assert_eq!(r.origin, want.origin);

@@ -3,13 +3,13 @@
 
 use std::cell::RefCell;
 
-use kinetrace_engine::{Hit, Ray, TraversalStats};
+use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
-use super::simd::{Isa, SimdTask, dispatch};
 use super::walk::{Stack, TriangleLeaves, new_stack, walk};
-use super::{MAX_PACKET, Mask, Packet};
+use super::{Mask, Packet};
 use crate::tri4::{MollerTrumbore4, WatertightRay4};
 use crate::{Bvh, TriangleTest};
+use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
 /// Fewer rays than this are traced one by one: a packet would not pay for its setup.
 pub const MIN_PACKET: usize = 4;
@@ -87,7 +87,7 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
 }
 
 struct BvhTask<'a, const ANY: bool> {
-    rays: &'a [Ray],
+    rays: &'a RayPacket,
     bvh: &'a Bvh,
     p: &'a mut Packet,
     stack: &'a mut Stack,
@@ -103,52 +103,51 @@ impl<const ANY: bool> SimdTask for BvhTask<'_, ANY> {
     }
 }
 
-/// Closest hits of `rays` in `bvh`, as packets of up to [`MAX_PACKET`] rays (fewer than
-/// [`MIN_PACKET`]: one by one).
+/// Closest hits of `rays` in `bvh`, as one packet (fewer than [`MIN_PACKET`] rays: one by
+/// one).
 pub(crate) fn closest(
     bvh: &Bvh,
-    rays: &[Ray],
+    rays: &RayPacket,
     hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
 ) {
+    if rays.len() < MIN_PACKET {
+        return super::single::intersect_packet(bvh, rays, hits, stats);
+    }
     with_scratch(|s| {
-        for (rs, hs) in rays.chunks(MAX_PACKET).zip(hits.chunks_mut(MAX_PACKET)) {
-            let p = &mut *s.world;
-            dispatch(BvhTask::<false> {
-                rays: rs,
-                bvh,
-                p,
-                stack: &mut s.stack,
-                c: stats,
-            });
-            stats.rays += rs.len() as u64;
-            for (i, h) in hs.iter_mut().enumerate() {
-                *h = (p.prim.0[i] != u32::MAX)
-                    .then(|| Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i]));
-            }
+        let p = &mut *s.world;
+        dispatch(BvhTask::<false> {
+            rays,
+            bvh,
+            p,
+            stack: &mut s.stack,
+            c: stats,
+        });
+        stats.rays += rays.len() as u64;
+        for (i, h) in hits[..rays.len()].iter_mut().enumerate() {
+            *h = (p.prim.0[i] != u32::MAX)
+                .then(|| Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i]));
         }
     });
 }
 
-/// Whether each of `rays` is occluded in `bvh`, as packets.
-pub(crate) fn occluded(bvh: &Bvh, rays: &[Ray], out: &mut [bool], stats: &mut TraversalStats) {
+/// Whether each of `rays` is occluded in `bvh`, as one packet.
+pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mut TraversalStats) {
     if rays.len() < MIN_PACKET {
-        return super::single::occluded_each(bvh, rays, out, stats);
+        return super::single::occluded_packet(bvh, rays, out, stats);
     }
     with_scratch(|s| {
-        for (rs, os) in rays.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
-            let p = &mut *s.world;
-            dispatch(BvhTask::<true> {
-                rays: rs,
-                bvh,
-                p,
-                stack: &mut s.stack,
-                c: stats,
-            });
-            stats.rays += rs.len() as u64;
-            for (i, o) in os.iter_mut().enumerate() {
-                *o = p.prim.0[i] != u32::MAX;
-            }
+        let p = &mut *s.world;
+        dispatch(BvhTask::<true> {
+            rays,
+            bvh,
+            p,
+            stack: &mut s.stack,
+            c: stats,
+        });
+        stats.rays += rays.len() as u64;
+        for (i, o) in out[..rays.len()].iter_mut().enumerate() {
+            *o = p.prim.0[i] != u32::MAX;
         }
     });
 }

@@ -122,7 +122,7 @@ fn widen(lo: &mut [f32; LANES], hi: &mut [f32; LANES], x: &[f32; LANES]) {
 
 /// `v` folded by `f` pairwise, halving the lanes each step (vectorises to shuffles).
 #[inline(always)]
-fn reduce(mut v: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
+pub(crate) fn reduce(mut v: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
     let mut n = LANES / 2;
     while n > 0 {
         for l in 0..n {

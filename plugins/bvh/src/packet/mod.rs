@@ -15,14 +15,13 @@
 //!   time ([`kernels`]), the same operations as the single-ray tests, lane by lane, so a
 //!   packet reports what its rays traced one by one report.
 //!
-//! The kernels are plain loops over sixteen lanes that LLVM vectorises; [`simd`] compiles
+//! The kernels are plain loops over sixteen lanes that LLVM vectorises; [`kinetrace_engine::simd`] compiles
 //! each entry point for AVX-512, AVX2 and the baseline (SSE2 on x86-64, NEON on aarch64) and
 //! picks one at run time.
 
 pub(crate) mod bvh;
 pub(crate) mod frustum;
 pub(crate) mod kernels;
-pub mod simd;
 pub(crate) mod single;
 pub(crate) mod tlas;
 pub(crate) mod walk;
@@ -30,15 +29,15 @@ pub(crate) mod walk;
 pub use bvh::MIN_PACKET;
 
 use glam::Vec3;
-use kinetrace_engine::Ray;
+use kinetrace_engine::{Ray, RayPacket};
 
 use crate::traverse::EXIT_PAD;
 
 /// Rays in one SIMD chunk of a packet.
 pub(crate) const LANES: usize = 16;
 
-/// Most rays in one packet (a 16 x 16 tile).
-pub const MAX_PACKET: usize = 256;
+/// Most rays in one packet (a 16 x 16 tile, as the engine's [`RayPacket`]).
+pub const MAX_PACKET: usize = kinetrace_engine::PACKET_RAYS;
 
 /// Chunks of [`LANES`] rays in a full packet.
 pub(crate) const CHUNKS: usize = MAX_PACKET / LANES;
@@ -135,15 +134,26 @@ impl Packet {
         })
     }
 
+    /// Loads `rays` and computes their constants; lanes past the last ray of the last chunk
+    /// hold a ray that enters nothing.
     #[inline(always)]
-    /// Loads `rays` (at most [`MAX_PACKET`]) and computes their constants; lanes past the
-    /// last ray of the last chunk hold a ray that enters nothing.
-    pub fn load(&mut self, rays: &[Ray]) {
-        debug_assert!(rays.len() <= MAX_PACKET);
-        for (i, r) in rays.iter().enumerate() {
-            self.set_ray(i, r.origin, r.dir, r.tnear, r.tfar);
+    pub fn load(&mut self, rays: &RayPacket) {
+        let n = rays.len();
+        // Whole chunks (fixed-size copies stay vector moves; a copy of `n` values became a
+        // `memmove` call); `finish` overwrites the lanes past `n`.
+        for c in 0..n.div_ceil(LANES) {
+            let at = c * LANES;
+            let chunk = |v: &[f32; MAX_PACKET]| -> [f32; LANES] {
+                v[at..at + LANES].try_into().expect("chunk in range")
+            };
+            for a in 0..3 {
+                *self.o[a].chunk_mut(c) = chunk(&rays.origin[a]);
+                *self.d[a].chunk_mut(c) = chunk(&rays.dir[a]);
+            }
+            *self.tnear.chunk_mut(c) = chunk(&rays.tnear);
+            *self.tfar.chunk_mut(c) = chunk(&rays.tfar);
         }
-        self.finish(rays.len());
+        self.finish(n);
     }
 
     /// Writes ray `i` (its constants come with [`Packet::finish`]).

@@ -2,14 +2,14 @@
 //! into the instance's object space (each exactly as the single-ray path moves it) to form a
 //! second packet, which walks the instance's BVH; its hits are copied back.
 
-use kinetrace_engine::{Hit, Ray, TraversalStats};
+use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::bvh::{walk_bvh, walk_bvh_masked, with_scratch};
-use super::simd::{Isa, SimdTask, dispatch};
 use super::walk::{Stack, Visitor, walk};
 use super::{MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::Tlas;
 use crate::wide::leaf_ref;
+use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
 /// The leaf work of the top level: a packet into each instance.
 struct InstanceLeaves<'a, const ANY: bool> {
@@ -108,7 +108,7 @@ fn identity_leaf<const ANY: bool>(
 }
 
 struct TlasTask<'a, const ANY: bool> {
-    rays: &'a [Ray],
+    rays: &'a RayPacket,
     tlas: &'a Tlas,
     world: &'a mut Packet,
     object: &'a mut Packet,
@@ -145,56 +145,61 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
     }
 }
 
-/// Closest hits of `rays` in `tlas`, as packets (fewer than [`MIN_PACKET`] rays: one by one).
+/// Closest hits of `rays` in `tlas`, as one packet (fewer than [`MIN_PACKET`] rays: one by
+/// one).
 pub(crate) fn closest(
     tlas: &Tlas,
-    rays: &[Ray],
+    rays: &RayPacket,
     hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
 ) {
+    if rays.len() < MIN_PACKET {
+        return super::single::intersect_packet(tlas, rays, hits, stats);
+    }
     with_scratch(|s| {
-        for (rs, hs) in rays.chunks(MAX_PACKET).zip(hits.chunks_mut(MAX_PACKET)) {
-            dispatch(TlasTask::<false> {
-                rays: rs,
-                tlas,
-                world: &mut s.world,
-                object: &mut s.object,
-                stack: &mut s.stack,
-                inner: &mut s.inner,
-                c: stats,
+        dispatch(TlasTask::<false> {
+            rays,
+            tlas,
+            world: &mut s.world,
+            object: &mut s.object,
+            stack: &mut s.stack,
+            inner: &mut s.inner,
+            c: stats,
+        });
+        stats.rays += rays.len() as u64;
+        let p = &*s.world;
+        for (i, h) in hits[..rays.len()].iter_mut().enumerate() {
+            *h = (p.prim.0[i] != u32::MAX).then(|| Hit {
+                entity: tlas.instances()[p.inst.0[i] as usize].entity,
+                ..Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i])
             });
-            stats.rays += rs.len() as u64;
-            let p = &*s.world;
-            for (i, h) in hs.iter_mut().enumerate() {
-                *h = (p.prim.0[i] != u32::MAX).then(|| Hit {
-                    entity: tlas.instances()[p.inst.0[i] as usize].entity,
-                    ..Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i])
-                });
-            }
         }
     });
 }
 
-/// Whether each of `rays` is occluded in `tlas`, as packets.
-pub(crate) fn occluded(tlas: &Tlas, rays: &[Ray], out: &mut [bool], stats: &mut TraversalStats) {
+/// Whether each of `rays` is occluded in `tlas`, as one packet.
+pub(crate) fn occluded(
+    tlas: &Tlas,
+    rays: &RayPacket,
+    out: &mut [bool],
+    stats: &mut TraversalStats,
+) {
     if rays.len() < MIN_PACKET {
-        return super::single::occluded_each(tlas, rays, out, stats);
+        return super::single::occluded_packet(tlas, rays, out, stats);
     }
     with_scratch(|s| {
-        for (rs, os) in rays.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
-            dispatch(TlasTask::<true> {
-                rays: rs,
-                tlas,
-                world: &mut s.world,
-                object: &mut s.object,
-                stack: &mut s.stack,
-                inner: &mut s.inner,
-                c: stats,
-            });
-            stats.rays += rs.len() as u64;
-            for (i, o) in os.iter_mut().enumerate() {
-                *o = s.world.prim.0[i] != u32::MAX;
-            }
+        dispatch(TlasTask::<true> {
+            rays,
+            tlas,
+            world: &mut s.world,
+            object: &mut s.object,
+            stack: &mut s.stack,
+            inner: &mut s.inner,
+            c: stats,
+        });
+        stats.rays += rays.len() as u64;
+        for (i, o) in out[..rays.len()].iter_mut().enumerate() {
+            *o = s.world.prim.0[i] != u32::MAX;
         }
     });
 }

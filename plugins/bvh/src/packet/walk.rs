@@ -177,24 +177,42 @@ fn retire(p: &Packet, alive: &mut Mask) {
 }
 
 /// The largest `tfar` among the rays of `m`.
+///
+/// PERF: a lane's bit is tested against a constant vector of lane bits (`mk & (1 << l)`
+/// with `l` the loop index stayed scalar: 6 % of packet time), the chunks folded lane by
+/// lane, then the lanes reduced once.
 #[inline(always)]
 fn max_tfar(p: &Packet, m: &Mask) -> f32 {
-    let mut best = f32::NEG_INFINITY;
+    let mut best = [f32::NEG_INFINITY; LANES];
     for (k, &mk) in m.iter().enumerate().take(p.chunks) {
         if mk != 0 {
             let tfar = p.tfar.chunk(k);
-            for (l, &t) in tfar.iter().enumerate() {
-                let t = if mk & (1 << l) != 0 {
-                    t
-                } else {
-                    f32::NEG_INFINITY
-                };
-                best = if t > best { t } else { best };
+            let on = lanes_of(mk);
+            for l in 0..LANES {
+                let t = if on[l] { tfar[l] } else { f32::NEG_INFINITY };
+                best[l] = if t > best[l] { t } else { best[l] };
             }
         }
     }
-    best
+    super::frustum::reduce(best, |a, b| if b > a { b } else { a })
 }
+
+/// The lanes set in chunk mask `m` (vectorises to one test against [`LANE_BIT`]).
+#[inline(always)]
+pub(crate) fn lanes_of(m: u16) -> [bool; LANES] {
+    core::array::from_fn(|l| m & LANE_BIT[l] != 0)
+}
+
+/// Bit `l` of a chunk mask, by lane.
+pub(crate) const LANE_BIT: [u16; LANES] = {
+    let mut b = [0u16; LANES];
+    let mut l = 0;
+    while l < LANES {
+        b[l] = 1 << l;
+        l += 1;
+    }
+    b
+};
 
 /// A packet test of one triangle of a block against one chunk.
 pub(crate) trait PacketTest: BlockTest {
@@ -263,17 +281,14 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                     continue;
                 }
                 if ANY {
+                    let on = lanes_of(hit);
                     let tfar = p.tfar.chunk_mut(k);
-                    for (l, tf) in tfar.iter_mut().enumerate() {
-                        if hit & (1 << l) != 0 {
-                            *tf = f32::NEG_INFINITY;
-                        }
+                    for l in 0..LANES {
+                        tfar[l] = if on[l] { f32::NEG_INFINITY } else { tfar[l] };
                     }
-                    let prim = p.prim.chunk_mut(k);
-                    for (l, pr) in prim.iter_mut().enumerate() {
-                        if hit & (1 << l) != 0 {
-                            *pr = b.ids[lane];
-                        }
+                    let (prim, id) = (p.prim.chunk_mut(k), b.ids[lane]);
+                    for l in 0..LANES {
+                        prim[l] = if on[l] { id } else { prim[l] };
                     }
                     done += hit.count_ones();
                     *mk &= !hit;
@@ -317,20 +332,17 @@ fn store_hits(
     v: &[f32; LANES],
     id: u32,
 ) {
+    let on = lanes_of(hit);
     let sel = |dst: &mut [f32; LANES], src: &[f32; LANES]| {
         for l in 0..LANES {
-            if hit & (1 << l) != 0 {
-                dst[l] = src[l];
-            }
+            dst[l] = if on[l] { src[l] } else { dst[l] };
         }
     };
     sel(p.tfar.chunk_mut(k), t);
     sel(p.u.chunk_mut(k), u);
     sel(p.v.chunk_mut(k), v);
     let prim = p.prim.chunk_mut(k);
-    for (l, pr) in prim.iter_mut().enumerate() {
-        if hit & (1 << l) != 0 {
-            *pr = id;
-        }
+    for l in 0..LANES {
+        prim[l] = if on[l] { id } else { prim[l] };
     }
 }

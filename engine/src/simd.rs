@@ -1,6 +1,7 @@
-//! Run-time choice of the instruction set the packet kernels are compiled for.
+//! Run-time choice of the instruction set the hot loops are compiled for: the structures'
+//! packet and single-ray kernels and the trace stage's ray making.
 //!
-//! Every packet entry point is a [`SimdTask`], generic over a marker type; [`dispatch`]
+//! Every such entry point is a [`SimdTask`], generic over a marker type; [`dispatch`]
 //! runs it through a function compiled with `#[target_feature]` for the best level the CPU
 //! has (AVX-512, AVX2 + FMA) or through the baseline build (SSE2 on x86-64, NEON on
 //! aarch64). Because the marker makes each level's copy of the task, and of everything it
@@ -13,7 +14,7 @@
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU8, Ordering};
 
-/// An instruction-set level the packet kernels are compiled for.
+/// An instruction-set level the hot loops are compiled for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SimdLevel {
     /// The target's baseline: SSE2 on x86-64, NEON on aarch64.
@@ -78,7 +79,7 @@ pub fn detected_simd_level() -> SimdLevel {
 /// 0: not capped yet (read `KINETRACE_SIMD` on first use); else `SimdLevel::code`.
 static CAP: AtomicU8 = AtomicU8::new(0);
 
-/// Caps the level the packet kernels use (`None`: the best the CPU has) and returns the
+/// Caps the level the hot loops use (`None`: the best the CPU has) and returns the
 /// level now in use.
 pub fn set_simd_level(cap: Option<SimdLevel>) -> SimdLevel {
     let level = cap.map_or(detected_simd_level(), |c| c.min(detected_simd_level()));
@@ -86,7 +87,7 @@ pub fn set_simd_level(cap: Option<SimdLevel>) -> SimdLevel {
     level
 }
 
-/// The level the packet kernels use.
+/// The level the hot loops use.
 pub fn simd_level() -> SimdLevel {
     match CAP.load(Ordering::Relaxed) {
         1 => SimdLevel::Baseline,
@@ -100,26 +101,26 @@ pub fn simd_level() -> SimdLevel {
 }
 
 /// Marker of the level a task's copy is compiled for.
-pub(crate) trait Isa {}
+pub trait Isa {}
 
 /// Baseline marker.
-pub(crate) struct Baseline;
+pub struct Baseline;
 impl Isa for Baseline {}
 
 /// AVX2 marker.
 #[cfg(target_arch = "x86_64")]
-pub(crate) struct Avx2;
+pub struct Avx2;
 #[cfg(target_arch = "x86_64")]
 impl Isa for Avx2 {}
 
 /// AVX-512 marker.
 #[cfg(target_arch = "x86_64")]
-pub(crate) struct Avx512;
+pub struct Avx512;
 #[cfg(target_arch = "x86_64")]
 impl Isa for Avx512 {}
 
 /// A piece of work compiled once per level: `run::<S>` must be `#[inline(always)]`.
-pub(crate) trait SimdTask {
+pub trait SimdTask {
     /// What the task returns.
     type Out;
     /// Does the work; `S` only makes the copies distinct.
@@ -135,7 +136,7 @@ pub(crate) trait SimdTask {
         reason = "calling target_feature functions after run-time detection"
     )
 )]
-pub(crate) fn dispatch<K: SimdTask>(task: K) -> K::Out {
+pub fn dispatch<K: SimdTask>(task: K) -> K::Out {
     #[cfg(target_arch = "x86_64")]
     match simd_level() {
         SimdLevel::Avx512 => {
