@@ -52,6 +52,8 @@ struct Row {
     mrays_shadow: f64,
     box_tests_per_ray: f64,
     tri_tests_per_ray: f64,
+    /// Nodes popped per ray (a packet's visit counts once for all its rays).
+    nodes_per_ray: f64,
     blas_builds: u64,
     tlas_builds: u64,
     objects: Vec<ObjectRow>,
@@ -83,6 +85,7 @@ struct Summary {
     mrays_shadow: f64,
     box_tests_per_ray: f64,
     tri_tests_per_ray: f64,
+    nodes_per_ray: f64,
     threads: usize,
     size: u32,
     tile: u32,
@@ -122,6 +125,7 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
         mrays_shadow: mrays(s.hits, s.shadow_ms),
         box_tests_per_ray: (s.primary.ray_box_tests + s.shadow.ray_box_tests) as f64 / rays,
         tri_tests_per_ray: (s.primary.ray_tri_tests + s.shadow.ray_tri_tests) as f64 / rays,
+        nodes_per_ray: (s.primary.nodes_visited + s.shadow.nodes_visited) as f64 / rays,
         blas_builds: s.blas_builds,
         tlas_builds: s.tlas_builds,
         objects: s
@@ -211,6 +215,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         mrays_shadow: median(rows.iter().map(|r| r.mrays_shadow).collect()),
         box_tests_per_ray: median(rows.iter().map(|r| r.box_tests_per_ray).collect()),
         tri_tests_per_ray: median(rows.iter().map(|r| r.tri_tests_per_ray).collect()),
+        nodes_per_ray: median(rows.iter().map(|r| r.nodes_per_ray).collect()),
         threads: rayon::current_num_threads(),
         size: args.size,
         tile: args.tile,

@@ -33,6 +33,11 @@ pub(crate) struct Frustum {
     /// The smallest `tnear` and the largest `tfar` of the rays.
     tnear: Vec4,
     tfar: Vec4,
+    /// Whether every inverse direction (plain and padded) is finite and non-zero, so that no
+    /// product of a distance and an inverse direction is NaN (`0 * inf` needs an infinite
+    /// or zero factor; a box plane may be infinite, an empty child's): [`Frustum::test`]
+    /// then skips the NaN selects.
+    finite: bool,
 }
 
 impl Frustum {
@@ -86,6 +91,14 @@ impl Frustum {
                     Vec4::splat(hi[3 + a] * EXIT_PAD),
                 ]
             }),
+            // Only the axes the test uses matter: their ranges have one sign, so ends that are
+            // finite and non-zero bound values that are too.
+            finite: (0..3).all(|a| {
+                let ok = |x: f32| x.is_finite() && x != 0.0;
+                let (l, h) = (lo[3 + a], hi[3 + a]);
+                let used = l >= 0.0 || h < 0.0;
+                !used || (ok(l) && ok(h) && ok(l * EXIT_PAD) && ok(h * EXIT_PAD))
+            }),
             tnear: Vec4::splat(lo[6]),
             // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
             tfar: Vec4::splat(hi[7]),
@@ -104,8 +117,13 @@ impl Frustum {
             // Distances to the plane: `b - o` over the origins' range.
             let dn = [node.bounds[near] - ohi, node.bounds[near] - olo];
             let df = [node.bounds[near ^ 1] - ohi, node.bounds[near ^ 1] - olo];
-            tmin = tmin.max(lower(dn, self.inv[a]));
-            tmax = tmax.min(upper(df, self.inv_far[a]));
+            if self.finite {
+                tmin = tmin.max(lower_finite(dn, self.inv[a]));
+                tmax = tmax.min(upper_finite(df, self.inv_far[a]));
+            } else {
+                tmin = tmin.max(lower(dn, self.inv[a]));
+                tmax = tmax.min(upper(df, self.inv_far[a]));
+            }
         }
         (tmin, tmin.cmple(tmax).bitmask())
     }
@@ -153,4 +171,16 @@ fn upper([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
         m = m.max(Vec4::select(x.cmpeq(x), x, Vec4::INFINITY));
     }
     m
+}
+
+/// [`lower`] where no product can be NaN.
+#[inline(always)]
+fn lower_finite([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
+    (d0 * i0).min(d0 * i1).min((d1 * i0).min(d1 * i1))
+}
+
+/// [`upper`] where no product can be NaN.
+#[inline(always)]
+fn upper_finite([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
+    (d0 * i0).max(d0 * i1).max((d1 * i0).max(d1 * i1))
 }

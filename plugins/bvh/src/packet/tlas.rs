@@ -5,8 +5,10 @@
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::bvh::{walk_bvh, walk_bvh_masked, with_scratch};
+use super::kernels::bits;
+use super::walk::lanes_of;
 use super::walk::{Stack, Visitor, walk};
-use super::{MAX_PACKET, MIN_PACKET, Mask, Packet};
+use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::Tlas;
 use crate::wide::leaf_ref;
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
@@ -82,28 +84,46 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
 }
 
 /// An instance under the identity: the rays of `m` walk its BVH as they are; those that
-/// found their closest hit (or were occluded) there are marked with instance `k`.
+/// found their closest hit (or were occluded) there are marked with instance `k_inst`.
 #[inline(always)]
 fn identity_leaf<const ANY: bool>(
     blas: &crate::Bvh,
-    k: u32,
+    k_inst: u32,
     p: &mut Packet,
     m: &Mask,
     stack: &mut Stack,
     c: &mut TraversalStats,
 ) -> u32 {
-    let mut before = [0.0f32; MAX_PACKET];
-    super::for_each(m, p.chunks, |i| before[i] = p.tfar.0[i]);
+    // Whole chunks, lane by lane (a loop over the mask's rays stayed scalar: 5 % of packet
+    // time on bunny, whose two meshes are identity instances).
+    let mut before = [[0.0f32; LANES]; CHUNKS];
+    for (k, b) in before.iter_mut().enumerate().take(p.chunks) {
+        *b = *p.tfar.chunk(k);
+    }
     c.instances_entered += u64::from(super::count(m, p.chunks));
     walk_bvh_masked::<ANY>(blas, p, *m, stack, c);
     let mut done = 0;
-    super::for_each(m, p.chunks, |i| {
-        if ANY {
-            done += u32::from(p.prim.0[i] != u32::MAX);
-        } else if p.tfar.0[i] != before[i] {
-            p.inst.0[i] = k;
+    for (k, &mk) in m.iter().enumerate().take(p.chunks) {
+        if mk == 0 {
+            continue;
         }
-    });
+        let on = lanes_of(mk);
+        if ANY {
+            let prim = p.prim.chunk(k);
+            let hit: [bool; LANES] = core::array::from_fn(|l| on[l] && prim[l] != u32::MAX);
+            done += bits(&hit).count_ones();
+        } else {
+            let tfar = *p.tfar.chunk(k);
+            let inst = p.inst.chunk_mut(k);
+            for l in 0..LANES {
+                inst[l] = if on[l] && tfar[l] != before[k][l] {
+                    k_inst
+                } else {
+                    inst[l]
+                };
+            }
+        }
+    }
     done
 }
 
