@@ -75,22 +75,24 @@ pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
     }
 }
 
-/// Triangle `lane` of block `tri` against the rays of chunk `c` set in `active`, with the
-/// watertight test (Woop, Benthin and Wald 2013) as [`crate::tri4::WatertightRay4`] computes
-/// it; returns the rays that hit within `(tnear, tfar]`, with their `t`, `u`, `v`.
+/// Triangle `lane` of block `tri` (input index `id`) against the rays of chunk `c` set in
+/// `active`, with the watertight test (Woop, Benthin and Wald 2013) as
+/// [`crate::tri4::WatertightRay4`] computes it; the rays that hit within `(tnear, tfar]` are
+/// recorded ([`record`]) and returned.
 ///
 /// PERF: when the chunk's rays share one axis permutation (the usual case for a tile), the
 /// corners are permuted once for all lanes instead of by a select per lane and coordinate;
 /// lanes whose edge functions are exactly zero are redone by [`watertight_lane`], which
 /// falls back to f64 as the single-ray test does, so the vector loop stores nothing extra.
 #[inline(always)]
-pub(crate) fn watertight_chunk(
-    p: &Packet,
+pub(crate) fn watertight_chunk<const ANY: bool>(
+    p: &mut Packet,
     c: usize,
     tri: &Tri4,
     lane: usize,
     active: u16,
-) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
+    id: u32,
+) -> u16 {
     let corner = |q: usize| {
         [
             tri.v[3 * q][lane],
@@ -99,10 +101,10 @@ pub(crate) fn watertight_chunk(
         ]
     };
     let tri_c = [corner(0), corner(1), corner(2)];
-    let (mut hit, mut zero, mut t, mut u, mut v) = match p.axes[c] {
+    let (hit, zero) = match p.axes[c] {
         MIXED_AXES => {
-            let k = [p.k[0].chunk(c), p.k[1].chunk(c), p.k[2].chunk(c)];
-            watertight_lanes(p, c, move |l, q| {
+            let k = [*p.k[0].chunk(c), *p.k[1].chunk(c), *p.k[2].chunk(c)];
+            watertight_lanes::<ANY>(p, c, active, id, move |l, q| {
                 // Selects between scalars (indexing by a lane's axis became gathers).
                 let [x, y, z] = tri_c[q];
                 let pick = |axis: u32| {
@@ -124,7 +126,7 @@ pub(crate) fn watertight_chunk(
                             let corners: [[f32; 3]; 3] = core::array::from_fn(|q| {
                                 [v[3 * q + $kx][lane], v[3 * q + $ky][lane], v[3 * q + $kz][lane]]
                             });
-                            watertight_lanes(p, c, move |_, q| corners[q])
+                            watertight_lanes::<ANY>(p, c, active, id, move |_, q| corners[q])
                         })*
                         _ => unreachable!("a permutation of the three axes"),
                     }
@@ -133,17 +135,33 @@ pub(crate) fn watertight_chunk(
             perm!(1 2 0, 2 1 0, 2 0 1, 0 2 1, 0 1 2, 1 0 2)
         }
     };
-    zero &= active;
-    if zero != 0 {
-        for l in 0..LANES {
-            if zero & (1 << l) != 0 {
-                let (h, tl, ul, vl) = watertight_lane(p, c * LANES + l, &tri_c);
-                hit = (hit & !(1 << l)) | (u16::from(h) << l);
-                (t[l], u[l], v[l]) = (tl, ul, vl);
-            }
+    let mut hit = hit;
+    let mut zero = zero & active;
+    while zero != 0 {
+        let l = zero.trailing_zeros() as usize;
+        zero &= zero - 1;
+        let i = c * LANES + l;
+        let (h, t, u, v) = watertight_lane(p, i, &tri_c);
+        if h {
+            record::<ANY>(p, i, t, u, v, id);
+            hit |= 1 << l;
         }
     }
-    (hit & active, t, u, v)
+    hit
+}
+
+/// Records a hit of ray `i` on triangle `id`: its closest so far (`t`, `u`, `v`), or, for
+/// any-hit walks, its occlusion (`tfar = -inf`).
+#[inline(always)]
+fn record<const ANY: bool>(p: &mut Packet, i: usize, t: f32, u: f32, v: f32, id: u32) {
+    if ANY {
+        p.tfar.0[i] = f32::NEG_INFINITY;
+    } else {
+        p.tfar.0[i] = t;
+        p.u.0[i] = u;
+        p.v.0[i] = v;
+    }
+    p.prim.0[i] = id;
 }
 
 /// `axes` code of a chunk whose rays do not share one permutation.
@@ -162,18 +180,25 @@ fn unpack_axes(code: u8) -> [usize; 3] {
 }
 
 /// The vector part of [`watertight_chunk`]: `corner(l, q)` is corner `q` on lane `l`'s
-/// permuted axes. Returns the hit and zero-edge lanes, `t`, `u`, `v`.
+/// permuted axes. Records the hits of the lanes of `active` whose edge functions are all
+/// non-zero; returns those hits and the lanes with a zero edge function.
+///
+/// PERF: the hits are recorded in the loop that computes them: returned as arrays, `t`, `u`
+/// and `v` were split into scalars and stored lane by lane behind a branch each (7 % of
+/// packet time).
 #[inline(always)]
-fn watertight_lanes(
-    p: &Packet,
+fn watertight_lanes<const ANY: bool>(
+    p: &mut Packet,
     c: usize,
+    active: u16,
+    id: u32,
     corner: impl Fn(usize, usize) -> [f32; 3],
-) -> (u16, u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
-    let ok = [p.ok[0].chunk(c), p.ok[1].chunk(c), p.ok[2].chunk(c)];
+) -> (u16, u16) {
+    let ok = [*p.ok[0].chunk(c), *p.ok[1].chunk(c), *p.ok[2].chunk(c)];
     let s = [
-        p.shear[0].chunk(c),
-        p.shear[1].chunk(c),
-        p.shear[2].chunk(c),
+        *p.shear[0].chunk(c),
+        *p.shear[1].chunk(c),
+        *p.shear[2].chunk(c),
     ];
     // Pass 1: the edge functions. Most tests end here: no lane inside the triangle.
     let mut edge = [[0.0f32; LANES]; 3];
@@ -205,13 +230,20 @@ fn watertight_lanes(
         z[2][l] = rc.2;
     }
     let (inside, zero) = (bits(&inside), bits(&zero));
-    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-    if inside == 0 {
-        return (0, zero, t, bu, bv);
+    let live = inside & active & !zero;
+    if live == 0 {
+        return (0, zero);
     }
-    // Pass 2: distance and barycentrics, as the single-ray test computes them.
-    let tnear = p.tnear.chunk(c);
-    let tfar = p.tfar.chunk(c);
+    // Pass 2: distance and barycentrics, as the single-ray test computes them, recorded
+    // where they hit.
+    let on = super::walk::lanes_of(live);
+    let tnear = *p.tnear.chunk(c);
+    let (tfar, bu, bv, prim) = (
+        p.tfar.chunk_mut(c),
+        p.u.chunk_mut(c),
+        p.v.chunk_mut(c),
+        p.prim.chunk_mut(c),
+    );
     let mut hit = [false; LANES];
     for l in 0..LANES {
         let (u, v, w) = (edge[0][l], edge[1][l], edge[2][l]);
@@ -220,13 +252,18 @@ fn watertight_lanes(
         let t_scaled = u * (sz * z[0][l]) + v * (sz * z[1][l]) + w * (sz * z[2][l]);
         let inv_det = 1.0 / det;
         let tl = t_scaled * inv_det;
-        hit[l] = det != 0.0 && det.abs() < f32::INFINITY && tl > tnear[l] && tl <= tfar[l];
-        t[l] = tl;
-        bu[l] = v * inv_det;
-        bv[l] = w * inv_det;
+        let h = on[l] && det != 0.0 && det.abs() < f32::INFINITY && tl > tnear[l] && tl <= tfar[l];
+        hit[l] = h;
+        if ANY {
+            tfar[l] = if h { f32::NEG_INFINITY } else { tfar[l] };
+        } else {
+            tfar[l] = if h { tl } else { tfar[l] };
+            bu[l] = if h { v * inv_det } else { bu[l] };
+            bv[l] = if h { w * inv_det } else { bv[l] };
+        }
+        prim[l] = if h { id } else { prim[l] };
     }
-    let hit = bits(&hit) & inside;
-    (hit, zero, t, bu, bv)
+    (bits(&hit), zero)
 }
 
 /// Ray `i` of `p` against the triangle `tri` with the watertight test, one lane's worth,
@@ -265,26 +302,33 @@ fn watertight_lane(p: &Packet, i: usize, tri: &[[f32; 3]; 3]) -> (bool, f32, f32
     (hit, t, v * inv_det, w * inv_det)
 }
 
-/// Triangle `lane` of block `tri` against the rays of chunk `c` set in `active`, with
-/// Möller–Trumbore as [`crate::tri4::MollerTrumbore4`] computes it.
+/// Triangle `lane` of block `tri` (input index `id`) against the rays of chunk `c` set in
+/// `active`, with Möller–Trumbore as [`crate::tri4::MollerTrumbore4`] computes it; records
+/// and returns the hits, as [`watertight_chunk`].
 #[inline(always)]
-pub(crate) fn moller_trumbore_chunk(
-    p: &Packet,
+pub(crate) fn moller_trumbore_chunk<const ANY: bool>(
+    p: &mut Packet,
     c: usize,
     tri: &Tri4,
     lane: usize,
     active: u16,
-) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
-    let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];
-    let d = [p.d[0].chunk(c), p.d[1].chunk(c), p.d[2].chunk(c)];
-    let tnear = p.tnear.chunk(c);
-    let tfar = p.tfar.chunk(c);
+    id: u32,
+) -> u16 {
+    let o = [*p.o[0].chunk(c), *p.o[1].chunk(c), *p.o[2].chunk(c)];
+    let d = [*p.d[0].chunk(c), *p.d[1].chunk(c), *p.d[2].chunk(c)];
+    let tnear = *p.tnear.chunk(c);
+    let on = super::walk::lanes_of(active);
+    let (tfar, bu, bv, prim) = (
+        p.tfar.chunk_mut(c),
+        p.u.chunk_mut(c),
+        p.v.chunk_mut(c),
+        p.prim.chunk_mut(c),
+    );
     let v = |i: usize| tri.v[i][lane];
     let v0 = [v(0), v(1), v(2)];
     let e1 = [v(3) - v0[0], v(4) - v0[1], v(5) - v0[2]];
     let e2 = [v(6) - v0[0], v(7) - v0[1], v(8) - v0[2]];
     let mut hit = [false; LANES];
-    let (mut t, mut bu, mut bv) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for l in 0..LANES {
         let dir = [d[0][l], d[1][l], d[2][l]];
         let cross = |a: [f32; 3], r: [f32; 3]| {
@@ -303,17 +347,24 @@ pub(crate) fn moller_trumbore_chunk(
         let q = cross(s, e1);
         let vv = dot(dir, q) * inv_det;
         let tl = dot(e2, q) * inv_det;
-        hit[l] = det != 0.0
+        let h = on[l]
+            && det != 0.0
             && det.abs() < f32::INFINITY
             && (0.0..=1.0).contains(&u)
             && !(vv < 0.0 || u + vv > 1.0)
             && tl > tnear[l]
             && tl <= tfar[l];
-        t[l] = tl;
-        bu[l] = u;
-        bv[l] = vv;
+        hit[l] = h;
+        if ANY {
+            tfar[l] = if h { f32::NEG_INFINITY } else { tfar[l] };
+        } else {
+            tfar[l] = if h { tl } else { tfar[l] };
+            bu[l] = if h { u } else { bu[l] };
+            bv[l] = if h { vv } else { bv[l] };
+        }
+        prim[l] = if h { id } else { prim[l] };
     }
-    (bits(&hit) & active, t, bu, bv)
+    bits(&hit)
 }
 
 #[cfg(test)]

@@ -216,39 +216,44 @@ pub(crate) const LANE_BIT: [u16; LANES] = {
 
 /// A packet test of one triangle of a block against one chunk.
 pub(crate) trait PacketTest: BlockTest {
-    /// The rays of chunk `c` in `active` that hit triangle `lane` of `tri`, with `t, u, v`.
-    fn chunk(
-        p: &Packet,
+    /// Tests the rays of chunk `c` in `active` against triangle `lane` of `tri` (input
+    /// index `id`), records their hits (closest so far, or occlusion for `ANY`) and
+    /// returns them.
+    fn chunk<const ANY: bool>(
+        p: &mut Packet,
         c: usize,
         tri: &Tri4,
         lane: usize,
         active: u16,
-    ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]);
+        id: u32,
+    ) -> u16;
 }
 
 impl PacketTest for WatertightRay4 {
     #[inline(always)]
-    fn chunk(
-        p: &Packet,
+    fn chunk<const ANY: bool>(
+        p: &mut Packet,
         c: usize,
         tri: &Tri4,
         lane: usize,
         active: u16,
-    ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
-        watertight_chunk(p, c, tri, lane, active)
+        id: u32,
+    ) -> u16 {
+        watertight_chunk::<ANY>(p, c, tri, lane, active, id)
     }
 }
 
 impl PacketTest for MollerTrumbore4 {
     #[inline(always)]
-    fn chunk(
-        p: &Packet,
+    fn chunk<const ANY: bool>(
+        p: &mut Packet,
         c: usize,
         tri: &Tri4,
         lane: usize,
         active: u16,
-    ) -> (u16, [f32; LANES], [f32; LANES], [f32; LANES]) {
-        moller_trumbore_chunk(p, c, tri, lane, active)
+        id: u32,
+    ) -> u16 {
+        moller_trumbore_chunk::<ANY>(p, c, tri, lane, active, id)
     }
 }
 
@@ -276,25 +281,10 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                     continue;
                 }
                 tris += u64::from(mk.count_ones());
-                let (hit, t, u, v) = T::chunk(p, k, b, lane, *mk);
-                if hit == 0 {
-                    continue;
-                }
-                if ANY {
-                    let on = lanes_of(hit);
-                    let tfar = p.tfar.chunk_mut(k);
-                    for l in 0..LANES {
-                        tfar[l] = if on[l] { f32::NEG_INFINITY } else { tfar[l] };
-                    }
-                    let (prim, id) = (p.prim.chunk_mut(k), b.ids[lane]);
-                    for l in 0..LANES {
-                        prim[l] = if on[l] { id } else { prim[l] };
-                    }
+                let hit = T::chunk::<ANY>(p, k, b, lane, *mk, b.ids[lane]);
+                if ANY && hit != 0 {
                     done += hit.count_ones();
                     *mk &= !hit;
-                } else {
-                    let id = b.ids[lane];
-                    store_hits(p, k, hit, &t, &u, &v, id);
                 }
             }
         }
@@ -318,31 +308,5 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
             p.prim.0[i] = prim;
         }
         0
-    }
-}
-
-/// Writes the hits `hit` of chunk `k` (`t`, `u`, `v`, triangle `id`) as the closest so far.
-#[inline(always)]
-fn store_hits(
-    p: &mut Packet,
-    k: usize,
-    hit: u16,
-    t: &[f32; LANES],
-    u: &[f32; LANES],
-    v: &[f32; LANES],
-    id: u32,
-) {
-    let on = lanes_of(hit);
-    let sel = |dst: &mut [f32; LANES], src: &[f32; LANES]| {
-        for l in 0..LANES {
-            dst[l] = if on[l] { src[l] } else { dst[l] };
-        }
-    };
-    sel(p.tfar.chunk_mut(k), t);
-    sel(p.u.chunk_mut(k), u);
-    sel(p.v.chunk_mut(k), v);
-    let prim = p.prim.chunk_mut(k);
-    for l in 0..LANES {
-        prim[l] = if on[l] { id } else { prim[l] };
     }
 }
