@@ -6,53 +6,69 @@ use kinetrace_engine::{Hit, Intersector, Ray, RayPacket, TraversalStats};
 
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
-/// Rays as a slice or as a packet.
-#[derive(Clone, Copy)]
-enum Rays<'a> {
-    Slice(&'a [Ray]),
-    Packet(&'a RayPacket),
+/// Rays as a slice or as a packet (each its own copy of the loops).
+trait Rays: Copy {
+    fn len(self) -> usize;
+    /// Runs `f` on ray `i`.
+    fn with<R>(self, i: usize, f: impl FnOnce(&Ray) -> R) -> R;
 }
 
-impl Rays<'_> {
+impl Rays for &[Ray] {
     #[inline(always)]
     fn len(self) -> usize {
-        match self {
-            Rays::Slice(r) => r.len(),
-            Rays::Packet(p) => p.len(),
-        }
+        <[Ray]>::len(self)
+    }
+
+    /// PERF: by reference into the slice: a copy on the stack, read back by wider loads
+    /// than the stores that made it, stalled store forwarding (single rays 15 % slower).
+    #[inline(always)]
+    fn with<R>(self, i: usize, f: impl FnOnce(&Ray) -> R) -> R {
+        f(&self[i])
+    }
+}
+
+impl Rays for &RayPacket {
+    #[inline(always)]
+    fn len(self) -> usize {
+        RayPacket::len(self)
     }
 
     #[inline(always)]
-    fn get(self, i: usize) -> Ray {
-        match self {
-            Rays::Slice(r) => r[i],
-            Rays::Packet(p) => p.ray(i),
-        }
+    fn with<R>(self, i: usize, f: impl FnOnce(&Ray) -> R) -> R {
+        f(&self.ray(i))
     }
 }
 
 /// Closest hits (`hits: Some`) or occlusion (`occluded: Some`) of each ray alone.
-struct Each<'a, A: ?Sized> {
+struct Each<'a, A: ?Sized, R> {
     accel: &'a A,
-    rays: Rays<'a>,
+    rays: R,
     hits: Option<&'a mut [Option<Hit>]>,
     occluded: Option<&'a mut [bool]>,
     stats: &'a mut TraversalStats,
 }
 
-impl<A: Intersector + ?Sized> SimdTask for Each<'_, A> {
+impl<A: Intersector + ?Sized, R: Rays> SimdTask for Each<'_, A, R> {
     type Out = ();
     #[inline(always)]
     fn run<S: Isa>(self) {
         let n = self.rays.len();
         if let Some(hits) = self.hits {
             for (i, h) in hits[..n].iter_mut().enumerate() {
-                *h = self.accel.intersect(&self.rays.get(i), self.stats);
+                *h = self.rays.with(
+                    i,
+                    #[inline(always)]
+                    |r| self.accel.intersect(r, self.stats),
+                );
             }
         }
         if let Some(occ) = self.occluded {
             for (i, o) in occ[..n].iter_mut().enumerate() {
-                *o = self.accel.occluded(&self.rays.get(i), self.stats);
+                *o = self.rays.with(
+                    i,
+                    #[inline(always)]
+                    |r| self.accel.occluded(r, self.stats),
+                );
             }
         }
     }
@@ -67,7 +83,7 @@ pub(crate) fn intersect_each<A: Intersector + ?Sized>(
 ) {
     dispatch(Each {
         accel,
-        rays: Rays::Slice(rays),
+        rays,
         hits: Some(hits),
         occluded: None,
         stats,
@@ -83,7 +99,7 @@ pub(crate) fn occluded_each<A: Intersector + ?Sized>(
 ) {
     dispatch(Each {
         accel,
-        rays: Rays::Slice(rays),
+        rays,
         hits: None,
         occluded: Some(occluded),
         stats,
@@ -99,7 +115,7 @@ pub(crate) fn intersect_packet<A: Intersector + ?Sized>(
 ) {
     dispatch(Each {
         accel,
-        rays: Rays::Packet(rays),
+        rays,
         hits: Some(hits),
         occluded: None,
         stats,
@@ -115,7 +131,7 @@ pub(crate) fn occluded_packet<A: Intersector + ?Sized>(
 ) {
     dispatch(Each {
         accel,
-        rays: Rays::Packet(rays),
+        rays,
         hits: None,
         occluded: Some(occluded),
         stats,
