@@ -246,21 +246,23 @@ impl Tlas {
             hit.entity = inst.entity;
             return Some(hit);
         }
-        self.closest_from(0, ray, c).map(|(hit, _)| hit)
+        self.closest_from(0, ray, SharedSetup::new(ray), c)
+            .map(|(hit, _)| hit)
     }
 
     /// The closest hit of `ray` in the subtree of top-level child reference `start` (0: the
-    /// whole top level), with the leaf-order index of the instance it lies in.
+    /// whole top level), with the leaf-order index of the instance it lies in; `shared`
+    /// holds `ray`'s constants.
     #[inline(always)]
     pub(crate) fn closest_from(
         &self,
         start: u32,
         ray: &Ray,
+        mut shared: SharedSetup,
         c: &mut TraversalStats,
     ) -> Option<(Hit, u32)> {
         let mut best: Option<(Hit, u32)> = None;
         let mut inner = TraversalStats::default();
-        let mut shared = SharedSetup::new(ray);
         let top = shared.slab;
         walk_closest4_slab(
             &self.wide,
@@ -301,14 +303,19 @@ impl Tlas {
         if let Some(inst) = self.lone_identity() {
             return self.blases[inst.blas as usize].any_hit(ray, c);
         }
-        self.any_from(0, ray, c)
+        self.any_from(0, ray, SharedSetup::new(ray), c)
     }
 
     /// Whether anything lies on `ray` in the subtree of top-level child reference `start`.
     #[inline(always)]
-    pub(crate) fn any_from(&self, start: u32, ray: &Ray, c: &mut TraversalStats) -> bool {
+    pub(crate) fn any_from(
+        &self,
+        start: u32,
+        ray: &Ray,
+        mut shared: SharedSetup,
+        c: &mut TraversalStats,
+    ) -> bool {
         let mut inner = TraversalStats::default();
-        let mut shared = SharedSetup::new(ray);
         let top = shared.slab;
         let found = walk_any4_slab(
             &self.wide,

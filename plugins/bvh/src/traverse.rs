@@ -146,6 +146,16 @@ impl SharedSetup {
             mt: None,
         }
     }
+
+    /// The constants of ray `i` of a packet (see [`SlabRay4::from_lane`]).
+    #[inline(always)]
+    pub fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
+        Self {
+            slab: SlabRay4::from_lane(p, i),
+            wt: None,
+            mt: None,
+        }
+    }
 }
 
 impl Bvh {

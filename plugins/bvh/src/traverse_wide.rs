@@ -84,6 +84,25 @@ impl SlabRay4 {
         }
     }
 
+    /// The constants of ray `i` of a packet, from the packet's own (the same values as
+    /// [`SlabRay4::new`] of that ray).
+    ///
+    /// PERF: a packet's lone ray was rebuilt as a [`Ray`] on the stack and read back by
+    /// wider loads than the stores that made it (a store-forwarding stall per ray).
+    #[inline(always)]
+    pub fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
+        let inv: [f32; 3] = core::array::from_fn(|a| p.inv[a].0[i]);
+        let near: [usize; 3] = core::array::from_fn(|a| 2 * a + usize::from(inv[a] < 0.0));
+        Self {
+            origin: core::array::from_fn(|a| Vec4::splat(p.o[a].0[i])),
+            inv_dir: core::array::from_fn(|a| Vec4::splat(inv[a])),
+            inv_dir_far: core::array::from_fn(|a| Vec4::splat(p.inv_far[a].0[i])),
+            near,
+            far: near.map(|n| n ^ 1),
+            tnear: Vec4::splat(p.tnear.0[i]),
+        }
+    }
+
     /// Entry distances of the four children and the mask of those entered within `tfar`.
     #[inline(always)]
     pub fn enter(&self, n: &Bvh4Node, tfar: f32) -> (Vec4, BVec4A) {
@@ -189,20 +208,9 @@ impl Entered {
 }
 
 impl Bvh4 {
-    /// Closest hit of `ray` with `tnear < t <= ray.tfar` in the subtree of the child reference
-    /// `start` (0: the whole tree), counting into `c`.
-    #[inline(always)]
-    pub(crate) fn closest_from<T: BlockTest>(
-        &self,
-        start: u32,
-        ray: &Ray,
-        c: &mut TraversalStats,
-    ) -> Option<WideHit> {
-        self.closest_with(start, ray, &SlabRay4::new(ray), &T::new(ray), c)
-    }
-
-    /// [`Bvh4::closest_from`] with the ray's constants already made (`slab` and `test` of
-    /// `ray`, whose `tfar` may have changed since).
+    /// The closest hit of `ray` in the subtree of the child reference `start`, with the
+    /// ray's constants already made (`slab` and `test` of `ray`, whose `tfar` may have
+    /// changed since), counting into `c`.
     #[inline(always)]
     pub(crate) fn closest_with<T: BlockTest>(
         &self,
@@ -236,18 +244,7 @@ impl Bvh4 {
     }
 
     /// Whether anything lies on `ray` with `tnear < t <= ray.tfar` in the subtree of the
-    /// child reference `start`, counting into `c`.
-    #[inline(always)]
-    pub(crate) fn occluded_from<T: BlockTest>(
-        &self,
-        start: u32,
-        ray: &Ray,
-        c: &mut TraversalStats,
-    ) -> bool {
-        self.occluded_with(start, ray, &SlabRay4::new(ray), &T::new(ray), c)
-    }
-
-    /// [`Bvh4::occluded_from`] with the ray's constants already made.
+    /// child reference `start`, with the ray's constants already made, counting into `c`.
     #[inline(always)]
     pub(crate) fn occluded_with<T: BlockTest>(
         &self,

@@ -90,6 +90,9 @@ pub(crate) trait BlockTest: Copy {
     /// The constants of `ray`.
     fn new(ray: &Ray) -> Self;
 
+    /// The constants of ray `i` of a packet, from the packet's own (the values of `new`).
+    fn from_lane(p: &crate::packet::Packet, i: usize) -> Self;
+
     /// The four lanes' `t`, `u`, `v` and which of the first `count` hit within
     /// `(tnear, tfar]`.
     fn test(&self, b: &Tri4, count: u32, tfar: f32) -> (Vec4, Vec4, Vec4, BVec4A);
@@ -131,6 +134,16 @@ impl BlockTest for WatertightRay4 {
             origin_k: [Vec4::splat(o[kx]), Vec4::splat(o[ky]), Vec4::splat(o[kz])],
             shear: [Vec4::splat(s.x), Vec4::splat(s.y), Vec4::splat(s.z)],
             tnear: Vec4::splat(ray.tnear),
+        }
+    }
+
+    #[inline(always)]
+    fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
+        Self {
+            k: core::array::from_fn(|a| p.k[a].0[i] as usize),
+            origin_k: core::array::from_fn(|a| Vec4::splat(p.ok[a].0[i])),
+            shear: core::array::from_fn(|a| Vec4::splat(p.shear[a].0[i])),
+            tnear: Vec4::splat(p.tnear.0[i]),
         }
     }
 
@@ -209,6 +222,15 @@ impl BlockTest for MollerTrumbore4 {
             origin: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             dir: [Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z)],
             tnear: Vec4::splat(ray.tnear),
+        }
+    }
+
+    #[inline(always)]
+    fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
+        Self {
+            origin: core::array::from_fn(|a| Vec4::splat(p.o[a].0[i])),
+            dir: core::array::from_fn(|a| Vec4::splat(p.d[a].0[i])),
+            tnear: Vec4::splat(p.tnear.0[i]),
         }
     }
 

@@ -10,6 +10,7 @@ use super::walk::lanes_of;
 use super::walk::{Stack, Visitor, walk};
 use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::Tlas;
+use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
@@ -67,12 +68,18 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
         let ray = p.ray(i);
         if ANY {
-            if self.tlas.any_from(start, &ray, c) {
+            if self
+                .tlas
+                .any_from(start, &ray, SharedSetup::from_lane(p, i), c)
+            {
                 p.tfar.0[i] = f32::NEG_INFINITY;
                 p.prim.0[i] = 0;
                 return 1;
             }
-        } else if let Some((hit, k)) = self.tlas.closest_from(start, &ray, c) {
+        } else if let Some((hit, k)) =
+            self.tlas
+                .closest_from(start, &ray, SharedSetup::from_lane(p, i), c)
+        {
             p.tfar.0[i] = hit.t;
             p.u.0[i] = hit.u;
             p.v.0[i] = hit.v;

@@ -13,6 +13,7 @@ use super::frustum::Frustum;
 use super::kernels::{bits, box_chunk, moller_trumbore_chunk, watertight_chunk};
 use super::{CHUNKS, LANES, Mask, Packet, count};
 use crate::build_binned::MAX_DEPTH;
+use crate::traverse_wide::SlabRay4;
 use crate::tri4::{BlockTest, MollerTrumbore4, Tri4, WatertightRay4};
 use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
 
@@ -294,14 +295,16 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
 
     #[inline(always)]
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+        // The constants come from the packet's lanes; the ray itself only gives `tfar`.
         let ray = p.ray(i);
+        let (slab, test) = (SlabRay4::from_lane(p, i), T::from_lane(p, i));
         if ANY {
-            if self.wide.occluded_from::<T>(start, &ray, c) {
+            if self.wide.occluded_with(start, &ray, &slab, &test, c) {
                 p.tfar.0[i] = f32::NEG_INFINITY;
                 p.prim.0[i] = 0;
                 return 1;
             }
-        } else if let Some((t, u, v, prim)) = self.wide.closest_from::<T>(start, &ray, c) {
+        } else if let Some((t, u, v, prim)) = self.wide.closest_with(start, &ray, &slab, &test, c) {
             p.tfar.0[i] = t;
             p.u.0[i] = u;
             p.v.0[i] = v;
