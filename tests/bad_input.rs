@@ -141,6 +141,8 @@ fn bad_arguments_are_refused_without_panic() {
     for args in [
         &["render", "x.glb", "--size", "0x5", "--out", "a.png"][..],
         &["render", "x.glb", "--frames", "3..1", "--out", "a.png"],
+        &["tradeoff", "assets/toys.glb", "--repeat", "0"],
+        &["tradeoff", "assets/toys.glb", "--thresholds", "-0.1"],
     ] {
         let o = kinetrace(args);
         assert!(

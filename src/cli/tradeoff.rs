@@ -2,7 +2,9 @@
 //! configuration (refit only, rebuild every frame, auto with several rebuild thresholds) the
 //! protocol sequence is run (warm-up pass, then timed pass) and the whole sequence's total
 //! time (update + primary + shadow) and primary Mrays/s are reported, as a table and as a
-//! plot of per-frame time.
+//! plot of per-frame time. With `--repeat N` the configurations run in N rounds, each round
+//! running every configuration once (so a slow spell of the machine falls on all of them),
+//! and each configuration keeps its fastest sequence.
 
 use std::path::PathBuf;
 
@@ -33,6 +35,9 @@ pub struct TradeoffArgs {
     /// Play only this clip.
     #[arg(long)]
     pub clip: Option<String>,
+    /// Rounds over all configurations; each keeps its fastest sequence.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: u32,
 }
 
 /// One configuration's result.
@@ -92,9 +97,9 @@ fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> 
 
 /// Runs `tradeoff`.
 pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
-    if args.frames == 0 || args.size == 0 {
+    if args.frames == 0 || args.size == 0 || args.repeat == 0 {
         return Err(Error::Usage(
-            "--frames and --size must be at least 1".into(),
+            "--frames, --size and --repeat must be at least 1".into(),
         ));
     }
     if let Some(t) = args
@@ -108,16 +113,24 @@ pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
     }
     let mut choices = vec![UpdateChoice::Refit, UpdateChoice::Rebuild];
     choices.extend(args.thresholds.iter().map(|&t| UpdateChoice::Auto(t)));
-    let mut outcomes = Vec::new();
-    for choice in choices {
-        let o = measure(args, choice)?;
-        eprintln!("{}: {:.1} ms", o.label, o.total_ms);
-        outcomes.push(o);
+    let mut outcomes: Vec<Option<Outcome>> = choices.iter().map(|_| None).collect();
+    for round in 1..=args.repeat {
+        for (choice, best) in choices.iter().zip(outcomes.iter_mut()) {
+            let o = measure(args, *choice)?;
+            eprintln!("round {round}: {}: {:.1} ms", o.label, o.total_ms);
+            if best.as_ref().is_none_or(|b| o.total_ms < b.total_ms) {
+                *best = Some(o);
+            }
+        }
     }
+    let outcomes: Vec<Outcome> = outcomes.into_iter().flatten().collect();
     let name = args
         .scene
         .file_name()
         .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    if args.repeat > 1 {
+        println!("fastest of {} rounds per configuration", args.repeat);
+    }
     println!("| {name} | sequence total ms | update ms | primary Mray/s | refits | rebuilds |");
     println!("| --- | ---: | ---: | ---: | ---: | ---: |");
     for o in &outcomes {
