@@ -38,20 +38,21 @@ pub struct UpdateSettings {
 }
 
 impl UpdateSettings {
-    /// The default: [`UpdateMode::Auto`] with a threshold of 0.05.
+    /// The default: [`UpdateMode::Auto`] with a threshold of 0.03.
     ///
-    /// PERF: chosen from `kinetrace tradeoff` on the protocol's deforming scenes (whole
-    /// 60-frame sequence time, update + primary + shadow, BENCHMARKS.md): 0.05 is the one
-    /// threshold tried (0.05, 0.1, 0.2, 0.35, 0.5) that stays within 5 % of the better of
-    /// refit-only and rebuild-every-frame on every scene (explode 3.7 % behind rebuilding,
-    /// marbles 3 %, robot 2 %, fox ahead of both). At 0.1 explode falls 11 % behind; at
-    /// 0.35, the 0.3–0.4 of Lauterbach et al., explode never rebuilds and its sequence takes
-    /// 4.8x as long (this formula saturates near 0.23 with 4-triangle leaves, see
-    /// `quality.rs`).
+    /// PERF: chosen from `kinetrace tradeoff --repeat 3` on the protocol's deforming scenes
+    /// (whole 60-frame sequence time, update + primary + shadow, the fastest of three rounds,
+    /// BENCHMARKS.md): of the thresholds tried (0.03, 0.05, 0.1, 0.2) 0.03 is at least as fast
+    /// as the better of refit-only and rebuild-every-frame on robot, marbles and explode and
+    /// 0.1 % behind it on fox; 0.05, the previous default, fell 4.2 % behind rebuilding on
+    /// explode once packets made tracing (which rebuilding speeds up) the larger share of a
+    /// frame. At 0.35, the 0.3–0.4 of Lauterbach et al., explode never rebuilds and its
+    /// sequence takes 5x as long (this formula saturates near 0.23 with 4-triangle leaves,
+    /// see `quality.rs`).
     pub const fn auto() -> Self {
         Self {
             mode: UpdateMode::Auto,
-            rebuild_threshold: 0.05,
+            rebuild_threshold: 0.03,
         }
     }
 
