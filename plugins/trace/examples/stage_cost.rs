@@ -34,7 +34,11 @@ impl Intersector for Nothing {
     }
 }
 fn main() {
-    let e: u32 = std::env::var("EDGE").map_or(1024, |v| v.parse().unwrap());
+    let e: u32 = std::env::var("EDGE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&e| e > 0)
+        .unwrap_or(1024);
     let view = View::new(
         &Affine3A::from_translation(Vec3::new(0.0, 0.0, 5.0)),
         0.8,
