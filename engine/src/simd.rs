@@ -6,7 +6,10 @@
 //! has (AVX-512, AVX2 + FMA) or through the baseline build (SSE2 on x86-64, NEON on
 //! aarch64). Because the marker makes each level's copy of the task, and of everything it
 //! inlines, a separate instantiation with a single caller, the whole traversal is compiled
-//! for that level, without `-C target-cpu=native`.
+//! for that level, without `-C target-cpu=native`. Only what is inlined: a function (or a
+//! closure) the task calls out of line is the baseline build, so hot callees are
+//! `#[inline(always)]`. And LLVM vectorises lane loops per copy: a loop vectorised in the
+//! baseline may stay scalar in the AVX copies (check their disassembly, e.g. for `vdivss`).
 //!
 //! `KINETRACE_SIMD=baseline|avx2|avx512` in the environment, or [`set_simd_level`], caps the
 //! level (a level the CPU lacks is never used).
