@@ -147,13 +147,14 @@ impl SharedSetup {
         }
     }
 
-    /// The constants of ray `i` of a packet (see [`SlabRay4::from_lane`]).
+    /// The constants of ray `i` of a packet, all from the packet's lanes (see
+    /// [`SlabRay4::from_lane`]; the triangle tests' too, which cost no division there).
     #[inline(always)]
     pub fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
         Self {
             slab: SlabRay4::from_lane(p, i),
-            wt: None,
-            mt: None,
+            wt: Some(WatertightRay4::from_lane(p, i)),
+            mt: Some(MollerTrumbore4::from_lane(p, i)),
         }
     }
 }

@@ -103,6 +103,27 @@ impl<const ANY: bool> SimdTask for BvhTask<'_, ANY> {
     }
 }
 
+/// Walks `bvh` with `rays` as one packet (closest hits, or occlusion for `ANY`), then hands
+/// the finished packet to `read`.
+fn trace<const ANY: bool>(
+    bvh: &Bvh,
+    rays: &RayPacket,
+    stats: &mut TraversalStats,
+    read: impl FnOnce(&Packet),
+) {
+    with_scratch(|s| {
+        dispatch(BvhTask::<ANY> {
+            rays,
+            bvh,
+            p: &mut s.world,
+            stack: &mut s.stack,
+            c: stats,
+        });
+        stats.rays += rays.len() as u64;
+        read(&s.world);
+    });
+}
+
 /// Closest hits of `rays` in `bvh`, as one packet (fewer than [`MIN_PACKET`] rays: one by
 /// one).
 pub(crate) fn closest(
@@ -112,18 +133,9 @@ pub(crate) fn closest(
     stats: &mut TraversalStats,
 ) {
     if rays.len() < MIN_PACKET {
-        return super::single::intersect_packet(bvh, rays, hits, stats);
+        return super::single::intersect_each(bvh, rays, hits, stats);
     }
-    with_scratch(|s| {
-        let p = &mut *s.world;
-        dispatch(BvhTask::<false> {
-            rays,
-            bvh,
-            p,
-            stack: &mut s.stack,
-            c: stats,
-        });
-        stats.rays += rays.len() as u64;
+    trace::<false>(bvh, rays, stats, |p| {
         for (i, h) in hits[..rays.len()].iter_mut().enumerate() {
             *h = (p.prim.0[i] != u32::MAX)
                 .then(|| Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i]));
@@ -134,18 +146,9 @@ pub(crate) fn closest(
 /// Whether each of `rays` is occluded in `bvh`, as one packet.
 pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mut TraversalStats) {
     if rays.len() < MIN_PACKET {
-        return super::single::occluded_packet(bvh, rays, out, stats);
+        return super::single::occluded_each(bvh, rays, out, stats);
     }
-    with_scratch(|s| {
-        let p = &mut *s.world;
-        dispatch(BvhTask::<true> {
-            rays,
-            bvh,
-            p,
-            stack: &mut s.stack,
-            c: stats,
-        });
-        stats.rays += rays.len() as u64;
+    trace::<true>(bvh, rays, stats, |p| {
         for (i, o) in out[..rays.len()].iter_mut().enumerate() {
             *o = p.prim.0[i] != u32::MAX;
         }

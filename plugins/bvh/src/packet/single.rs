@@ -7,7 +7,7 @@ use kinetrace_engine::{Hit, Intersector, Ray, RayPacket, TraversalStats};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
 /// Rays as a slice or as a packet (each its own copy of the loops).
-trait Rays: Copy {
+pub(crate) trait Rays: Copy {
     fn len(self) -> usize;
     /// Runs `f` on ray `i`.
     fn with<R>(self, i: usize, f: impl FnOnce(&Ray) -> R) -> R;
@@ -74,10 +74,11 @@ impl<A: Intersector + ?Sized, R: Rays> SimdTask for Each<'_, A, R> {
     }
 }
 
-/// [`Intersector::intersect`] for each ray, compiled for the dispatched level.
-pub(crate) fn intersect_each<A: Intersector + ?Sized>(
+/// [`Intersector::intersect`] for each ray (a slice or a packet's), compiled for the
+/// dispatched level.
+pub(crate) fn intersect_each<A: Intersector + ?Sized, R: Rays>(
     accel: &A,
-    rays: &[Ray],
+    rays: R,
     hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
 ) {
@@ -90,42 +91,11 @@ pub(crate) fn intersect_each<A: Intersector + ?Sized>(
     });
 }
 
-/// [`Intersector::occluded`] for each ray, compiled for the dispatched level.
-pub(crate) fn occluded_each<A: Intersector + ?Sized>(
+/// [`Intersector::occluded`] for each ray (a slice or a packet's), compiled for the
+/// dispatched level.
+pub(crate) fn occluded_each<A: Intersector + ?Sized, R: Rays>(
     accel: &A,
-    rays: &[Ray],
-    occluded: &mut [bool],
-    stats: &mut TraversalStats,
-) {
-    dispatch(Each {
-        accel,
-        rays,
-        hits: None,
-        occluded: Some(occluded),
-        stats,
-    });
-}
-
-/// [`intersect_each`] on the rays of a packet.
-pub(crate) fn intersect_packet<A: Intersector + ?Sized>(
-    accel: &A,
-    rays: &RayPacket,
-    hits: &mut [Option<Hit>],
-    stats: &mut TraversalStats,
-) {
-    dispatch(Each {
-        accel,
-        rays,
-        hits: Some(hits),
-        occluded: None,
-        stats,
-    });
-}
-
-/// [`occluded_each`] on the rays of a packet.
-pub(crate) fn occluded_packet<A: Intersector + ?Sized>(
-    accel: &A,
-    rays: &RayPacket,
+    rays: R,
     occluded: &mut [bool],
     stats: &mut TraversalStats,
 ) {

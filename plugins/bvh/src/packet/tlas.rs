@@ -172,19 +172,16 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
     }
 }
 
-/// Closest hits of `rays` in `tlas`, as one packet (fewer than [`MIN_PACKET`] rays: one by
-/// one).
-pub(crate) fn closest(
+/// Walks `tlas` with `rays` as one packet (closest hits, or occlusion for `ANY`), then hands
+/// the finished world packet to `read`.
+fn trace<const ANY: bool>(
     tlas: &Tlas,
     rays: &RayPacket,
-    hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
+    read: impl FnOnce(&Packet),
 ) {
-    if rays.len() < MIN_PACKET {
-        return super::single::intersect_packet(tlas, rays, hits, stats);
-    }
     with_scratch(|s| {
-        dispatch(TlasTask::<false> {
+        dispatch(TlasTask::<ANY> {
             rays,
             tlas,
             world: &mut s.world,
@@ -194,7 +191,22 @@ pub(crate) fn closest(
             c: stats,
         });
         stats.rays += rays.len() as u64;
-        let p = &*s.world;
+        read(&s.world);
+    });
+}
+
+/// Closest hits of `rays` in `tlas`, as one packet (fewer than [`MIN_PACKET`] rays: one by
+/// one).
+pub(crate) fn closest(
+    tlas: &Tlas,
+    rays: &RayPacket,
+    hits: &mut [Option<Hit>],
+    stats: &mut TraversalStats,
+) {
+    if rays.len() < MIN_PACKET {
+        return super::single::intersect_each(tlas, rays, hits, stats);
+    }
+    trace::<false>(tlas, rays, stats, |p| {
         for (i, h) in hits[..rays.len()].iter_mut().enumerate() {
             *h = (p.prim.0[i] != u32::MAX).then(|| Hit {
                 entity: tlas.instances()[p.inst.0[i] as usize].entity,
@@ -212,21 +224,11 @@ pub(crate) fn occluded(
     stats: &mut TraversalStats,
 ) {
     if rays.len() < MIN_PACKET {
-        return super::single::occluded_packet(tlas, rays, out, stats);
+        return super::single::occluded_each(tlas, rays, out, stats);
     }
-    with_scratch(|s| {
-        dispatch(TlasTask::<true> {
-            rays,
-            tlas,
-            world: &mut s.world,
-            object: &mut s.object,
-            stack: &mut s.stack,
-            inner: &mut s.inner,
-            c: stats,
-        });
-        stats.rays += rays.len() as u64;
+    trace::<true>(tlas, rays, stats, |p| {
         for (i, o) in out[..rays.len()].iter_mut().enumerate() {
-            *o = s.world.prim.0[i] != u32::MAX;
+            *o = p.prim.0[i] != u32::MAX;
         }
     });
 }
