@@ -1,0 +1,122 @@
+//! Single rays: the 3D digital differential analyser of Amanatides and Woo 1987 ("A fast
+//! voxel traversal algorithm for ray tracing"), in canonical grid space, visiting the cells
+//! a ray pierces in order. A triangle listed in several cells is tested once (the mailbox);
+//! the closest hit over the cells so far is kept, and the walk stops at the first cell that
+//! contains it (no later cell can hold a closer one).
+
+use glam::Vec3;
+use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
+use kinetrace_engine::{Hit, Ray, TraversalStats};
+
+use crate::build::CELL_PAD;
+use crate::grid::{Grid, MULTI};
+use crate::mailbox::Mailbox;
+
+/// The `t` interval of `origin + t dir` (grid space) inside the grid's box, padded by
+/// [`CELL_PAD`], clipped to `[tnear, tfar]`; `None` when empty. Axes with a zero direction
+/// component are inside or outside for every `t`.
+#[inline(always)]
+pub(crate) fn clip(oc: Vec3, dc: Vec3, res: Vec3, tnear: f32, tfar: f32) -> Option<(f32, f32)> {
+    let mut t0 = tnear;
+    let mut t1 = tfar;
+    for a in 0..3 {
+        let (lo, hi) = (-CELL_PAD, res[a] + CELL_PAD);
+        if dc[a] == 0.0 {
+            if !(oc[a] >= lo && oc[a] <= hi) {
+                return None;
+            }
+            continue;
+        }
+        let inv = 1.0 / dc[a];
+        let ta = (lo - oc[a]) * inv;
+        let tb = (hi - oc[a]) * inv;
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    (t0 <= t1).then_some((t0, t1))
+}
+
+/// Traces `ray` through `grid`: the closest hit, or (`ANY`) the first hit found. `mb` is the
+/// reset mailbox, `None` when mailboxing is off.
+#[inline(always)]
+pub(crate) fn walk<const ANY: bool>(
+    grid: &Grid,
+    ray: &Ray,
+    mut mb: Option<&mut Mailbox>,
+    stats: &mut TraversalStats,
+) -> Option<Hit> {
+    stats.rays += 1;
+    let s = &grid.space;
+    if s.cells() == 0 || !ray.origin.is_finite() || !ray.dir.is_finite() || ray.dir == Vec3::ZERO {
+        return None;
+    }
+    let oc = s.to_grid(ray.origin);
+    let dc = ray.dir * s.inv_cell;
+    let res = s.res.as_vec3();
+    let (tstart, tend) = clip(oc, dc, res, ray.tnear, ray.tfar)?;
+    let p = oc + tstart * dc;
+    let top = s.res.as_ivec3() - 1;
+    let mut cell = p.floor().as_ivec3().clamp(glam::IVec3::ZERO, top);
+    let stride = [
+        1i64,
+        i64::from(s.res.x),
+        i64::from(s.res.x) * i64::from(s.res.y),
+    ];
+    let mut idx = s.index(cell.x as u32, cell.y as u32, cell.z as u32) as i64;
+    let mut step = [0i32; 3];
+    let mut inv = [0.0f32; 3];
+    let mut tnext = [f32::INFINITY; 3];
+    for a in 0..3 {
+        if dc[a] != 0.0 {
+            inv[a] = 1.0 / dc[a];
+            step[a] = if dc[a] > 0.0 { 1 } else { -1 };
+            let boundary = cell[a] + i32::from(dc[a] > 0.0);
+            tnext[a] = (boundary as f32 - oc[a]) * inv[a];
+        }
+    }
+    let mut wr = WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar);
+    let mut best = None;
+    let mut visited = 0u64;
+    let mut tests = 0u64;
+    loop {
+        visited += 1;
+        for &r in grid.cell(idx as usize) {
+            let prim = r & !MULTI;
+            if r & MULTI != 0
+                && let Some(m) = mb.as_deref_mut()
+                && !m.insert(prim)
+            {
+                continue;
+            }
+            tests += 1;
+            if let Some((t, u, v)) = intersect_watertight(&wr, &grid.triangles[prim as usize]) {
+                best = Some(Hit::soup(t, u, v, prim));
+                if ANY {
+                    break;
+                }
+                wr.tfar = t;
+            }
+        }
+        let texit = tnext[0].min(tnext[1]).min(tnext[2]);
+        if (ANY && best.is_some()) || texit >= wr.tfar.min(tend) {
+            break;
+        }
+        let a = if tnext[0] <= tnext[1] && tnext[0] <= tnext[2] {
+            0
+        } else if tnext[1] <= tnext[2] {
+            1
+        } else {
+            2
+        };
+        cell[a] += step[a];
+        if cell[a] < 0 || cell[a] > top[a] {
+            break;
+        }
+        idx += stride[a] * i64::from(step[a]);
+        let boundary = cell[a] + i32::from(step[a] > 0);
+        tnext[a] = (boundary as f32 - oc[a]) * inv[a];
+    }
+    stats.nodes_visited += visited;
+    stats.ray_tri_tests += tests;
+    best
+}
