@@ -13,7 +13,7 @@ use rayon::prelude::*;
 
 use crate::GridSettings;
 use crate::grid::{Grid, GridSpace, MULTI};
-use crate::overlap::{edge_axes_overlap, plane_overlap};
+use crate::overlap::TriSat;
 
 /// Margin, in cells, by which cell boxes grow for the overlap test and bounding boxes for
 /// the cell range: it covers the rounding of the world-to-grid map and of the traversals'
@@ -249,21 +249,37 @@ pub(crate) fn for_each_cell(space: &GridSpace, tri: &Triangle, mut f: impl FnMut
     let g = tri.map(|p| space.to_grid(p));
     let lo_p = g[0].min(g[1]).min(g[2]) - CELL_PAD;
     let hi_p = g[0].max(g[1]).max(g[2]) + CELL_PAD;
+    // PERF: clamped to be non-negative first, truncation is floor (`floorf` is a libm call
+    // on baseline x86-64, 8 % of the build).
     let top = space.res.as_vec3() - 1.0;
-    let lo = lo_p.floor().clamp(Vec3::ZERO, top).as_uvec3();
-    let hi = hi_p.floor().clamp(Vec3::ZERO, top).as_uvec3();
+    let lo = lo_p.clamp(Vec3::ZERO, top).as_uvec3();
+    let hi = hi_p.clamp(Vec3::ZERO, top).as_uvec3();
     if lo == hi {
         f(space.index(lo.x, lo.y, lo.z), false);
         return;
     }
-    let half = Vec3::splat(0.5 + CELL_PAD);
+    // A box one cell across on two axes: the (connected) triangle spans the third axis's
+    // cells of its box, so it meets every one of them.
+    let wide = (hi - lo).cmpgt(UVec3::ZERO);
+    if u32::from(wide.x) + u32::from(wide.y) + u32::from(wide.z) == 1 {
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    f(space.index(x, y, z), true);
+                }
+            }
+        }
+        return;
+    }
+    // PERF: the axes and the triangle's projections once per triangle, a dot product per
+    // axis and cell (the centred test cost 40 % more build time on bunny).
+    let sat = TriSat::new(&g, Vec3::splat(0.5 + CELL_PAD));
     for z in lo.z..=hi.z {
         for y in lo.y..=hi.y {
             for x in lo.x..=hi.x {
                 let c = Vec3::new(x as f32 + 0.5, y as f32 + 0.5, z as f32 + 0.5);
-                let v = [g[0] - c, g[1] - c, g[2] - c];
                 // The box normals hold by construction of the range.
-                if edge_axes_overlap(half, &v) && plane_overlap(half, &v) {
+                if sat.overlaps(c) {
                     f(space.index(x, y, z), true);
                 }
             }

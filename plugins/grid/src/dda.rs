@@ -56,7 +56,8 @@ pub(crate) fn walk<const ANY: bool>(
     let (tstart, tend) = clip(oc, dc, res, ray.tnear, ray.tfar)?;
     let p = oc + tstart * dc;
     let top = s.res.as_ivec3() - 1;
-    let mut cell = p.floor().as_ivec3().clamp(glam::IVec3::ZERO, top);
+    // Clamped to be non-negative first, truncation is floor.
+    let mut cell = p.clamp(Vec3::ZERO, top.as_vec3()).as_ivec3();
     let stride = [
         1i64,
         i64::from(s.res.x),

@@ -68,3 +68,68 @@ pub(crate) fn plane_overlap(half: Vec3, v: &[Vec3; 3]) -> bool {
     let tol = 32.0 * f32::EPSILON * scale * (v[0].abs().max_element() + half.max_element());
     d.abs() <= r + tol
 }
+
+/// The separating-axis test of one triangle set up once for many boxes of one size (the
+/// cells it may touch): per axis, the triangle's projected interval and the box's projected
+/// radius, so that each box costs a dot product per axis with its centre.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TriSat {
+    axes: [Vec3; 10],
+    lo: [f32; 10],
+    hi: [f32; 10],
+    r: [f32; 10],
+}
+
+impl TriSat {
+    /// The test of `tri` against boxes of half-size `half`: the nine edge axes and the
+    /// normal (with the rounding bound of [`plane_overlap`]); the box normals are left to
+    /// the caller's cell range.
+    #[inline(always)]
+    pub fn new(tri: &[Vec3; 3], half: Vec3) -> Self {
+        let e = [tri[1] - tri[0], tri[2] - tri[1], tri[0] - tri[2]];
+        let mut axes = [Vec3::ZERO; 10];
+        for (k, edge) in e.iter().enumerate() {
+            axes[3 * k] = Vec3::new(0.0, -edge.z, edge.y);
+            axes[3 * k + 1] = Vec3::new(edge.z, 0.0, -edge.x);
+            axes[3 * k + 2] = Vec3::new(-edge.y, edge.x, 0.0);
+        }
+        let (e1, e2) = (tri[1] - tri[0], tri[2] - tri[0]);
+        axes[9] = e1.cross(e2);
+        let mut lo = [0.0; 10];
+        let mut hi = [0.0; 10];
+        let mut r = [0.0; 10];
+        let big = tri[0]
+            .abs()
+            .max(tri[1].abs())
+            .max(tri[2].abs())
+            .max_element()
+            + half.max_element();
+        for k in 0..10 {
+            let a = axes[k];
+            let p = [a.dot(tri[0]), a.dot(tri[1]), a.dot(tri[2])];
+            lo[k] = p[0].min(p[1]).min(p[2]);
+            hi[k] = p[0].max(p[1]).max(p[2]);
+            // The rounding of projecting far from the origin (the per-box form subtracts two
+            // large dot products where the centred form subtracted small ones).
+            let tol = 32.0 * f32::EPSILON * a.abs().max_element() * big;
+            let tol = if k == 9 {
+                tol + 32.0 * f32::EPSILON * e1.abs().max_element() * e2.abs().max_element() * big
+            } else {
+                tol
+            };
+            r[k] = half.dot(a.abs()) + tol;
+        }
+        Self { axes, lo, hi, r }
+    }
+
+    /// Whether the box of centre `c` overlaps the triangle (on the ten axes).
+    #[inline(always)]
+    pub fn overlaps(&self, c: Vec3) -> bool {
+        let mut sep = false;
+        for k in 0..10 {
+            let ac = self.axes[k].dot(c);
+            sep |= self.lo[k] - ac > self.r[k] || self.hi[k] - ac < -self.r[k];
+        }
+        !sep
+    }
+}

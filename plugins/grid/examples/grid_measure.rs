@@ -1,0 +1,291 @@
+//! Measures the grid on protocol scenes: build time, 1024² primary rays (single-ray 3D-DDA
+//! against coherent grid traversal on 16 x 16 tiles), shadow rays the same two ways, and the
+//! ray–triangle tests per ray with and without mailboxing and frustum culling.
+//!
+//! ```text
+//! embree-bench SCENE.glb --frame K --dump-tris FILE      # the world-space soup
+//! cargo run --release -p kinetrace_grid --example grid_measure -- FILE SCENE.glb [RUNS] [DENSITY]
+//! cargo run --release -p kinetrace_grid --example grid_measure -- --split FILE [RUNS] [DENSITY]
+//! ```
+//! `--split` only builds, over the soup with every triangle cut in two across its longest
+//! edge (forest's 1.39 M become 2.78 M). Timings are minimums over `RUNS` (default 5).
+
+use std::time::Instant;
+
+use glam::{Mat4, Vec3};
+use kinetrace_engine::{Intersector, Ray, RayPacket, TraversalStats, Triangle};
+use kinetrace_grid::{Grid, GridSettings};
+use rayon::prelude::*;
+
+const SIZE: u32 = 1024;
+const TILE: u32 = 16;
+
+/// Reads a triangle dump: a little-endian `u32` count, then `count * 9` `f32`s.
+fn read_tris(path: &str) -> Vec<Triangle> {
+    let bytes = std::fs::read(path).expect("reading the triangle dump");
+    let n = u32::from_le_bytes(bytes[0..4].try_into().unwrap()) as usize;
+    let f: Vec<f32> = bytes[4..4 + n * 36]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    f.chunks_exact(9)
+        .map(|c| {
+            [
+                Vec3::new(c[0], c[1], c[2]),
+                Vec3::new(c[3], c[4], c[5]),
+                Vec3::new(c[6], c[7], c[8]),
+            ]
+        })
+        .collect()
+}
+
+/// Camera world matrix, yfov, and light world position of a protocol scene.
+fn camera_and_light(path: &str) -> (Mat4, f32, Vec3) {
+    let (doc, _, _) = gltf::import(path).expect("reading the glb");
+    let (mut cam, mut light) = (None, None);
+    let scene = doc.default_scene().or_else(|| doc.scenes().next()).unwrap();
+    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(c) = node.camera()
+            && let gltf::camera::Projection::Perspective(p) = c.projection()
+        {
+            cam = Some((world, p.yfov()));
+        }
+        if node.light().is_some() {
+            light = Some(world.w_axis.truncate());
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    let (m, yfov) = cam.expect("a camera");
+    (m, yfov, light.expect("a light"))
+}
+
+/// Every triangle cut in two across its longest edge.
+fn split(tris: &[Triangle]) -> Vec<Triangle> {
+    tris.iter()
+        .flat_map(|&[a, b, c]| {
+            let l = [(b - a).length(), (c - b).length(), (a - c).length()];
+            let k = if l[0] >= l[1] && l[0] >= l[2] {
+                0
+            } else if l[1] >= l[2] {
+                1
+            } else {
+                2
+            };
+            let [p, q, r] = [[a, b, c], [b, c, a], [c, a, b]][k];
+            let m = 0.5 * (p + q);
+            [[p, m, r], [m, q, r]]
+        })
+        .collect()
+}
+
+/// One pass of primary (and shadow) rays, tiles traced in parallel; `packets` picks CGT.
+struct Pass {
+    ms: f64,
+    shadow_ms: f64,
+    hits: u64,
+    sum_t: f64,
+    occluded: u64,
+    stats: TraversalStats,
+    shadow_stats: TraversalStats,
+}
+
+fn tile_rays(cam: &Mat4, tan: f32, tx: u32, ty: u32) -> Vec<Ray> {
+    let eye = cam.w_axis.truncate();
+    let mut out = Vec::with_capacity((TILE * TILE) as usize);
+    for y in ty * TILE..(ty + 1) * TILE {
+        for x in tx * TILE..(tx + 1) * TILE {
+            let u = (2.0 * (x as f32 + 0.5) / SIZE as f32 - 1.0) * tan;
+            let v = (1.0 - 2.0 * (y as f32 + 0.5) / SIZE as f32) * tan;
+            let d = cam.transform_vector3(Vec3::new(u, v, -1.0)).normalize();
+            out.push(Ray::infinite(eye, d));
+        }
+    }
+    out
+}
+
+fn run(grid: &Grid, cam: &Mat4, yfov: f32, light: Vec3, packets: bool) -> Pass {
+    let tan = (yfov * 0.5).tan();
+    let diag = grid.bounds().diagonal();
+    let tiles: Vec<(RayPacket, Vec<Ray>)> = (0..SIZE / TILE)
+        .flat_map(|ty| (0..SIZE / TILE).map(move |tx| (tx, ty)))
+        .map(|(tx, ty)| {
+            let r = tile_rays(cam, tan, tx, ty);
+            (*RayPacket::from_rays(&r), r)
+        })
+        .collect();
+    let trace = |p: &RayPacket, r: &[Ray], s: &mut TraversalStats, out: &mut Vec<_>| {
+        out.resize(r.len(), None);
+        if packets {
+            grid.intersect_packet(p, out, s);
+        } else {
+            grid.intersect_each(r, out, s);
+        }
+    };
+    let start = Instant::now();
+    let prim: Vec<_> = tiles
+        .par_iter()
+        .map(|(p, r)| {
+            let mut s = TraversalStats::default();
+            let mut out = Vec::new();
+            trace(p, r, &mut s, &mut out);
+            (out, s)
+        })
+        .collect();
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    let shadow_tiles: Vec<(RayPacket, Vec<Ray>)> = prim
+        .iter()
+        .zip(&tiles)
+        .map(|((hits, _), (_, rays))| {
+            let r: Vec<Ray> = hits
+                .iter()
+                .zip(rays)
+                .filter_map(|(h, r)| h.map(|h| r.at(h.t)))
+                .map(|p| {
+                    let to = light - p;
+                    let d = to.length();
+                    Ray::new(p, to / d, 1e-4 * diag, d * (1.0 - 1e-4))
+                })
+                .collect();
+            (*RayPacket::from_rays(&r), r)
+        })
+        .collect();
+    let start = Instant::now();
+    let shadow: Vec<_> = shadow_tiles
+        .par_iter()
+        .map(|(p, r)| {
+            let mut s = TraversalStats::default();
+            let mut occ = vec![false; r.len()];
+            if packets {
+                grid.occluded_packet(p, &mut occ, &mut s);
+            } else {
+                grid.occluded_each(r, &mut occ, &mut s);
+            }
+            (occ.iter().filter(|&&o| o).count() as u64, s)
+        })
+        .collect();
+    let shadow_ms = start.elapsed().as_secs_f64() * 1e3;
+    let (mut stats, mut shadow_stats) = (TraversalStats::default(), TraversalStats::default());
+    let (mut hits, mut sum_t) = (0, 0.0);
+    for (h, s) in &prim {
+        stats.add(s);
+        hits += h.iter().flatten().count() as u64;
+        sum_t += h.iter().flatten().map(|h| f64::from(h.t)).sum::<f64>();
+    }
+    let mut occluded = 0;
+    for (n, s) in &shadow {
+        occluded += n;
+        shadow_stats.add(s);
+    }
+    Pass {
+        ms,
+        shadow_ms,
+        hits,
+        sum_t,
+        occluded,
+        stats,
+        shadow_stats,
+    }
+}
+
+fn per_ray(s: &TraversalStats) -> String {
+    let r = s.rays.max(1) as f64;
+    format!(
+        "cells/ray {:.2}, tests/ray {:.2} ({} tests)",
+        s.nodes_visited as f64 / r,
+        s.ray_tri_tests as f64 / r,
+        s.ray_tri_tests
+    )
+}
+
+fn build_ms(tris: &[Triangle], settings: &GridSettings, runs: usize) -> (Grid, f64) {
+    let mut grid = Grid::build(tris, settings);
+    let mut best = f64::INFINITY;
+    for _ in 0..runs {
+        let t = Instant::now();
+        grid.rebuild(tris, settings);
+        best = best.min(t.elapsed().as_secs_f64() * 1e3);
+    }
+    (grid, best)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |i: usize| args.get(i).map(String::as_str);
+    if arg(1) == Some("--split") {
+        let tris = split(&read_tris(arg(2).expect("dump file")));
+        let runs = arg(3).map_or(5, |s| s.parse().unwrap());
+        let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
+        let (grid, ms) = build_ms(&tris, &GridSettings::default().with_density(density), runs);
+        let st = grid.stats();
+        println!(
+            "split soup: {} triangles, res {}, {} refs, build min {ms:.1} ms over {runs}",
+            tris.len(),
+            grid.space().res,
+            st.primitives
+        );
+        return;
+    }
+    let tris = read_tris(arg(1).expect("dump file"));
+    let (cam, yfov, light) = camera_and_light(arg(2).expect("scene .glb"));
+    let runs = arg(3).map_or(5, |s| s.parse().unwrap());
+    let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
+    let settings = GridSettings::default().with_density(density);
+    let (mut grid, ms) = build_ms(&tris, &settings, runs);
+    let st = grid.stats();
+    println!(
+        "{} triangles, λ {density}, res {}, {} refs ({:.2}/tri), {:.1} MB, build min {ms:.2} ms over {runs}",
+        tris.len(),
+        grid.space().res,
+        st.primitives,
+        st.primitives as f64 / tris.len() as f64,
+        st.bytes as f64 / 1e6
+    );
+    let mrays = |n: u64, ms: f64| n as f64 / ms / 1e3;
+    let mut best = [(f64::INFINITY, f64::INFINITY); 2];
+    let mut last = Vec::new();
+    for _ in 0..runs {
+        last.clear();
+        for (k, packets) in [false, true].into_iter().enumerate() {
+            let p = run(&grid, &cam, yfov, light, packets);
+            best[k].0 = best[k].0.min(p.ms);
+            best[k].1 = best[k].1.min(p.shadow_ms);
+            last.push(p);
+        }
+    }
+    for (k, name) in ["single DDA", "CGT 16x16"].iter().enumerate() {
+        let p = &last[k];
+        println!(
+            "{name}: primary {:.2} Mrays/s ({:.1} ms), shadow {:.2} Mrays/s ({:.1} ms); hits {} sum_t {:.6e} occluded {}",
+            mrays(p.stats.rays, best[k].0),
+            best[k].0,
+            mrays(p.shadow_stats.rays, best[k].1),
+            best[k].1,
+            p.hits,
+            p.sum_t,
+            p.occluded
+        );
+        println!(
+            "  primary {}\n  shadow  {}",
+            per_ray(&p.stats),
+            per_ray(&p.shadow_stats)
+        );
+    }
+    println!(
+        "CGT / single: primary {:.2}x, shadow {:.2}x",
+        best[0].0 / best[1].0,
+        best[0].1 / best[1].1
+    );
+    for (mb, cull) in [(false, false), (true, false), (false, true), (true, true)] {
+        grid.set_traversal(mb, cull);
+        let p = run(&grid, &cam, yfov, light, true);
+        let s = run(&grid, &cam, yfov, light, false);
+        println!(
+            "mailbox {mb:5} cull {cull:5}: CGT primary {} | shadow {} | single primary {}",
+            per_ray(&p.stats),
+            per_ray(&p.shadow_stats),
+            per_ray(&s.stats)
+        );
+    }
+}
