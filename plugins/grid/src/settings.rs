@@ -2,7 +2,8 @@
 
 /// How a [`crate::Grid`] is built and walked.
 ///
-/// The defaults are those measured best on the protocol scenes (see `examples/grid_measure.rs`).
+/// `density` is a starting value, not yet swept on the protocol scenes (see
+/// `examples/grid_measure.rs`, which takes λ as an argument).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridSettings {
     /// Cells per triangle, the λ of the density heuristic: the grid has about
@@ -25,8 +26,8 @@ pub struct GridSettings {
 impl GridSettings {
     /// The default λ.
     ///
-    /// PERF: measured on bunny, explode, marbles and forest (CGT primary rays, 1024²); see the
-    /// crate's measurement example.
+    /// Not yet tuned: 2 cells per triangle, the value the first measurements used (bunny,
+    /// explode, marbles, forest; see the crate's measurement example). Sweeping it is open.
     pub const DEFAULT_DENSITY: f32 = 2.0;
 
     /// The defaults: λ = [`GridSettings::DEFAULT_DENSITY`], mailboxing and culling on.
