@@ -99,30 +99,54 @@ impl Costs {
         self.intersection * n as f32
     }
 
-    /// SAH cost of splitting `cell` on `axis` at `pos` with `nl` references below and `nr`
-    /// above (fractional counts for the approximate build); `None` when the plane makes no
-    /// progress (outside the cell, or at a face with nothing on the flat side).
-    #[inline]
-    pub fn split(&self, cell: &Aabb, axis: usize, pos: f32, nl: f32, nr: f32) -> Option<f32> {
-        let (lo, hi) = (cell.min[axis], cell.max[axis]);
-        if !(pos >= lo && pos <= hi) || (pos <= lo && nl == 0.0) || (pos >= hi && nr == 0.0) {
+    /// SAH cost of splitting the cell whose constants on the split axis are `c` at `pos`,
+    /// with `nl` references below and `nr` above (fractional counts for the approximate
+    /// build); `None` when the plane makes no progress (outside the cell, or at a face with
+    /// nothing on the flat side).
+    #[inline(always)]
+    pub fn split_at(&self, c: &AxisCell, pos: f32, nl: f32, nr: f32) -> Option<f32> {
+        if !(pos >= c.lo && pos <= c.hi) || (pos <= c.lo && nl == 0.0) || (pos >= c.hi && nr == 0.0)
+        {
             return None;
         }
-        let ha = cell.half_area();
-        if ha <= 0.0 {
-            return None;
-        }
-        let e = cell.extent();
-        let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
-        let face = e[b] * e[c];
-        let ring = e[b] + e[c];
-        let hl = face + (pos - lo) * ring;
-        let hr = face + (hi - pos) * ring;
-        let mut cost = self.traversal + self.intersection * (hl * nl + hr * nr) / ha;
+        let hl = c.face + (pos - c.lo) * c.ring;
+        let hr = c.face + (c.hi - pos) * c.ring;
+        let mut cost = self.traversal + self.intersection * (hl * nl + hr * nr) * c.inv_area;
         if nl == 0.0 || nr == 0.0 {
             cost *= self.empty_scale;
         }
         Some(cost)
+    }
+}
+
+/// A cell's constants on one axis for pricing planes: its extent on the axis, the area of a
+/// face across it, the perimeter around it, and one over its half area.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct AxisCell {
+    lo: f32,
+    hi: f32,
+    face: f32,
+    ring: f32,
+    inv_area: f32,
+}
+
+impl AxisCell {
+    /// The constants of `cell` on `axis`; `None` for a cell of no area.
+    #[inline]
+    pub fn of(cell: &Aabb, axis: usize) -> Option<Self> {
+        let ha = cell.half_area();
+        if ha <= 0.0 || !ha.is_finite() {
+            return None;
+        }
+        let e = cell.extent();
+        let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+        Some(Self {
+            lo: cell.min[axis],
+            hi: cell.max[axis],
+            face: e[b] * e[c],
+            ring: e[b] + e[c],
+            inv_area: 1.0 / ha,
+        })
     }
 }
 
@@ -145,6 +169,9 @@ pub(crate) fn sweep(
     costs: &Costs,
     best: &mut Option<Split>,
 ) {
+    let Some(ac) = AxisCell::of(cell, axis) else {
+        return;
+    };
     let (mut nl, mut nr) = (0usize, n);
     let mut i = 0;
     while i < events.len() {
@@ -159,7 +186,7 @@ pub(crate) fn sweep(
         let [ends, planar, starts] = count;
         nr -= ends + planar;
         let mut price = |l: usize, r: usize, planar_left: bool| {
-            if let Some(cost) = costs.split(cell, axis, pos, l as f32, r as f32) {
+            if let Some(cost) = costs.split_at(&ac, pos, l as f32, r as f32) {
                 keep(
                     best,
                     Split {

@@ -15,7 +15,7 @@
 use kinetrace_engine::Aabb;
 
 use super::{Ctx, NodeSet, PrimRef, Strategy, child_cells, side_box};
-use crate::sah::{Costs, Event, Split, keep, sweep};
+use crate::sah::{AxisCell, Costs, Event, Split, keep, sweep};
 
 /// Most samples per axis.
 pub const MAX_SAMPLES: usize = 256;
@@ -57,8 +57,11 @@ impl RefSet {
         }
         let (lo, hi) = (lo.max(cell.min[axis]), hi.min(cell.max[axis]));
         let n = self.refs.len() as f32;
+        let Some(ac) = AxisCell::of(cell, axis) else {
+            return;
+        };
         let mut price = |pos: f32, nl: f32, nr: f32, planar_left: bool| {
-            if let Some(cost) = costs.split(cell, axis, pos, nl, nr) {
+            if let Some(cost) = costs.split_at(&ac, pos, nl, nr) {
                 keep(
                     best,
                     Split {

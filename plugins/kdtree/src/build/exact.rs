@@ -121,19 +121,17 @@ impl Child {
         }
     }
 
-    /// The child's lists: the parent's events of its one-sided references (still sorted),
-    /// merged with its straddlers' sorted events.
-    fn finish(mut self, parent: &[Vec<Event>; 3], side: &[u8], keep: u8) -> EventSet {
+    /// The child's lists: `kept`, the parent's events of its one-sided references (still
+    /// sorted, already renumbered), merged with its straddlers' sorted events.
+    fn finish(mut self, kept: [Vec<Event>; 3]) -> EventSet {
+        let mut kept = kept.into_iter();
         let ev = core::array::from_fn(|a| {
             let mut fresh = core::mem::take(&mut self.fresh[a]);
+            let kept = kept.next().expect("three axes");
+            if fresh.is_empty() {
+                return kept;
+            }
             fresh.sort_unstable_by(Event::order);
-            let kept = parent[a]
-                .iter()
-                .filter(|e| side[e.prim as usize] == keep)
-                .map(|e| Event {
-                    prim: self.map[e.prim as usize],
-                    ..*e
-                });
             merge(kept, &fresh)
         });
         EventSet { ids: self.ids, ev }
@@ -141,8 +139,8 @@ impl Child {
 }
 
 /// Merges the sorted `kept` and `fresh`.
-fn merge(kept: impl Iterator<Item = Event>, fresh: &[Event]) -> Vec<Event> {
-    let mut out = Vec::with_capacity(fresh.len() + 16);
+fn merge(kept: Vec<Event>, fresh: &[Event]) -> Vec<Event> {
+    let mut out = Vec::with_capacity(kept.len() + fresh.len());
     let mut f = fresh.iter().peekable();
     for e in kept {
         while let Some(&&x) = f.peek() {
@@ -157,6 +155,39 @@ fn merge(kept: impl Iterator<Item = Event>, fresh: &[Event]) -> Vec<Event> {
     }
     out.extend(f.copied());
     out
+}
+
+/// The parent's events of the one-sided references, split into the two children's lists in
+/// one pass per axis and renumbered.
+fn distribute(
+    parent: &[Vec<Event>; 3],
+    side: &[u8],
+    l: &Child,
+    r: &Child,
+) -> ([Vec<Event>; 3], [Vec<Event>; 3]) {
+    let mut kl: [Vec<Event>; 3] = Default::default();
+    let mut kr: [Vec<Event>; 3] = Default::default();
+    for a in 0..3 {
+        let cap = parent[a].len() / 2 + 8;
+        let (dl, dr) = (&mut kl[a], &mut kr[a]);
+        dl.reserve(cap);
+        dr.reserve(cap);
+        for e in &parent[a] {
+            let i = e.prim as usize;
+            match side[i] {
+                BELOW => dl.push(Event {
+                    prim: l.map[i],
+                    ..*e
+                }),
+                ABOVE => dr.push(Event {
+                    prim: r.map[i],
+                    ..*e
+                }),
+                _ => {}
+            }
+        }
+    }
+    (kl, kr)
 }
 
 impl NodeSet for EventSet {
@@ -198,9 +229,8 @@ impl NodeSet for EventSet {
                 }
             }
         }
-        let left = l.finish(&self.ev, &side, BELOW);
-        let right = r.finish(&self.ev, &side, ABOVE);
-        (left, right)
+        let (kl, kr) = distribute(&self.ev, &side, &l, &r);
+        (l.finish(kl), r.finish(kr))
     }
 
     fn ids(&self) -> Vec<u32> {
