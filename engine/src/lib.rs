@@ -9,15 +9,22 @@ pub mod scene;
 pub mod schedule;
 pub mod simd;
 
-pub use accel::{AccelStats, BruteForce, Intersector, SceneAccel, TraversalStats};
+pub use accel::{
+    AccelKind, AccelMode, AccelSettings, AccelStats, BruteForce, Intersector, ObjectAccel,
+    ObjectBuilder, ObjectStructurePlugin, RebuildHistory, SceneAccel, Structure, TraversalStats,
+};
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use scene::*;
-pub use schedule::{EnginePlugin, EngineSystems, FrameClock, Stage};
+pub use schedule::{EnginePlugin, EngineSystems, FrameClock, Stage, UpdateSystems};
 
 /// The types a host or a plugin usually needs.
 pub mod prelude {
-    pub use crate::accel::{AccelStats, BruteForce, Intersector, SceneAccel, TraversalStats};
+    pub use crate::accel::{
+        AccelKind, AccelMode, AccelSettings, AccelStats, BruteForce, Intersector, ObjectAccel,
+        ObjectBuilder, ObjectStructurePlugin, RebuildHistory, SceneAccel, Structure,
+        TraversalStats,
+    };
     pub use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
     pub use crate::scene::*;
-    pub use crate::schedule::{EnginePlugin, EngineSystems, FrameClock, Stage};
+    pub use crate::schedule::{EnginePlugin, EngineSystems, FrameClock, Stage, UpdateSystems};
 }

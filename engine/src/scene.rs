@@ -117,6 +117,8 @@ pub struct ObjectUpdate {
     pub degradation: f32,
     /// Milliseconds spent on it.
     pub ms: f64,
+    /// The kind of structure updated.
+    pub structure: crate::accel::AccelKind,
 }
 
 /// Surface description (glTF metallic-roughness, of which kinetrace uses the base colour).

@@ -26,6 +26,19 @@ pub enum Stage {
     Output,
 }
 
+/// The steps of `Stage::Update`, in order: which structure each object gets, the object
+/// structures (every kind's plugin builds, refits or rebuilds its own), then the top level
+/// over them and its publication as the scene's accel.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub enum UpdateSystems {
+    /// Write each entity's [`crate::Structure`].
+    Choose,
+    /// Object-space structures.
+    Objects,
+    /// The top level, and `SceneAccel`.
+    TopLevel,
+}
+
 /// The engine's own bookkeeping around the stages.
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub enum EngineSystems {
@@ -86,6 +99,7 @@ impl Plugin for EnginePlugin {
             .init_resource::<Framebuffer>()
             .init_resource::<Diagnostics>()
             .init_resource::<crate::accel::SceneAccel>()
+            .init_resource::<crate::accel::AccelSettings>()
             .insert_resource(FrameStart(Instant::now()))
             .configure_sets(
                 PostUpdate,
@@ -104,6 +118,16 @@ impl Plugin for EnginePlugin {
                 )
                     .chain()
                     .after(TransformSystems::Propagate),
+            )
+            .configure_sets(
+                PostUpdate,
+                (
+                    UpdateSystems::Choose,
+                    UpdateSystems::Objects,
+                    UpdateSystems::TopLevel,
+                )
+                    .chain()
+                    .in_set(Stage::Update),
             )
             .add_systems(PostUpdate, begin_frame.in_set(EngineSystems::BeginFrame))
             .add_systems(PostUpdate, end_update.in_set(EngineSystems::EndUpdate))

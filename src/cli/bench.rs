@@ -63,6 +63,8 @@ struct Row {
 #[derive(Serialize, Debug, Clone)]
 struct ObjectRow {
     name: String,
+    /// The structure updated: bvh, grid or kdtree.
+    structure: &'static str,
     action: &'static str,
     degradation: f32,
     ms: f64,
@@ -133,6 +135,7 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
             .iter()
             .map(|o| ObjectRow {
                 name: o.name.clone(),
+                structure: o.structure.name(),
                 action: match o.action {
                     UpdateAction::Build => "build",
                     UpdateAction::Refit => "refit",
@@ -242,7 +245,10 @@ fn objects_text(objects: &[ObjectRow]) -> String {
     let mut parts: Vec<String> = objects
         .iter()
         .take(4)
-        .map(|o| format!("{} {} {:.1}%", o.name, o.action, 100.0 * o.degradation))
+        .map(|o| match o.structure {
+            "bvh" => format!("{} {} {:.1}%", o.name, o.action, 100.0 * o.degradation),
+            kind => format!("{} {kind} {}", o.name, o.action),
+        })
         .collect();
     if objects.len() > 4 {
         parts.push(format!("+{} more", objects.len() - 4));

@@ -121,6 +121,10 @@ pub struct SceneArgs {
     /// avx512 (capped at what the CPU has).
     #[arg(long, default_value = "auto")]
     pub simd: String,
+    /// Acceleration structure: bvh, grid or kdtree for every object, or auto (the BVH, and a
+    /// grid for deforming objects whose BVH keeps being rebuilt).
+    #[arg(long, default_value = "auto")]
+    pub accel: String,
 }
 
 impl SceneArgs {
@@ -146,7 +150,14 @@ impl SceneArgs {
                 ))
             })?),
         };
+        let accel = kinetrace::engine::AccelMode::from_name(&self.accel).ok_or_else(|| {
+            Error::Usage(format!(
+                "--accel {}: expected auto, bvh, grid or kdtree",
+                self.accel
+            ))
+        })?;
         Ok(SceneOptions {
+            accel,
             clip: self.clip.clone(),
             update: UpdateChoice::parse(&self.update, self.threshold).map_err(Error::Usage)?,
             trace,
@@ -169,6 +180,8 @@ pub struct SceneOptions {
     pub packet: u32,
     /// Cap on the packet kernels' instruction set (`None`: the best the CPU has).
     pub simd: Option<kinetrace::bvh::SimdLevel>,
+    /// Which structures objects are traced through.
+    pub accel: kinetrace::engine::AccelMode,
 }
 
 impl Default for SceneOptions {
@@ -179,6 +192,7 @@ impl Default for SceneOptions {
             trace: kinetrace::engine::TraceMode::Auto,
             packet: 8,
             simd: None,
+            accel: kinetrace::engine::AccelMode::Auto,
         }
     }
 }
@@ -188,6 +202,13 @@ impl SceneOptions {
     pub fn apply(&self, sa: &mut kinetrace::SceneApp, path: &std::path::Path) -> Result<(), Error> {
         self.update.apply(sa.app.world_mut());
         kinetrace::bvh::set_simd_level(self.simd);
+        if let Some(mut a) = sa
+            .app
+            .world_mut()
+            .get_resource_mut::<kinetrace::engine::AccelSettings>()
+        {
+            a.mode = self.accel;
+        }
         if let Some(mut r) = sa
             .app
             .world_mut()

@@ -2,11 +2,16 @@
 //! structure is tested against.
 
 mod brute_force;
+mod choice;
+mod objects;
 
 pub use brute_force::BruteForce;
+pub use choice::{AccelKind, AccelMode, AccelSettings, RebuildHistory, Structure};
+pub use objects::{ObjectBuilder, ObjectStructurePlugin};
 
 use std::sync::Arc;
 
+use bevy_ecs::component::Component;
 use bevy_ecs::resource::Resource;
 
 use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket};
@@ -39,6 +44,12 @@ impl TraversalStats {
         let r = f(&mut local);
         self.add(&local);
         r
+    }
+
+    /// Adds the counts of a traversal made on behalf of rays already counted (a ray handed
+    /// on to an instance's structure): everything but `rays`.
+    pub fn add_inner(&mut self, other: &TraversalStats) {
+        self.add(&TraversalStats { rays: 0, ..*other });
     }
 
     /// Adds another set of counts into this one.
@@ -150,3 +161,27 @@ pub trait Intersector: Send + Sync {
 /// structure, not `None`.
 #[derive(Resource, Default, Clone)]
 pub struct SceneAccel(pub Option<Arc<dyn Intersector>>);
+
+/// An entity's own object-space structure, built by a plugin other than the BVH's (a uniform
+/// grid, a kd-tree). The BVH plugin's top level places it by the entity's `GlobalTransform`
+/// exactly as it places an object-space BVH, sends it the rays (single or as packets, moved
+/// into object space) that reach it, and names the entity in its hits; an entity carrying
+/// one gets no BVH of its own.
+#[derive(Component, Clone)]
+pub struct ObjectAccel {
+    /// The structure, in the entity's object space (`Hit::prim` indexes the mesh's
+    /// triangles).
+    pub accel: Arc<dyn Intersector>,
+    /// What it is, for bench rows and `kinetrace info` ("grid", "kdtree").
+    pub kind: &'static str,
+}
+
+impl core::fmt::Debug for ObjectAccel {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("ObjectAccel")
+            .field("kind", &self.kind)
+            .field("bounds", &self.accel.bounds())
+            .field("stats", &self.accel.stats())
+            .finish()
+    }
+}

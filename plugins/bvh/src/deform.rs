@@ -13,7 +13,8 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use glam::Vec3;
 use kinetrace_engine::{
-    FrameStats, Mesh, ObjectUpdate, PosedVertices, SceneAccel, TriangleMesh, UpdateAction,
+    FrameStats, Mesh, ObjectAccel, ObjectUpdate, PosedVertices, SceneAccel, Structure,
+    TriangleMesh, UpdateAction,
 };
 use rayon::prelude::*;
 
@@ -51,6 +52,7 @@ impl DeformingBlas {
 /// Entities whose deforming BVH may need work this frame.
 type NeedsUpdate = (
     With<GlobalTransform>,
+    Without<ObjectAccel>,
     Or<(
         Changed<PosedVertices>,
         Changed<Mesh>,
@@ -127,7 +129,14 @@ pub(crate) fn update_deforming_blas(
         return;
     }
     let start = Instant::now();
-    let mut jobs: Vec<Job<'_>> = query.iter_mut().map(job).collect();
+    let mut jobs: Vec<Job<'_>> = query
+        .iter_mut()
+        .filter(|row| crate::plugin::served(row.5))
+        .map(job)
+        .collect();
+    if jobs.is_empty() {
+        return;
+    }
     if jobs.iter().any(|j| j.blas.is_some() && !j.fresh) {
         release_top_level(&mut top, &mut accel);
     }
@@ -151,6 +160,7 @@ type DeformingRow = (
     &'static PosedVertices,
     Option<&'static mut Blas>,
     Option<&'static mut DeformingBlas>,
+    Option<&'static Structure>,
 );
 
 /// One fetched [`DeformingRow`].
@@ -160,9 +170,10 @@ type Row<'w> = (
     &'w PosedVertices,
     Option<Mut<'w, Blas>>,
     Option<Mut<'w, DeformingBlas>>,
+    Option<&'w Structure>,
 );
 
-fn job((entity, mesh, posed, blas, state): Row<'_>) -> Job<'_> {
+fn job((entity, mesh, posed, blas, state, _): Row<'_>) -> Job<'_> {
     let fresh = blas.is_none() || state.as_ref().is_none_or(|s| !s.built_for(mesh));
     Job {
         entity,
@@ -199,6 +210,7 @@ fn record(commands: &mut Commands, stats: &mut FrameStats, job: Job<'_>) {
         action: job.action,
         degradation: job.degradation,
         ms: job.ms,
+        structure: kinetrace_engine::AccelKind::Bvh,
     });
     let mut entity = commands.entity(job.entity);
     if let Some(bvh) = job.built {

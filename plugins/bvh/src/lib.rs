@@ -62,7 +62,7 @@ pub use node::{BvhNode, NodePair};
 pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
 pub use settings::{BvhSettings, TriangleTest};
-pub use tlas::{Instance, Tlas};
+pub use tlas::{Custom, Instance, Tlas};
 pub use tri4::Tri4;
 pub use update::{UpdateMode, UpdateOutcome, UpdateSettings};
 pub use wide::{Bvh4, Bvh4Node};

@@ -19,7 +19,10 @@ use std::time::Instant;
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{FrameStats, Mesh, PosedVertices, SceneAccel, Stage, TriangleMesh};
+use kinetrace_engine::{
+    AccelKind, FrameStats, Mesh, ObjectAccel, PosedVertices, SceneAccel, Structure, TriangleMesh,
+    UpdateSystems,
+};
 use rayon::prelude::*;
 
 use crate::deform::{DeformingBlas, update_deforming_blas};
@@ -100,6 +103,11 @@ pub struct BvhPlugin;
 
 impl Plugin for BvhPlugin {
     fn build(&self, app: &mut App) {
+        app.init_resource::<kinetrace_engine::AccelSettings>();
+        let mut accel = app
+            .world_mut()
+            .resource_mut::<kinetrace_engine::AccelSettings>();
+        accel.available.insert(kinetrace_engine::AccelKind::Bvh);
         app.init_resource::<BvhSettings>()
             .init_resource::<UpdateSettings>()
             .init_resource::<BlasCache>()
@@ -108,14 +116,15 @@ impl Plugin for BvhPlugin {
             .init_resource::<SceneAccel>()
             .configure_sets(
                 PostUpdate,
-                (
-                    BvhSystems::BuildBlas,
-                    BvhSystems::UpdateDeforming,
-                    BvhSystems::BuildTlas,
-                    BvhSystems::Publish,
-                )
+                (BvhSystems::BuildBlas, BvhSystems::UpdateDeforming)
                     .chain()
-                    .in_set(Stage::Update),
+                    .in_set(UpdateSystems::Objects),
+            )
+            .configure_sets(
+                PostUpdate,
+                (BvhSystems::BuildTlas, BvhSystems::Publish)
+                    .chain()
+                    .in_set(UpdateSystems::TopLevel),
             )
             .add_systems(
                 PostUpdate,
@@ -135,6 +144,7 @@ impl Plugin for BvhPlugin {
 type NeedsBlas = (
     With<GlobalTransform>,
     Without<PosedVertices>,
+    Without<ObjectAccel>,
     Or<(Changed<Mesh>, Without<Blas>, With<DeformingBlas>)>,
 );
 
@@ -144,7 +154,21 @@ type SharedRow = (
     &'static Mesh,
     Option<&'static Blas>,
     Has<DeformingBlas>,
+    Option<&'static Structure>,
 );
+
+/// What tells that an entity with a BVH no longer needs it.
+type OrphanRow = (
+    Entity,
+    Has<Mesh>,
+    Has<ObjectAccel>,
+    Option<&'static Structure>,
+);
+
+/// True when an entity's [`Structure`] (none: the BVH) says the BVH plugin serves it.
+pub(crate) fn served(structure: Option<&Structure>) -> bool {
+    structure.is_none_or(|s| s.0 == AccelKind::Bvh)
+}
 
 /// Gives each new or changed non-deforming mesh entity its shared BVH, building each
 /// distinct new mesh once (in parallel when there are several), and drops the BVH of
@@ -155,18 +179,21 @@ fn build_blas(
     mut cache: ResMut<BlasCache>,
     mut stats: ResMut<FrameStats>,
     needs: Query<SharedRow, NeedsBlas>,
-    orphans: Query<Entity, (With<Blas>, Without<Mesh>)>,
+    orphans: Query<OrphanRow, With<Blas>>,
 ) {
-    for e in &orphans {
-        commands.entity(e).remove::<(Blas, DeformingBlas)>();
+    // Entities that lost their mesh, or are traced through a structure of another kind.
+    for (e, has_mesh, custom, structure) in &orphans {
+        if !has_mesh || custom || !served(structure) {
+            commands.entity(e).remove::<(Blas, DeformingBlas)>();
+        }
     }
     if needs.is_empty() {
         return;
     }
     let start = Instant::now();
     let mut missing: HashMap<usize, &Mesh> = HashMap::new();
-    for (_, mesh, _, _) in &needs {
-        if cache.get(mesh).is_none() {
+    for (_, mesh, _, _, structure) in &needs {
+        if served(structure) && cache.get(mesh).is_none() {
             missing.entry(mesh.key()).or_insert(mesh);
         }
     }
@@ -183,7 +210,10 @@ fn build_blas(
     for (mesh, bvh) in &built {
         cache.insert(mesh, bvh);
     }
-    for (entity, mesh, current, deformed) in &needs {
+    for (entity, mesh, current, deformed, structure) in &needs {
+        if !served(structure) {
+            continue;
+        }
         if deformed {
             commands.entity(entity).remove::<DeformingBlas>();
         }
@@ -197,7 +227,33 @@ fn build_blas(
     stats.accel_ms += start.elapsed().as_secs_f64() * 1e3;
 }
 
-type MovedOrNew = (With<Mesh>, Or<(Changed<GlobalTransform>, Changed<Blas>)>);
+type MovedOrNew = (
+    With<Mesh>,
+    Or<(
+        Changed<GlobalTransform>,
+        Changed<Blas>,
+        Changed<ObjectAccel>,
+    )>,
+);
+
+/// Entities the top level places: with a BVH or a structure of another kind.
+type Placed = Or<(With<Blas>, With<ObjectAccel>)>;
+
+/// Removals that change the set of instances.
+type Removed<'w, 's> = (
+    RemovedComponents<'w, 's, Mesh>,
+    RemovedComponents<'w, 's, Blas>,
+    RemovedComponents<'w, 's, ObjectAccel>,
+);
+
+/// What the top level reads of an instance: a BVH, or a structure of another kind (which
+/// wins when both are there for a frame).
+type InstanceRow = (
+    Entity,
+    Option<&'static Blas>,
+    Option<&'static ObjectAccel>,
+    &'static GlobalTransform,
+);
 
 /// Rebuilds the top level when an instance moved, got a new or refitted BVH, or lost its
 /// mesh (or was despawned), or when another system replaced [`TopLevel`] (the deforming
@@ -206,13 +262,13 @@ fn build_tlas(
     mut top: ResMut<TopLevel>,
     mut stats: ResMut<FrameStats>,
     mut built_once: Local<bool>,
-    changed: Query<(), (With<Blas>, MovedOrNew)>,
-    mut removed_mesh: RemovedComponents<Mesh>,
-    mut removed_blas: RemovedComponents<Blas>,
-    instances: Query<(Entity, &Blas, &GlobalTransform), With<Mesh>>,
+    changed: Query<(), (Placed, MovedOrNew)>,
+    (mut removed_mesh, mut removed_blas, mut removed_custom): Removed,
+    instances: Query<InstanceRow, With<Mesh>>,
 ) {
     // Read removals first, so that they are consumed whatever else happens.
-    let removed = removed_mesh.read().count() + removed_blas.read().count();
+    let removed =
+        removed_mesh.read().count() + removed_blas.read().count() + removed_custom.read().count();
     if *built_once && removed == 0 && changed.is_empty() && !top.is_changed() {
         stats.instances = top.bypass_change_detection().0.instances().len() as u64;
         return;
@@ -220,15 +276,24 @@ fn build_tlas(
     let start = Instant::now();
     let mut index: HashMap<*const Bvh, u32> = HashMap::new();
     let mut blases: Vec<Arc<Bvh>> = Vec::new();
+    let mut customs: Vec<crate::Custom> = Vec::new();
     let mut list = Vec::with_capacity(instances.iter().len());
-    for (entity, blas, transform) in &instances {
+    for (entity, blas, custom, transform) in &instances {
+        if let Some(custom) = custom {
+            customs.push(custom.accel.clone());
+            let k = customs.len() as u32 - 1;
+            let bounds = custom.accel.bounds();
+            list.push(Instance::new_custom(transform.affine(), &bounds, k, entity));
+            continue;
+        }
+        let Some(blas) = blas else { continue };
         let k = *index.entry(Arc::as_ptr(&blas.0)).or_insert_with(|| {
             blases.push(blas.0.clone());
             blases.len() as u32 - 1
         });
         list.push(Instance::new(transform.affine(), &blas.bounds(), k, entity));
     }
-    let tlas = Tlas::build(&list, blases);
+    let tlas = Tlas::build_with_customs(&list, blases, customs);
     stats.instances = tlas.instances().len() as u64;
     stats.tlas_builds += 1;
     top.0 = Arc::new(tlas);

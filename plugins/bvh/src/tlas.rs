@@ -17,6 +17,10 @@ use bevy_ecs::entity::Entity;
 use glam::Affine3A;
 use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, RayPacket, TraversalStats};
 
+/// An object-space structure that is not one of this crate's BVHs (a grid, a kd-tree), placed
+/// by the top level through [`Instance::custom`].
+pub type Custom = Arc<dyn Intersector>;
+
 use crate::build_binned::{self, Bounds};
 use crate::node::{BvhNode, NodePair};
 use crate::traverse::SharedSetup;
@@ -36,13 +40,17 @@ pub struct Instance {
     pub object_from_world: Affine3A,
     /// The object-space BVH's bounds after `world_from_object`.
     pub world_bounds: Aabb,
-    /// Index of the BVH in [`Tlas::blases`].
+    /// Index of the BVH in [`Tlas::blases`], or with [`Instance::custom`] of the structure
+    /// in [`Tlas::customs`].
     pub blas: u32,
     /// The entity reported in [`Hit::entity`].
     pub entity: Entity,
     /// `world_from_object` is the identity: rays and packets skip the move into object space
     /// (and single rays reuse their world-space constants).
     pub identity: bool,
+    /// `blas` names one of [`Tlas::customs`], traced through [`Intersector`]'s methods
+    /// (packets moved into object space as a [`RayPacket`]), instead of a BVH.
+    pub custom: bool,
 }
 
 const _: () = assert!(size_of::<Instance>() == 192 && align_of::<Instance>() == 64);
@@ -73,12 +81,28 @@ impl Instance {
             blas,
             entity,
             identity: world_from_object == Affine3A::IDENTITY,
+            custom: false,
+        }
+    }
+
+    /// An instance of custom structure `custom` (an index into [`Tlas::customs`]) whose
+    /// object-space bounds are `object_bounds`, placed by `world_from_object`.
+    pub fn new_custom(
+        world_from_object: Affine3A,
+        object_bounds: &Aabb,
+        custom: u32,
+        entity: Entity,
+    ) -> Self {
+        Self {
+            custom: true,
+            ..Self::new(world_from_object, object_bounds, custom, entity)
         }
     }
 }
 
-/// The top-level structure: a BVH whose leaves are instances of shared object-space BVHs.
-#[derive(Clone, Debug, Default)]
+/// The top-level structure: a BVH whose leaves are instances of shared object-space BVHs
+/// (and of any other object-space [`Intersector`], see [`Tlas::build_with_customs`]).
+#[derive(Clone, Default)]
 pub struct Tlas {
     pairs: Vec<NodePair>,
     ratios: Vec<f32>,
@@ -86,7 +110,20 @@ pub struct Tlas {
     wide: Vec<Bvh4Node>,
     instances: Vec<Instance>,
     blases: Vec<Arc<Bvh>>,
+    customs: Vec<Custom>,
     bounds: Aabb,
+}
+
+impl core::fmt::Debug for Tlas {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Tlas")
+            .field("nodes", &(self.pairs.len() * 2))
+            .field("instances", &self.instances.len())
+            .field("blases", &self.blases.len())
+            .field("customs", &self.customs.len())
+            .field("bounds", &self.bounds)
+            .finish()
+    }
 }
 
 /// Top-level builds: one instance per leaf (entering an instance costs a transform and a
@@ -110,11 +147,30 @@ impl Tlas {
     ///
     /// When an instance names a BVH past the end of `blases`.
     pub fn build(instances: &[Instance], blases: Vec<Arc<Bvh>>) -> Self {
+        Self::build_with_customs(instances, blases, Vec::new())
+    }
+
+    /// [`Tlas::build`] where instances marked [`Instance::custom`] name one of `customs`
+    /// (object-space structures of other kinds, traced through their [`Intersector`]
+    /// methods). Instances of empty structures are dropped too.
+    ///
+    /// # Panics
+    ///
+    /// When an instance names a BVH or a custom structure past the end of its list.
+    pub fn build_with_customs(
+        instances: &[Instance],
+        blases: Vec<Arc<Bvh>>,
+        customs: Vec<Custom>,
+    ) -> Self {
         let kept: Vec<Instance> = instances
             .iter()
             .filter(|i| {
-                let b = &blases[i.blas as usize];
-                !b.is_empty()
+                let empty = if i.custom {
+                    customs[i.blas as usize].bounds().is_empty()
+                } else {
+                    blases[i.blas as usize].is_empty()
+                };
+                !empty
                     && !i.world_bounds.is_empty()
                     && i.world_bounds.min.is_finite()
                     && i.world_bounds.max.is_finite()
@@ -141,6 +197,7 @@ impl Tlas {
             wide,
             instances: ordered,
             blases,
+            customs,
             bounds: Aabb::EMPTY,
         };
         if let Some(root) = tlas.nodes().first() {
@@ -174,19 +231,32 @@ impl Tlas {
         &self.blases
     }
 
+    /// The object-space structures of other kinds the [`Instance::custom`] instances refer
+    /// to.
+    pub fn customs(&self) -> &[Custom] {
+        &self.customs
+    }
+
     /// Checks the top-level tree as [`Bvh::validate`] does, each instance inside its leaf,
     /// and each instance's BVH index in range.
     pub fn validate(&self) -> Result<(), String> {
         let inst = &self.instances;
+        let len = |i: &Instance| {
+            if i.custom {
+                self.customs.len()
+            } else {
+                self.blases.len()
+            }
+        };
         if let Some((k, i)) = inst
             .iter()
             .enumerate()
-            .find(|(_, i)| i.blas as usize >= self.blases.len())
+            .find(|(_, i)| i.blas as usize >= len(i))
         {
             return Err(format!(
-                "instance {k} names BVH {} of {}",
+                "instance {k} names structure {} of {}",
                 i.blas,
-                self.blases.len()
+                len(i)
             ));
         }
         validate_tree(self.nodes(), &self.ratios, inst.len(), |i| {
@@ -234,7 +304,7 @@ impl Tlas {
     #[inline]
     pub(crate) fn lone_identity(&self) -> Option<&Instance> {
         match self.instances.as_slice() {
-            [only] if only.identity => Some(only),
+            [only] if only.identity && !only.custom => Some(only),
             _ => None,
         }
     }
@@ -274,9 +344,13 @@ impl Tlas {
             |leaf, tfar| {
                 let k = leaf_ref(leaf).0;
                 let inst = &self.instances[k];
-                let blas = &self.blases[inst.blas as usize];
                 inner.instances_entered += 1;
-                let found = if inst.identity {
+                let found = if inst.custom {
+                    let mut local = inst.to_object(ray);
+                    local.tfar = *tfar;
+                    self.custom_closest(inst, &local, &mut inner)
+                } else if inst.identity {
+                    let blas = &self.blases[inst.blas as usize];
                     let local = Ray {
                         tfar: *tfar,
                         ..*ray
@@ -285,7 +359,7 @@ impl Tlas {
                 } else {
                     let mut local = inst.to_object(ray);
                     local.tfar = *tfar;
-                    blas.closest_hit(&local, &mut inner)
+                    self.blases[inst.blas as usize].closest_hit(&local, &mut inner)
                 };
                 if let Some(mut hit) = found {
                     *tfar = hit.t;
@@ -326,17 +400,38 @@ impl Tlas {
             #[inline(always)]
             |leaf| {
                 let inst = &self.instances[leaf_ref(leaf).0];
-                let blas = &self.blases[inst.blas as usize];
                 inner.instances_entered += 1;
-                if inst.identity {
-                    blas.any_hit_shared(ray, &mut shared, &mut inner)
+                if inst.custom {
+                    self.custom_any(inst, &inst.to_object(ray), &mut inner)
+                } else if inst.identity {
+                    self.blases[inst.blas as usize].any_hit_shared(ray, &mut shared, &mut inner)
                 } else {
-                    blas.any_hit(&inst.to_object(ray), &mut inner)
+                    self.blases[inst.blas as usize].any_hit(&inst.to_object(ray), &mut inner)
                 }
             },
         );
         c.add(&inner);
         found
+    }
+}
+
+impl Tlas {
+    /// The closest hit of object-space ray `local` in custom instance `inst`'s structure.
+    #[inline(never)]
+    fn custom_closest(&self, inst: &Instance, local: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+        let mut own = TraversalStats::default();
+        let hit = self.customs[inst.blas as usize].intersect(local, &mut own);
+        c.add_inner(&own);
+        hit
+    }
+
+    /// Whether object-space ray `local` hits custom instance `inst`'s structure.
+    #[inline(never)]
+    fn custom_any(&self, inst: &Instance, local: &Ray, c: &mut TraversalStats) -> bool {
+        let mut own = TraversalStats::default();
+        let hit = self.customs[inst.blas as usize].occluded(local, &mut own);
+        c.add_inner(&own);
+        hit
     }
 }
 
@@ -388,8 +483,12 @@ impl Intersector for Tlas {
     }
 
     fn stats(&self) -> AccelStats {
-        let blas_nodes: usize = self.blases.iter().map(|b| b.nodes().len()).sum();
-        let blas_bytes: usize = self.blases.iter().map(|b| b.bytes()).sum();
+        let custom = self.customs.iter().map(|c| c.stats());
+        let (custom_nodes, custom_bytes) =
+            custom.fold((0, 0), |(n, b), s| (n + s.nodes, b + s.bytes));
+        let blas_nodes: usize =
+            self.blases.iter().map(|b| b.nodes().len()).sum::<usize>() + custom_nodes;
+        let blas_bytes: usize = self.blases.iter().map(|b| b.bytes()).sum::<usize>() + custom_bytes;
         AccelStats {
             nodes: self.nodes().len() + blas_nodes,
             primitives: self.instances.len(),

@@ -6,12 +6,14 @@
 //! traits, never a structure's type.
 
 mod bounds;
+mod choice;
 mod plugin;
 mod shadow;
 mod tiles;
 mod view;
 
 pub use bounds::{VertexBounds, shadow_tnear};
+pub use choice::choose;
 pub use plugin::TracePlugin;
 pub use shadow::{shadow_ray, shadow_ray_from, trace_shadow};
 pub use tiles::{Tile, tiles, trace_primary};

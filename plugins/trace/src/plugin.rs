@@ -7,23 +7,34 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
     Aabb, Camera, FrameStats, PointLight, RenderSettings, SceneAccel, Stage, TraceResult,
+    UpdateSystems,
 };
 
 use crate::bounds::{VertexBounds, insert_vertex_bounds, update_vertex_bounds};
+use crate::choice::{choose_structures, record_rebuilds};
 use crate::{View, shadow_tnear, summarize, trace_primary, trace_shadow};
 
 /// Traces the protocol's primary rays from the first camera and shadow rays toward the
-/// first point light, into [`TraceResult`], recording counts and times in [`FrameStats`].
+/// first point light, into [`TraceResult`], recording counts and times in [`FrameStats`];
+/// and chooses, per mesh entity, the kind of structure it is traced through
+/// ([`kinetrace_engine::Structure`], from [`kinetrace_engine::AccelSettings`]).
 pub struct TracePlugin;
 
 impl Plugin for TracePlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(
-            PostUpdate,
-            (insert_vertex_bounds, update_vertex_bounds, trace_frame)
-                .chain()
-                .in_set(Stage::Trace),
-        );
+        app.init_resource::<kinetrace_engine::AccelSettings>()
+            .add_systems(PostUpdate, choose_structures.in_set(UpdateSystems::Choose))
+            .add_systems(
+                PostUpdate,
+                (
+                    record_rebuilds,
+                    insert_vertex_bounds,
+                    update_vertex_bounds,
+                    trace_frame,
+                )
+                    .chain()
+                    .in_set(Stage::Trace),
+            );
     }
 }
 

@@ -24,25 +24,46 @@ pub(crate) struct Scratch {
     pub stack: Stack,
     /// The stack of the walk inside an instance.
     pub inner: Stack,
+    /// Rays handed to a custom instance's structure, and its answers.
+    pub custom: CustomScratch,
+}
+
+/// What a packet through a custom instance ([`crate::Instance::custom`]) needs: the rays in
+/// object space as the engine's [`RayPacket`], and room for the answers.
+pub(crate) struct CustomScratch {
+    /// The rays handed on.
+    pub rays: Box<RayPacket>,
+    /// Closest hits.
+    pub hits: Vec<Option<Hit>>,
+    /// Any-hit answers.
+    pub occluded: Vec<bool>,
 }
 
 thread_local! {
     static SCRATCH: RefCell<Option<Box<Scratch>>> = const { RefCell::new(None) };
 }
 
-/// Runs `f` with this thread's scratch (made on first use).
+fn new_scratch() -> Box<Scratch> {
+    Box::new(Scratch {
+        world: Packet::boxed(),
+        object: Packet::boxed(),
+        stack: new_stack(),
+        inner: new_stack(),
+        custom: CustomScratch {
+            rays: RayPacket::boxed(),
+            hits: vec![None; kinetrace_engine::PACKET_RAYS],
+            occluded: vec![false; kinetrace_engine::PACKET_RAYS],
+        },
+    })
+}
+
+/// Runs `f` with this thread's scratch (made on first use). A walk that starts inside
+/// another on the same thread (a custom instance that is itself a top level) gets scratch
+/// of its own.
 pub(crate) fn with_scratch<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
-    SCRATCH.with(|s| {
-        let mut s = s.borrow_mut();
-        let s = s.get_or_insert_with(|| {
-            Box::new(Scratch {
-                world: Packet::boxed(),
-                object: Packet::boxed(),
-                stack: new_stack(),
-                inner: new_stack(),
-            })
-        });
-        f(s)
+    SCRATCH.with(|s| match s.try_borrow_mut() {
+        Ok(mut s) => f(s.get_or_insert_with(new_scratch)),
+        Err(_) => f(&mut new_scratch()),
     })
 }
 

@@ -4,14 +4,14 @@
 
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
-use super::bvh::{walk_bvh, walk_bvh_masked, with_scratch};
+use super::bvh::{CustomScratch, walk_bvh, walk_bvh_masked, with_scratch};
 use super::kernels::bits;
 use super::walk::lanes_of;
 use super::walk::{Stack, Visitor, walk};
 use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
-use crate::Tlas;
 use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
+use crate::{Instance, Tlas};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
 /// The leaf work of the top level: a packet into each instance.
@@ -19,6 +19,7 @@ struct InstanceLeaves<'a, const ANY: bool> {
     tlas: &'a Tlas,
     object: &'a mut Packet,
     inner: &'a mut Stack,
+    custom: &'a mut CustomScratch,
 }
 
 impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
@@ -28,6 +29,9 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32 {
         let k = leaf_ref(leaf).0;
         let inst = &self.tlas.instances()[k];
+        if inst.custom {
+            return custom_leaf::<ANY>(self.tlas, inst, k as u32, p, m, self.custom, c);
+        }
         let blas = &self.tlas.blases()[inst.blas as usize];
         if inst.identity {
             return identity_leaf::<ANY>(blas, k as u32, p, m, self.inner, c);
@@ -134,6 +138,55 @@ fn identity_leaf<const ANY: bool>(
     done
 }
 
+/// A custom instance ([`Instance::custom`]): the rays of `m`, moved into object space, go to
+/// its structure as a [`RayPacket`]; the hits come back marked with instance `k_inst`.
+#[inline(never)]
+fn custom_leaf<const ANY: bool>(
+    tlas: &Tlas,
+    inst: &Instance,
+    k_inst: u32,
+    p: &mut Packet,
+    m: &Mask,
+    s: &mut CustomScratch,
+    c: &mut TraversalStats,
+) -> u32 {
+    let accel = &tlas.customs()[inst.blas as usize];
+    let mut src = [0u16; MAX_PACKET];
+    s.rays.clear();
+    super::for_each(m, p.chunks, |i| {
+        src[s.rays.len()] = i as u16;
+        s.rays.push(&inst.to_object(&p.ray(i)));
+    });
+    let n = s.rays.len();
+    c.instances_entered += n as u64;
+    let mut own = TraversalStats::default();
+    let mut done = 0;
+    if ANY {
+        accel.occluded_packet(&s.rays, &mut s.occluded[..n], &mut own);
+        for (&i, &o) in src[..n].iter().zip(&s.occluded[..n]) {
+            if o {
+                p.tfar.0[usize::from(i)] = f32::NEG_INFINITY;
+                p.prim.0[usize::from(i)] = 0;
+                done += 1;
+            }
+        }
+    } else {
+        accel.intersect_packet(&s.rays, &mut s.hits[..n], &mut own);
+        for (&i, hit) in src[..n].iter().zip(&s.hits[..n]) {
+            if let Some(h) = hit {
+                let i = usize::from(i);
+                p.tfar.0[i] = h.t;
+                p.u.0[i] = h.u;
+                p.v.0[i] = h.v;
+                p.prim.0[i] = h.prim;
+                p.inst.0[i] = k_inst;
+            }
+        }
+    }
+    c.add_inner(&own);
+    done
+}
+
 struct TlasTask<'a, const ANY: bool> {
     rays: &'a RayPacket,
     tlas: &'a Tlas,
@@ -141,6 +194,7 @@ struct TlasTask<'a, const ANY: bool> {
     object: &'a mut Packet,
     stack: &'a mut Stack,
     inner: &'a mut Stack,
+    custom: &'a mut CustomScratch,
     c: &'a mut TraversalStats,
 }
 
@@ -160,6 +214,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
             tlas: self.tlas,
             object: self.object,
             inner: self.inner,
+            custom: self.custom,
         };
         walk(
             self.tlas.wide_nodes(),
@@ -188,6 +243,7 @@ fn trace<const ANY: bool>(
             object: &mut s.object,
             stack: &mut s.stack,
             inner: &mut s.inner,
+            custom: &mut s.custom,
             c: stats,
         });
         stats.rays += rays.len() as u64;

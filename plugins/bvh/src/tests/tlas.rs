@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use bevy_ecs::entity::Entity;
 use glam::{Affine3A, Quat, Vec3};
-use kinetrace_engine::{BruteForce, Intersector, Ray, TraversalStats, Triangle};
+use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
 
 use super::util::{Rng, close, corners, icosphere};
 use crate::{Bvh, BvhSettings, Instance, Tlas};
@@ -48,10 +48,21 @@ struct Scene {
 }
 
 fn scene(rng: &mut Rng) -> Scene {
+    scene_with(rng, |_| false)
+}
+
+/// The scene, with the instances `custom(k)` picks placed as custom structures (an
+/// object-space brute force over their mesh) instead of BVHs; instance 11 is under the
+/// identity.
+fn scene_with(rng: &mut Rng, custom: impl Fn(u32) -> bool) -> Scene {
     let meshes = meshes(rng);
     let blases: Vec<Arc<Bvh>> = meshes
         .iter()
         .map(|m| Arc::new(Bvh::build(m, &BvhSettings::default())))
+        .collect();
+    let customs: Vec<crate::Custom> = meshes
+        .iter()
+        .map(|m| Arc::new(BruteForce::new(m)) as crate::Custom)
         .collect();
     let mut instances = Vec::new();
     let mut reference = BruteForce::default();
@@ -67,19 +78,21 @@ fn scene(rng: &mut Rng) -> Scene {
         let rotation = Quat::from_axis_angle(rng.unit(), rng.f32() * 6.0);
         // On a 4 x 3 lattice, 5 apart: instances do not overlap, so no two tie in t.
         let translation = Vec3::new((k % 4) as f32 * 5.0, (k / 4) as f32 * 5.0, rng.f32());
-        let world_from_object =
-            Affine3A::from_scale_rotation_translation(scale, rotation, translation);
+        let world_from_object = if k == 11 {
+            Affine3A::IDENTITY
+        } else {
+            Affine3A::from_scale_rotation_translation(scale, rotation, translation)
+        };
         let entity = Entity::from_raw_u32(100 + k).unwrap();
-        instances.push(Instance::new(
-            world_from_object,
-            &blases[m].bounds(),
-            m as u32,
-            entity,
-        ));
+        instances.push(if custom(k) {
+            Instance::new_custom(world_from_object, &customs[m].bounds(), m as u32, entity)
+        } else {
+            Instance::new(world_from_object, &blases[m].bounds(), m as u32, entity)
+        });
         reference.push_transformed(&meshes[m], &world_from_object);
         owner.extend((0..meshes[m].len() as u32).map(|i| (entity, i)));
     }
-    let tlas = Tlas::build(&instances, blases);
+    let tlas = Tlas::build_with_customs(&instances, blases, customs);
     Scene {
         tlas,
         reference,
@@ -152,4 +165,91 @@ fn instances_of_empty_meshes_are_dropped() {
         &Ray::infinite(Vec3::ZERO, Vec3::X),
         &mut TraversalStats::default()
     ));
+}
+
+/// Random rays at the scene's lattice from around it, some with a finite `tfar`, some with
+/// non-unit directions.
+fn lattice_rays(rng: &mut Rng, n: usize) -> Vec<Ray> {
+    (0..n)
+        .map(|i| {
+            let o = Vec3::new(7.5, 5.0, 0.0) + 20.0 * rng.unit();
+            let target = Vec3::new(
+                rng.f32() * 17.0 - 1.0,
+                rng.f32() * 12.0 - 1.0,
+                rng.f32() * 2.0 - 1.0,
+            );
+            let tfar = if i % 5 == 0 {
+                rng.f32() * 25.0
+            } else {
+                f32::INFINITY
+            };
+            Ray::new(o, (target - o) * (0.5 + rng.f32()), 0.0, tfar)
+        })
+        .collect()
+}
+
+#[test]
+fn custom_instances_answer_as_the_flattened_scene_single_and_packets() {
+    let mut rng = Rng(9);
+    let s = scene_with(&mut rng, |k| k % 2 == 1);
+    s.tlas.validate().unwrap();
+    assert_eq!(s.tlas.customs().len(), 3);
+    assert_eq!(s.tlas.instances().iter().filter(|i| i.custom).count(), 6);
+    let rays = lattice_rays(&mut rng, 4096);
+    let mut stats = TraversalStats::default();
+    let mut reference_stats = TraversalStats::default();
+    let want: Vec<Option<Hit>> = rays
+        .iter()
+        .map(|r| s.reference.intersect(r, &mut reference_stats))
+        .collect();
+    let single: Vec<Option<Hit>> = rays
+        .iter()
+        .map(|r| s.tlas.intersect(r, &mut stats))
+        .collect();
+    let (mut packed, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
+    s.tlas.intersect_many(&rays, &mut packed, &mut stats);
+    s.tlas.occluded_many(&rays, &mut occ, &mut stats);
+    let mut hits = 0;
+    for (i, ray) in rays.iter().enumerate() {
+        assert_eq!(single[i], packed[i], "packet vs single {ray:?}");
+        assert_eq!(occ[i], want[i].is_some(), "occluded {ray:?}");
+        assert_eq!(
+            s.tlas.occluded(ray, &mut stats),
+            occ[i],
+            "single occluded {ray:?}"
+        );
+        match (single[i], want[i]) {
+            (None, None) => {}
+            (Some(g), Some(w)) => {
+                hits += 1;
+                assert_eq!((g.entity, g.prim), s.owner[w.prim as usize], "{ray:?}");
+                assert!(close(g.t, w.t, 1e-4), "{ray:?}: t {} vs {}", g.t, w.t);
+            }
+            (g, w) => panic!("{ray:?}: {g:?} vs {w:?}"),
+        }
+    }
+    assert!(hits > rays.len() / 4, "{hits} hits");
+    // A custom structure's own ray counts are not rays of the top level.
+    assert_eq!(stats.rays, 4 * rays.len() as u64);
+    // One packet through a lone custom identity instance.
+    let lone = Tlas::build_with_customs(
+        &[Instance::new_custom(
+            Affine3A::IDENTITY,
+            &s.tlas.customs()[0].bounds(),
+            0,
+            Entity::PLACEHOLDER,
+        )],
+        Vec::new(),
+        s.tlas.customs().to_vec(),
+    );
+    let packet = RayPacket::from_rays(&rays[..64]);
+    let mut out = vec![None; 64];
+    lone.intersect_packet(&packet, &mut out, &mut stats);
+    for (ray, got) in rays[..64].iter().zip(&out) {
+        assert_eq!(
+            *got,
+            s.tlas.customs()[0].intersect(ray, &mut stats),
+            "{ray:?}"
+        );
+    }
 }

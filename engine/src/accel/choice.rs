@@ -1,0 +1,139 @@
+//! Which structure each object is traced through: the user's `--accel` choice, the structures
+//! the app's plugins provide, and the per-entity decision the structure plugins read.
+
+use std::collections::BTreeSet;
+
+use bevy_ecs::component::Component;
+use bevy_ecs::resource::Resource;
+
+/// A kind of object-space acceleration structure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub enum AccelKind {
+    /// Binned-SAH BVH, refitted or rebuilt (`kinetrace_bvh`).
+    #[default]
+    Bvh,
+    /// Uniform grid rebuilt whenever its object moves, coherent grid traversal for packets
+    /// (`kinetrace_grid`).
+    Grid,
+    /// SAH kd-tree, rebuilt whenever its object deforms (`kinetrace_kdtree`).
+    KdTree,
+}
+
+impl AccelKind {
+    /// Every kind, in the order bench rows list them.
+    pub const ALL: [AccelKind; 3] = [AccelKind::Bvh, AccelKind::Grid, AccelKind::KdTree];
+
+    /// The kind called `name` (`bvh`, `grid`, `kdtree`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Bvh => "bvh",
+            Self::Grid => "grid",
+            Self::KdTree => "kdtree",
+        }
+    }
+}
+
+/// How structures are chosen (`--accel bvh|grid|kdtree|auto`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AccelMode {
+    /// One kind for every object of the scene.
+    Fixed(AccelKind),
+    /// The BVH for static and rigid objects; per deforming object, the structure that wins
+    /// for its motion (see [`AccelSettings::grid_after_rebuilds`]).
+    #[default]
+    Auto,
+}
+
+impl AccelMode {
+    /// The mode called `name` (`auto` or a kind's name).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "auto" => Some(Self::Auto),
+            _ => AccelKind::from_name(name).map(Self::Fixed),
+        }
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Fixed(k) => k.name(),
+        }
+    }
+}
+
+/// The structure choice: the mode, auto's rule, and the kinds the app's plugins provide
+/// (each structure plugin registers its kind when it is added).
+#[derive(Resource, Clone, Debug, PartialEq, Eq)]
+pub struct AccelSettings {
+    /// `--accel`.
+    pub mode: AccelMode,
+    /// In auto mode, a deforming object whose BVH was rebuilt (its refit having degraded past
+    /// the threshold) in at least this many of its last [`AccelSettings::HISTORY`] updates
+    /// moves to a grid, which is rebuilt every frame anyway and traverses incoherent motion
+    /// no worse; 0 never moves one.
+    pub grid_after_rebuilds: u32,
+    /// The kinds some plugin of the app builds.
+    pub available: BTreeSet<AccelKind>,
+}
+
+impl AccelSettings {
+    /// Updates of a deforming object that auto's rule looks back over.
+    pub const HISTORY: u32 = 8;
+
+    /// The kind an object gets in a fixed mode, or the BVH when the chosen kind's plugin is
+    /// missing (an object must be traced through something).
+    pub fn fixed_or_bvh(&self, kind: AccelKind) -> AccelKind {
+        if self.available.contains(&kind) {
+            kind
+        } else {
+            AccelKind::Bvh
+        }
+    }
+}
+
+impl Default for AccelSettings {
+    fn default() -> Self {
+        Self {
+            mode: AccelMode::Auto,
+            grid_after_rebuilds: 0,
+            available: BTreeSet::new(),
+        }
+    }
+}
+
+/// The structure an entity's object is traced through, written by the choice system at the
+/// start of `Stage::Update` and read by the structure plugins: each builds (and keeps up to
+/// date) structures only for the entities of its kind, and drops what it built for an entity
+/// that moved to another kind.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Structure(pub AccelKind);
+
+/// The recent updates of a deforming object's BVH, for auto's rule: bit `i` set when the
+/// update `i` frames ago was a rebuild.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct RebuildHistory {
+    /// Most recent update in bit 0.
+    pub bits: u32,
+    /// Updates recorded (saturating).
+    pub updates: u32,
+}
+
+impl RebuildHistory {
+    /// Records one update.
+    pub fn push(&mut self, rebuilt: bool) {
+        self.bits = (self.bits << 1) | u32::from(rebuilt);
+        self.updates = self.updates.saturating_add(1);
+    }
+
+    /// Rebuilds among the last `n` updates.
+    pub fn rebuilds(&self, n: u32) -> u32 {
+        let mask = if n >= 32 { u32::MAX } else { (1 << n) - 1 };
+        (self.bits & mask).count_ones()
+    }
+}

@@ -1,0 +1,168 @@
+//! The structure choice through the whole schedule: objects handed to a structure plugin other
+//! than the BVH's (here a brute force standing in for the grid, so that any difference is the
+//! plumbing's) are placed by the top level exactly as BVHs are, per frame, for static,
+//! instanced, rigid, skinned and morphing objects; auto's rule moves often-rebuilt deforming
+//! objects to the grid's kind; and going back to the BVH restores its own structures.
+
+mod common;
+
+use std::sync::Arc;
+
+use bevy_ecs::prelude::*;
+use kinetrace::bvh::Blas;
+use kinetrace::prelude::*;
+
+/// Builds a brute force over an object's triangles, registered as the grid's kind.
+#[derive(Resource, Clone, Default)]
+struct BruteAsGrid;
+
+impl ObjectBuilder for BruteAsGrid {
+    const KIND: AccelKind = AccelKind::Grid;
+    fn build(&self, triangles: &[Triangle]) -> Arc<dyn Intersector> {
+        Arc::new(BruteForce::new(triangles))
+    }
+}
+
+fn app(scene: &str, mode: AccelMode) -> kinetrace::SceneApp {
+    let settings = RenderSettings {
+        width: 40,
+        height: 32,
+        tile: 8,
+        ..RenderSettings::default()
+    };
+    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+    sa.app
+        .add_plugins(ObjectStructurePlugin::<BruteAsGrid>::default());
+    sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
+    sa
+}
+
+fn frame(sa: &mut kinetrace::SceneApp, f: u64) -> (TraceResult, FrameStats) {
+    sa.app.world_mut().resource_mut::<FrameClock>().frame = f;
+    sa.app.update();
+    let w = sa.app.world();
+    (
+        w.resource::<TraceResult>().clone(),
+        w.resource::<FrameStats>().clone(),
+    )
+}
+
+/// Same triangle and entity per pixel, distances within 1e-4 relative, shadow answers on all
+/// but a pixel or two (a shadow ray starts where its primary hit is, so a last-bit difference
+/// in `t` can flip a grazing one).
+fn agree(what: &str, a: &TraceResult, b: &TraceResult) {
+    assert_eq!(a.primary.len(), b.primary.len());
+    let mut hits = 0;
+    for (i, (x, y)) in a.primary.iter().zip(&b.primary).enumerate() {
+        match (x, y) {
+            (None, None) => {}
+            (Some(x), Some(y)) => {
+                hits += 1;
+                assert_eq!((x.prim, x.entity), (y.prim, y.entity), "{what}: pixel {i}");
+                assert!(
+                    (x.t - y.t).abs() <= 1e-4 * x.t.abs().max(1.0),
+                    "{what}: pixel {i} t {} vs {}",
+                    x.t,
+                    y.t
+                );
+            }
+            _ => panic!("{what}: pixel {i}: {x:?} vs {y:?}"),
+        }
+    }
+    assert!(hits > 0, "{what}: nothing hit");
+    let flips = a
+        .occluded
+        .iter()
+        .zip(&b.occluded)
+        .filter(|(x, y)| x != y)
+        .count();
+    assert!(flips <= 2, "{what}: {flips} shadow answers differ");
+}
+
+#[test]
+fn objects_of_another_kind_are_traced_as_bvhs_are() {
+    for scene in ["toys.glb", "fox.glb", "explode.glb", "robot.glb"] {
+        let mut bvh = app(scene, AccelMode::Fixed(AccelKind::Bvh));
+        let mut grid = app(scene, AccelMode::Fixed(AccelKind::Grid));
+        for f in [0, 7, 8, 23] {
+            let (want, _) = frame(&mut bvh, f);
+            let (got, stats) = frame(&mut grid, f);
+            agree(&format!("{scene} frame {f}"), &want, &got);
+            let world = grid.app.world_mut();
+            let mut q = world.query_filtered::<(), (With<Mesh>, With<Blas>)>();
+            assert_eq!(q.iter(world).count(), 0, "{scene}: a BVH was kept");
+            if f == 0 {
+                assert!(stats.blas_builds > 0, "{scene}: nothing built");
+            }
+            if scene != "toys.glb" && f > 0 {
+                assert!(
+                    stats.objects.iter().all(
+                        |o| o.structure == AccelKind::Grid && o.action == UpdateAction::Rebuild
+                    ),
+                    "{scene} frame {f}: {:?}",
+                    stats.objects
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request() {
+    let mut sa = app("explode.glb", AccelMode::Auto);
+    let mut bvh = app("explode.glb", AccelMode::Fixed(AccelKind::Bvh));
+    {
+        let world = sa.app.world_mut();
+        world.resource_mut::<AccelSettings>().grid_after_rebuilds = 2;
+        world.resource_mut::<kinetrace::bvh::UpdateSettings>().mode =
+            kinetrace::bvh::UpdateMode::Rebuild;
+    }
+    let mut kinds = Vec::new();
+    for f in 0..6 {
+        let (got, stats) = frame(&mut sa, f);
+        let (want, _) = frame(&mut bvh, f);
+        agree(&format!("auto frame {f}"), &want, &got);
+        kinds.push(
+            stats
+                .objects
+                .iter()
+                .map(|o| o.structure)
+                .collect::<Vec<_>>(),
+        );
+    }
+    // Built (frame 0), rebuilt twice, then on the grid from then on.
+    assert_eq!(kinds[0], [AccelKind::Bvh]);
+    assert_eq!(kinds[2], [AccelKind::Bvh]);
+    assert_eq!(kinds[4], [AccelKind::Grid], "{kinds:?}");
+    assert_eq!(kinds[5], [AccelKind::Grid], "{kinds:?}");
+    // Back to the BVH: its structure comes back, the grid's goes.
+    sa.app.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
+    for f in 6..8 {
+        let (got, stats) = frame(&mut sa, f);
+        let (want, _) = frame(&mut bvh, f);
+        agree(&format!("back frame {f}"), &want, &got);
+        assert!(stats.objects.iter().all(|o| o.structure == AccelKind::Bvh));
+    }
+    let world = sa.app.world_mut();
+    let mut q = world.query_filtered::<(), With<ObjectAccel>>();
+    assert_eq!(q.iter(world).count(), 0);
+}
+
+#[test]
+fn a_static_scene_builds_once_and_then_does_nothing() {
+    let mut sa = app("toys.glb", AccelMode::Fixed(AccelKind::Grid));
+    sa.app.world_mut().resource_mut::<FrameClock>().paused = true;
+    let (_, first) = frame(&mut sa, 0);
+    // One build per distinct mesh, however many instances draw it.
+    let world = sa.app.world_mut();
+    let mut meshes = world.query::<&Mesh>();
+    let mut distinct: Vec<usize> = meshes.iter(world).map(Mesh::key).collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert!(meshes.iter(world).count() > distinct.len());
+    assert_eq!(first.blas_builds, distinct.len() as u64);
+    for f in 1..3 {
+        let (_, stats) = frame(&mut sa, f);
+        assert_eq!((stats.blas_builds, stats.tlas_builds), (0, 0), "frame {f}");
+    }
+}
