@@ -8,6 +8,7 @@ mod common;
 
 use std::sync::Arc;
 
+use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use kinetrace::bvh::Blas;
 use kinetrace::prelude::*;
@@ -23,24 +24,32 @@ impl ObjectBuilder for BruteAsGrid {
     }
 }
 
-fn app(scene: &str, mode: AccelMode) -> kinetrace::SceneApp {
-    let settings = RenderSettings {
+fn app(scene: &str, mode: AccelMode) -> App {
+    let loaded = kinetrace::gltf::load(&common::asset(scene)).unwrap();
+    let mut app = App::new();
+    // The real grid's plugin out, the stand-in in its place.
+    app.add_plugins(
+        kinetrace::DefaultPlugins
+            .build()
+            .disable::<kinetrace::shade::ShadePlugin>()
+            .disable::<kinetrace::grid::GridPlugin>(),
+    );
+    app.add_plugins(ObjectStructurePlugin::<BruteAsGrid>::default());
+    app.insert_resource(RenderSettings {
         width: 40,
         height: 32,
         tile: 8,
         ..RenderSettings::default()
-    };
-    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
-    sa.app
-        .add_plugins(ObjectStructurePlugin::<BruteAsGrid>::default());
-    sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
-    sa
+    });
+    loaded.spawn(app.world_mut());
+    app.world_mut().resource_mut::<AccelSettings>().mode = mode;
+    app
 }
 
-fn frame(sa: &mut kinetrace::SceneApp, f: u64) -> (TraceResult, FrameStats) {
-    sa.app.world_mut().resource_mut::<FrameClock>().frame = f;
-    sa.app.update();
-    let w = sa.app.world();
+fn frame(app: &mut App, f: u64) -> (TraceResult, FrameStats) {
+    app.world_mut().resource_mut::<FrameClock>().frame = f;
+    app.update();
+    let w = app.world();
     (
         w.resource::<TraceResult>().clone(),
         w.resource::<FrameStats>().clone(),
@@ -88,7 +97,7 @@ fn objects_of_another_kind_are_traced_as_bvhs_are() {
             let (want, _) = frame(&mut bvh, f);
             let (got, stats) = frame(&mut grid, f);
             agree(&format!("{scene} frame {f}"), &want, &got);
-            let world = grid.app.world_mut();
+            let world = grid.world_mut();
             let mut q = world.query_filtered::<(), (With<Mesh>, With<Blas>)>();
             assert_eq!(q.iter(world).count(), 0, "{scene}: a BVH was kept");
             if f == 0 {
@@ -112,7 +121,7 @@ fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request
     let mut sa = app("explode.glb", AccelMode::Auto);
     let mut bvh = app("explode.glb", AccelMode::Fixed(AccelKind::Bvh));
     {
-        let world = sa.app.world_mut();
+        let world = sa.world_mut();
         world.resource_mut::<AccelSettings>().grid_after_rebuilds = 2;
         world.resource_mut::<kinetrace::bvh::UpdateSettings>().mode =
             kinetrace::bvh::UpdateMode::Rebuild;
@@ -136,14 +145,14 @@ fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request
     assert_eq!(kinds[4], [AccelKind::Grid], "{kinds:?}");
     assert_eq!(kinds[5], [AccelKind::Grid], "{kinds:?}");
     // Back to the BVH: its structure comes back, the grid's goes.
-    sa.app.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
+    sa.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
     for f in 6..8 {
         let (got, stats) = frame(&mut sa, f);
         let (want, _) = frame(&mut bvh, f);
         agree(&format!("back frame {f}"), &want, &got);
         assert!(stats.objects.iter().all(|o| o.structure == AccelKind::Bvh));
     }
-    let world = sa.app.world_mut();
+    let world = sa.world_mut();
     let mut q = world.query_filtered::<(), With<ObjectAccel>>();
     assert_eq!(q.iter(world).count(), 0);
 }
@@ -151,10 +160,10 @@ fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request
 #[test]
 fn a_static_scene_builds_once_and_then_does_nothing() {
     let mut sa = app("toys.glb", AccelMode::Fixed(AccelKind::Grid));
-    sa.app.world_mut().resource_mut::<FrameClock>().paused = true;
+    sa.world_mut().resource_mut::<FrameClock>().paused = true;
     let (_, first) = frame(&mut sa, 0);
     // One build per distinct mesh, however many instances draw it.
-    let world = sa.app.world_mut();
+    let world = sa.world_mut();
     let mut meshes = world.query::<&Mesh>();
     let mut distinct: Vec<usize> = meshes.iter(world).map(Mesh::key).collect();
     distinct.sort_unstable();
@@ -164,5 +173,30 @@ fn a_static_scene_builds_once_and_then_does_nothing() {
     for f in 1..3 {
         let (_, stats) = frame(&mut sa, f);
         assert_eq!((stats.blas_builds, stats.tlas_builds), (0, 0), "frame {f}");
+    }
+}
+
+#[test]
+fn the_real_grid_traces_the_same_frames_as_the_bvh() {
+    let real = |scene: &str, mode: AccelMode| {
+        let settings = RenderSettings {
+            width: 40,
+            height: 32,
+            tile: 8,
+            ..RenderSettings::default()
+        };
+        let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+        sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
+        sa.app
+    };
+    for scene in ["toys.glb", "explode.glb", "robot.glb"] {
+        let mut bvh = real(scene, AccelMode::Fixed(AccelKind::Bvh));
+        let mut grid = real(scene, AccelMode::Fixed(AccelKind::Grid));
+        for f in [0, 9, 30] {
+            let (want, _) = frame(&mut bvh, f);
+            let (got, stats) = frame(&mut grid, f);
+            agree(&format!("{scene} grid frame {f}"), &want, &got);
+            assert!(stats.objects.iter().all(|o| o.structure == AccelKind::Grid));
+        }
     }
 }

@@ -19,8 +19,8 @@
 //!
 //! One file per operation: `settings.rs`, `grid.rs` (layout, grid space, validation),
 //! `build.rs`, `overlap.rs` (the triangle–box test), `mailbox.rs`, `dda.rs`,
-//! `cgt/` (packets: `walk.rs`, `cull.rs`, `kernel.rs`), `intersector.rs`. The crate is the
-//! ECS-free core: it takes slices and returns data.
+//! `cgt/` (packets: `walk.rs`, `cull.rs`, `kernel.rs`), `intersector.rs`; the core is ECS-free
+//! (it takes slices and returns data), and `plugin.rs` is its thin ECS side ([`GridPlugin`]).
 //!
 //! ```
 //! use glam::Vec3;
@@ -46,6 +46,7 @@ mod grid;
 mod intersector;
 mod mailbox;
 mod overlap;
+mod plugin;
 mod settings;
 
 #[cfg(test)]
@@ -54,4 +55,5 @@ mod tests;
 pub use grid::{Grid, GridError, GridSpace};
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use overlap::tri_box_overlap;
+pub use plugin::{GridBuilder, GridPlugin};
 pub use settings::GridSettings;
