@@ -143,6 +143,23 @@ fn bad_arguments_are_refused_without_panic() {
         &["render", "x.glb", "--frames", "3..1", "--out", "a.png"],
         &["tradeoff", "assets/toys.glb", "--repeat", "0"],
         &["tradeoff", "assets/toys.glb", "--thresholds", "-0.1"],
+        &["bench", "assets/toys.glb", "--accel", "octree"],
+        &[
+            "bench",
+            "assets/toys.glb",
+            "--accel",
+            "grid",
+            "--grid-density",
+            "0",
+        ],
+        &[
+            "bench",
+            "assets/toys.glb",
+            "--accel",
+            "grid",
+            "--grid-mailbox",
+            "maybe",
+        ],
     ] {
         let o = kinetrace(args);
         assert!(

@@ -52,8 +52,13 @@ struct Row {
     mrays_shadow: f64,
     box_tests_per_ray: f64,
     tri_tests_per_ray: f64,
-    /// Nodes popped per ray (a packet's visit counts once for all its rays).
+    /// Nodes popped per ray (a packet's visit counts once for all its rays; grid cells for a
+    /// grid).
     nodes_per_ray: f64,
+    /// Ray–triangle tests per primary ray.
+    primary_tri_tests_per_ray: f64,
+    /// Nodes (or grid cells) visited per primary ray.
+    primary_nodes_per_ray: f64,
     blas_builds: u64,
     tlas_builds: u64,
     objects: Vec<ObjectRow>,
@@ -94,6 +99,8 @@ struct Summary {
     trace: &'static str,
     packet: u32,
     simd: &'static str,
+    /// `--accel`: the structure choice.
+    accel: &'static str,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -128,6 +135,8 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
         box_tests_per_ray: (s.primary.ray_box_tests + s.shadow.ray_box_tests) as f64 / rays,
         tri_tests_per_ray: (s.primary.ray_tri_tests + s.shadow.ray_tri_tests) as f64 / rays,
         nodes_per_ray: (s.primary.nodes_visited + s.shadow.nodes_visited) as f64 / rays,
+        primary_tri_tests_per_ray: s.primary.ray_tri_tests as f64 / s.primary.rays.max(1) as f64,
+        primary_nodes_per_ray: s.primary.nodes_visited as f64 / s.primary.rays.max(1) as f64,
         blas_builds: s.blas_builds,
         tlas_builds: s.tlas_builds,
         objects: s
@@ -225,6 +234,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         trace: trace.name(),
         packet,
         simd: kinetrace::bvh::simd_level().name(),
+        accel: options.accel.name(),
     };
     if args.json {
         for r in &rows {
@@ -293,7 +303,7 @@ fn print_table(rows: &[Row], s: &Summary) {
         );
     }
     println!(
-        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms; trace {} ({}x{} packets, {})",
+        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms; trace {} ({}x{} packets, {}), accel {}",
         s.frames,
         s.scene,
         s.triangles,
@@ -309,6 +319,7 @@ fn print_table(rows: &[Row], s: &Summary) {
         s.trace,
         s.packet,
         s.packet,
-        s.simd
+        s.simd,
+        s.accel
     );
 }

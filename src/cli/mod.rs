@@ -125,6 +125,26 @@ pub struct SceneArgs {
     /// grid for deforming objects whose BVH keeps being rebuilt).
     #[arg(long, default_value = "auto")]
     pub accel: String,
+    /// Grid cells per triangle, λ (default: the grid plugin's).
+    #[arg(long)]
+    pub grid_density: Option<f32>,
+    /// Grids test each triangle once per ray or packet (mailboxing): on, off.
+    #[arg(long, default_value = "on")]
+    pub grid_mailbox: String,
+    /// Grid packets skip triangles outside their frustum: on, off.
+    #[arg(long, default_value = "on")]
+    pub grid_cull: String,
+}
+
+/// `on` or `off`.
+fn on_off(flag: &str, value: &str) -> Result<bool, Error> {
+    match value {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(Error::Usage(format!(
+            "--{flag} {value}: expected on or off"
+        ))),
+    }
 }
 
 impl SceneArgs {
@@ -156,8 +176,20 @@ impl SceneArgs {
                 self.accel
             ))
         })?;
+        let mut grid = kinetrace::grid::GridSettings::default();
+        if let Some(d) = self.grid_density {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Error::Usage(format!(
+                    "--grid-density {d}: must be a positive number of cells per triangle"
+                )));
+            }
+            grid.density = d;
+        }
+        grid.mailbox = on_off("grid-mailbox", &self.grid_mailbox)?;
+        grid.frustum_cull = on_off("grid-cull", &self.grid_cull)?;
         Ok(SceneOptions {
             accel,
+            grid,
             clip: self.clip.clone(),
             update: UpdateChoice::parse(&self.update, self.threshold).map_err(Error::Usage)?,
             trace,
@@ -182,6 +214,8 @@ pub struct SceneOptions {
     pub simd: Option<kinetrace::bvh::SimdLevel>,
     /// Which structures objects are traced through.
     pub accel: kinetrace::engine::AccelMode,
+    /// How grids are built and traversed.
+    pub grid: kinetrace::grid::GridSettings,
 }
 
 impl Default for SceneOptions {
@@ -193,6 +227,7 @@ impl Default for SceneOptions {
             packet: 8,
             simd: None,
             accel: kinetrace::engine::AccelMode::Auto,
+            grid: kinetrace::grid::GridSettings::default(),
         }
     }
 }
@@ -208,6 +243,13 @@ impl SceneOptions {
             .get_resource_mut::<kinetrace::engine::AccelSettings>()
         {
             a.mode = self.accel;
+        }
+        if let Some(mut g) = sa
+            .app
+            .world_mut()
+            .get_resource_mut::<kinetrace::grid::GridBuilder>()
+        {
+            g.0 = self.grid;
         }
         if let Some(mut r) = sa
             .app
