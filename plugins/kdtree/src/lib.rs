@@ -9,8 +9,8 @@
 //! subtree only when a ray first reaches it ([`KdSettings::lazy`]). The tree is rebuilt
 //! when the geometry deforms; there is no refit.
 //!
-//! Rays walk it front to back with a stack (single rays, [`traverse`]) or as packets of up
-//! to 256 coherent rays (Wald 2004's packet kd-tree traversal, [`packet`]), leaves tested 16
+//! Rays walk it front to back with a stack (single rays, `traverse.rs`) or as packets of up
+//! to 256 coherent rays (Wald 2004's packet kd-tree traversal, `packet/`), leaves tested 16
 //! rays at a time. Every traversal uses the engine's watertight triangle test, so the hits
 //! are those of the BVH and of [`kinetrace_engine::BruteForce`].
 //!

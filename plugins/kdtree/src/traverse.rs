@@ -75,18 +75,40 @@ pub(crate) fn walk<const ANY: bool>(
         return None;
     }
     let (o, d) = (ray.origin, ray.dir);
-    let inv = d.recip();
-    let (mut t0, mut t1) = clip_ray(&tree.cell, o, d, inv, ray.tnear, ray.tfar);
+    let (t0, t1) = clip_ray(&tree.cell, o, d, d.recip(), ray.tnear, ray.tfar);
     if t0.partial_cmp(&t1).is_none_or(|o| o.is_gt()) {
         return None;
     }
-    let slack = abs_slack(tree.scale, d);
     let mut wr = WatertightRay::new(o, d, ray.tnear, ray.tfar);
+    walk_from::<ANY>(tree, (0, 0), (t0, t1), o, d, &mut wr, c)
+}
+
+/// Walks the subtree at `start` (tree id, node) of `tree` with the ray `origin + t dir`
+/// over `interval`, from the triangle test's state `wr` (its `tfar` the best hit so far,
+/// lowered by the hits found): the closest hit found below `wr.tfar`, or for `ANY` the
+/// first.
+///
+/// PERF: a packet walk that finished the rays left alone in a subtree (at most 4, or 16)
+/// with this walk, as the BVH's packet walk does, traced explode's primary packets 30 %
+/// slower (4 rays) and bunny's no faster (one thread, minimum of 3), so packets stay packets.
+#[inline]
+pub(crate) fn walk_from<const ANY: bool>(
+    tree: &KdTree,
+    start: (u32, usize),
+    interval: (f32, f32),
+    o: Vec3,
+    d: Vec3,
+    wr: &mut WatertightRay,
+    c: &mut TraversalStats,
+) -> Option<Hit> {
+    let inv = d.recip();
+    let slack = abs_slack(tree.scale, d);
+    let (mut t0, mut t1) = interval;
     let mut best: Option<Hit> = None;
+    let (mut tid, mut node) = start;
+    let mut view: &Tree = tree.view(tid);
     let mut stack: [Entry; STACK] = [(0, 0, 0.0, 0.0); STACK];
     let mut sp = 0;
-    let (mut tid, mut node) = (0u32, 0usize);
-    let mut view: &Tree = &tree.main;
     loop {
         c.nodes_visited += 1;
         let n = view.nodes[node];
