@@ -155,7 +155,7 @@ pub(crate) fn walk_from<const ANY: bool>(
         }
         for k in n.range() {
             c.ray_tri_tests += 1;
-            if let Some((t, u, v)) = intersect_watertight(&wr, &view.tris[k]) {
+            if let Some((t, u, v)) = intersect_watertight(wr, &view.tris[k]) {
                 wr.tfar = t;
                 best = Some(Hit::soup(t, u, v, view.ids[k]));
                 if ANY {

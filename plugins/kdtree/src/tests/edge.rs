@@ -5,6 +5,7 @@ use glam::Vec3;
 use kinetrace_engine::{Intersector, Ray, TraversalStats, Triangle};
 
 use super::brute::check_scene;
+use super::packet::check_packets;
 use super::util::{Rng, all_settings, sphere};
 use crate::build::Strategy;
 use crate::{KdSettings, KdTree};
@@ -59,11 +60,17 @@ fn rays_for(tris: &[Triangle], rng: &mut Rng, n: usize) -> Vec<Ray> {
     out
 }
 
-fn check_all(tris: &[Triangle], seed: u64) {
-    let rays = rays_for(tris, &mut Rng(seed), 300);
+/// Single rays against brute force (with `validate`) and packets against single rays, for
+/// every build.
+fn check_rays(tris: &[Triangle], rays: &[Ray]) {
     for s in all_settings() {
-        check_scene(tris, &rays, &s).unwrap();
+        check_scene(tris, rays, &s).unwrap();
+        check_packets(tris, &KdTree::build(tris, &s), rays).unwrap();
     }
+}
+
+fn check_all(tris: &[Triangle], seed: u64) {
+    check_rays(tris, &rays_for(tris, &mut Rng(seed), 300));
 }
 
 #[test]
@@ -161,9 +168,7 @@ fn a_teapot_in_a_stadium() {
         let t = Vec3::new(30.0, 2.0, -40.0) + 0.06 * rng.cube();
         rays.push(Ray::infinite(o, t - o));
     }
-    for s in all_settings() {
-        check_scene(&tris, &rays, &s).unwrap();
-    }
+    check_rays(&tris, &rays);
 }
 
 #[test]
@@ -201,9 +206,7 @@ fn rays_parallel_to_and_lying_in_split_planes() {
             }
         }
     }
-    for s in all_settings() {
-        check_scene(&tris, &rays, &s).unwrap();
-    }
+    check_rays(&tris, &rays);
 }
 
 #[test]

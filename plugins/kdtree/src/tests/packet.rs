@@ -20,7 +20,7 @@ use crate::{KdSettings, KdTree, SimdLevel, set_simd_level, simd_level};
 /// Traces `rays` through `kd` as packets and one by one, and compares: packets against
 /// single rays bit for bit, single rays against brute force. Returns the hits and the
 /// occlusion answers of the packet path.
-fn check_packets(
+pub(super) fn check_packets(
     tris: &[Triangle],
     kd: &KdTree,
     rays: &[Ray],
