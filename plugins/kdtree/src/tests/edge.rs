@@ -266,3 +266,28 @@ fn build_statistics_add_up() {
     assert_eq!(lazy.lazy_subtrees(), (total, total));
     assert_eq!(lazy.build_stats().unbuilt, 0);
 }
+
+#[test]
+fn parallel_and_sequential_builds_make_the_same_tree() {
+    let mut tris = sphere(24, Vec3::ZERO, 1.0);
+    tris.extend(sphere(8, Vec3::new(3.0, 0.0, 0.0), 0.3));
+    for base in [KdSettings::exact(), KdSettings::approximate()] {
+        let seq = KdTree::build(
+            &tris,
+            &KdSettings {
+                parallel_threshold: usize::MAX,
+                ..base
+            },
+        );
+        let par = KdTree::build(
+            &tris,
+            &KdSettings {
+                parallel_threshold: 2,
+                ..base
+            },
+        );
+        assert!(seq.nodes().len() > 100);
+        assert_eq!(seq.nodes(), par.nodes(), "{base:?}");
+        assert_eq!(seq.main.ids, par.main.ids, "{base:?}");
+    }
+}
