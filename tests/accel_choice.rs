@@ -117,17 +117,14 @@ fn objects_of_another_kind_are_traced_as_bvhs_are() {
 }
 
 #[test]
-fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request() {
+fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_it_back() {
     let mut sa = app("explode.glb", AccelMode::Auto);
     let mut bvh = app("explode.glb", AccelMode::Fixed(AccelKind::Bvh));
-    {
-        let world = sa.world_mut();
-        world.resource_mut::<AccelSettings>().grid_after_rebuilds = 2;
-        world.resource_mut::<kinetrace::bvh::UpdateSettings>().mode =
-            kinetrace::bvh::UpdateMode::Rebuild;
-    }
+    sa.world_mut()
+        .resource_mut::<kinetrace::bvh::UpdateSettings>()
+        .mode = kinetrace::bvh::UpdateMode::Rebuild;
     let mut kinds = Vec::new();
-    for f in 0..6 {
+    for f in 0..24 {
         let (got, stats) = frame(&mut sa, f);
         let (want, _) = frame(&mut bvh, f);
         agree(&format!("auto frame {f}"), &want, &got);
@@ -139,14 +136,29 @@ fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request
                 .collect::<Vec<_>>(),
         );
     }
-    // Built (frame 0), rebuilt twice, then on the grid from then on.
-    assert_eq!(kinds[0], [AccelKind::Bvh]);
-    assert_eq!(kinds[2], [AccelKind::Bvh]);
-    assert_eq!(kinds[4], [AccelKind::Grid], "{kinds:?}");
-    assert_eq!(kinds[5], [AccelKind::Grid], "{kinds:?}");
-    // Back to the BVH: its structure comes back, the grid's goes.
+    // Eight BVH updates make the history, then the trial: BVH, then the grid's kind.
+    assert!(
+        kinds[..8].iter().all(|k| k == &[AccelKind::Bvh]),
+        "{kinds:?}"
+    );
+    assert!(kinds.iter().any(|k| k == &[AccelKind::Grid]), "{kinds:?}");
+    let trial = sa.world().resource::<kinetrace::trace::AutoTrial>().clone();
+    let kinetrace::trace::TrialState::Decided(chosen) = trial.state else {
+        panic!("trial not over: {trial:?}");
+    };
+    let tried: Vec<AccelKind> = trial.medians.iter().map(|m| m.0).collect();
+    assert_eq!(tried, [AccelKind::Bvh, AccelKind::Grid]);
+    let fastest = trial
+        .medians
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap()
+        .0;
+    assert_eq!(chosen, fastest);
+    assert_eq!(kinds.last().unwrap(), &[chosen]);
+    // Back to the BVH on request: its structure comes back, the other kind's goes.
     sa.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
-    for f in 6..8 {
+    for f in 24..26 {
         let (got, stats) = frame(&mut sa, f);
         let (want, _) = frame(&mut bvh, f);
         agree(&format!("back frame {f}"), &want, &got);
@@ -155,6 +167,23 @@ fn auto_moves_an_often_rebuilt_object_to_the_grid_and_back_to_the_bvh_on_request
     let world = sa.world_mut();
     let mut q = world.query_filtered::<(), With<ObjectAccel>>();
     assert_eq!(q.iter(world).count(), 0);
+}
+
+#[test]
+fn an_object_whose_bvh_keeps_up_by_refits_stays_on_it_without_a_trial() {
+    let mut sa = app("explode.glb", AccelMode::Auto);
+    sa.world_mut()
+        .resource_mut::<kinetrace::bvh::UpdateSettings>()
+        .mode = kinetrace::bvh::UpdateMode::Refit;
+    for f in 0..20 {
+        let (_, stats) = frame(&mut sa, f);
+        assert!(
+            stats.objects.iter().all(|o| o.structure == AccelKind::Bvh),
+            "frame {f}"
+        );
+    }
+    let trial = sa.world().resource::<kinetrace::trace::AutoTrial>();
+    assert_eq!(trial.state, kinetrace::trace::TrialState::Waiting);
 }
 
 #[test]

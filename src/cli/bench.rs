@@ -101,6 +101,10 @@ struct Summary {
     simd: &'static str,
     /// `--accel`: the structure choice.
     accel: &'static str,
+    /// Auto's trial on often-rebuilt deforming objects: median frame ms per kind tried.
+    auto_trial: Vec<(&'static str, f64)>,
+    /// The kind the trial kept, when it ran.
+    auto_choice: Option<&'static str>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -202,11 +206,19 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
     let fps = sa.app.world().resource::<FrameClock>().fps;
     let first = pass(&mut sa, frames);
     let initial_build_ms = first.first().map(|s| s.accel_ms);
+
     let timed = if args.no_warmup {
         first
     } else {
         pass(&mut sa, frames)
     };
+    // Auto's trial ran in the warm-up pass (when there was one).
+    let trial = sa
+        .app
+        .world()
+        .get_resource::<kinetrace::trace::AutoTrial>()
+        .cloned()
+        .unwrap_or_default();
     let rows: Vec<Row> = timed.iter().map(|s| row(&name, s, fps, pixels)).collect();
     let summary = Summary {
         summary: true,
@@ -235,6 +247,15 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         packet,
         simd: kinetrace::bvh::simd_level().name(),
         accel: options.accel.name(),
+        auto_trial: trial
+            .medians
+            .iter()
+            .map(|(k, ms)| (k.name(), *ms))
+            .collect(),
+        auto_choice: match trial.state {
+            kinetrace::trace::TrialState::Decided(k) => Some(k.name()),
+            _ => None,
+        },
     };
     if args.json {
         for r in &rows {
@@ -322,4 +343,15 @@ fn print_table(rows: &[Row], s: &Summary) {
         s.simd,
         s.accel
     );
+    if let Some(kind) = s.auto_choice {
+        let tried: Vec<String> = s
+            .auto_trial
+            .iter()
+            .map(|(k, ms)| format!("{k} {ms:.2} ms"))
+            .collect();
+        println!(
+            "auto: often-rebuilt deforming objects measured per kind ({}); kept {kind}",
+            tried.join(", ")
+        );
+    }
 }

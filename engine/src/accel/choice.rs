@@ -43,8 +43,9 @@ impl AccelKind {
 pub enum AccelMode {
     /// One kind for every object of the scene.
     Fixed(AccelKind),
-    /// The BVH for static and rigid objects; per deforming object, the structure that wins
-    /// for its motion (see [`AccelSettings::grid_after_rebuilds`]).
+    /// The BVH for static and rigid objects and for coherently deforming ones; for objects
+    /// whose motion keeps the BVH rebuilding, the kind that measured fastest (see
+    /// [`AccelSettings`]).
     #[default]
     Auto,
 }
@@ -69,15 +70,23 @@ impl AccelMode {
 
 /// The structure choice: the mode, auto's rule, and the kinds the app's plugins provide
 /// (each structure plugin registers its kind when it is added).
+///
+/// Auto's rule measures instead of guessing: once a deforming object's BVH has been rebuilt
+/// (its refit having degraded past the threshold) in at least
+/// [`AccelSettings::trial_after_rebuilds`] of its last [`AccelSettings::HISTORY`] updates,
+/// every such object is traced through each available kind in turn, for one frame to switch
+/// and [`AccelSettings::trial_frames`] frames measured; the kind with the lowest median frame
+/// time (update + primary + shadow) keeps them. Objects that deform coherently (refits keep
+/// up) stay on the BVH without a trial.
 #[derive(Resource, Clone, Debug, PartialEq, Eq)]
 pub struct AccelSettings {
     /// `--accel`.
     pub mode: AccelMode,
-    /// In auto mode, a deforming object whose BVH was rebuilt (its refit having degraded past
-    /// the threshold) in at least this many of its last [`AccelSettings::HISTORY`] updates
-    /// moves to a grid, which is rebuilt every frame anyway and traverses incoherent motion
-    /// no worse; 0 never moves one.
-    pub grid_after_rebuilds: u32,
+    /// Rebuilds among the last [`AccelSettings::HISTORY`] BVH updates that make a deforming
+    /// object a candidate for auto's trial; 0 turns the trial off (the BVH everywhere).
+    pub trial_after_rebuilds: u32,
+    /// Frames measured per kind in the trial (after one frame to switch).
+    pub trial_frames: u32,
     /// The kinds some plugin of the app builds.
     pub available: BTreeSet<AccelKind>,
 }
@@ -101,7 +110,8 @@ impl Default for AccelSettings {
     fn default() -> Self {
         Self {
             mode: AccelMode::Auto,
-            grid_after_rebuilds: 0,
+            trial_after_rebuilds: 4,
+            trial_frames: 3,
             available: BTreeSet::new(),
         }
     }

@@ -14,72 +14,150 @@ type ChoiceRow = (
     Option<&'static Structure>,
     Has<PosedVertices>,
     Option<&'static RebuildHistory>,
+    Has<Candidate>,
 );
 
-/// Entities whose choice may change: new ones, ones that started or stopped deforming, ones
-/// whose BVH history moved, or every one when the settings changed.
-type ChoiceFilter = (
-    With<Mesh>,
-    Or<(
-        Without<Structure>,
-        Changed<RebuildHistory>,
-        Added<PosedVertices>,
-    )>,
-);
+/// Marks a deforming object auto's rule found its BVH rebuilding often: it takes part in
+/// the trial and gets the kind the trial chose.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct Candidate;
 
-/// Writes each mesh entity's [`Structure`] (only where it changes, so that the structure
-/// plugins' change detection sees real changes only).
-pub(crate) fn choose_structures(
-    mut commands: Commands,
-    settings: Res<AccelSettings>,
-    changed: Query<ChoiceRow, ChoiceFilter>,
-    all: Query<ChoiceRow, With<Mesh>>,
-) {
-    type Row<'a> = (
-        Entity,
-        Option<&'a Structure>,
-        bool,
-        Option<&'a RebuildHistory>,
-    );
-    let mut write = |(entity, current, deforming, history): Row<'_>| {
-        let want = choose(&settings, current.map(|s| s.0), deforming, history);
-        if current.map(|s| s.0) != Some(want) {
-            commands.entity(entity).insert(Structure(want));
+/// Where auto's trial stands ([`AccelSettings`] describes the rule).
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct AutoTrial {
+    /// The state.
+    pub state: TrialState,
+    /// Median frame time (update + primary + shadow, ms) of each kind tried, in trial order.
+    pub medians: Vec<(AccelKind, f64)>,
+}
+
+/// The states of [`AutoTrial`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum TrialState {
+    /// No candidate yet: everything on the BVH.
+    #[default]
+    Waiting,
+    /// Candidates traced through `kind`: `frame` frames done (the first one switches and is
+    /// not measured), the measured frame times so far.
+    Trying {
+        /// The kind being measured.
+        kind: AccelKind,
+        /// Frames done with it.
+        frame: u32,
+        /// Measured frame times.
+        totals: Vec<f64>,
+    },
+    /// The trial is over: candidates keep `kind`.
+    Decided(AccelKind),
+}
+
+impl AutoTrial {
+    /// The kind candidates are traced through now.
+    pub fn kind(&self) -> AccelKind {
+        match &self.state {
+            TrialState::Waiting => AccelKind::Bvh,
+            TrialState::Trying { kind, .. } | TrialState::Decided(kind) => *kind,
         }
-    };
-    if settings.is_changed() {
-        all.iter().for_each(&mut write);
-    } else {
-        changed.iter().for_each(&mut write);
     }
 }
 
-/// One entity's kind: a fixed mode's (or the BVH where that kind's plugin is missing); in
-/// auto mode the BVH, except for a deforming object whose BVH was rebuilt often enough
-/// lately (auto's rule, [`AccelSettings::grid_after_rebuilds`]), which moves to a grid and
-/// stays there while it deforms.
-pub fn choose(
-    settings: &AccelSettings,
-    current: Option<AccelKind>,
-    deforming: bool,
-    history: Option<&RebuildHistory>,
-) -> AccelKind {
-    match settings.mode {
-        AccelMode::Fixed(kind) => settings.fixed_or_bvh(kind),
-        AccelMode::Auto => {
-            let grid = settings.available.contains(&AccelKind::Grid);
-            let n = settings.grid_after_rebuilds;
-            if !deforming || !grid || n == 0 {
-                AccelKind::Bvh
-            } else if current == Some(AccelKind::Grid)
-                || history.is_some_and(|h| h.rebuilds(AccelSettings::HISTORY) >= n)
-            {
-                AccelKind::Grid
-            } else {
-                AccelKind::Bvh
+/// Writes each mesh entity's [`Structure`] (only where it changes, so that the structure
+/// plugins' change detection sees real changes only), marking auto's candidates and starting
+/// its trial when the first one appears.
+pub(crate) fn choose_structures(
+    mut commands: Commands,
+    settings: Res<AccelSettings>,
+    mut trial: ResMut<AutoTrial>,
+    rows: Query<ChoiceRow, With<Mesh>>,
+) {
+    if let AccelMode::Fixed(kind) = settings.mode {
+        let want = settings.fixed_or_bvh(kind);
+        for (entity, current, ..) in &rows {
+            if current.map(|s| s.0) != Some(want) {
+                commands.entity(entity).insert(Structure(want));
             }
         }
+        return;
     }
+    let mut any = false;
+    for (entity, current, deforming, history, marked) in &rows {
+        let candidate = deforming && (marked || is_candidate(&settings, history));
+        if candidate && !marked {
+            commands.entity(entity).insert(Candidate);
+        }
+        any |= candidate;
+        let want = if candidate {
+            trial.kind()
+        } else {
+            AccelKind::Bvh
+        };
+        if current.map(|s| s.0) != Some(want) {
+            commands.entity(entity).insert(Structure(want));
+        }
+    }
+    if any && trial.state == TrialState::Waiting {
+        if let Some(&kind) = settings.available.iter().next() {
+            trial.state = TrialState::Trying {
+                kind,
+                frame: 0,
+                totals: Vec::new(),
+            };
+            // Candidates switch next frame; this one is counted as the switch.
+        }
+    }
+}
+
+/// True when a deforming object's BVH history makes it a candidate for auto's trial.
+pub fn is_candidate(settings: &AccelSettings, history: Option<&RebuildHistory>) -> bool {
+    let n = settings.trial_after_rebuilds;
+    n > 0
+        && settings.available.len() > 1
+        && history.is_some_and(|h| {
+            h.updates >= AccelSettings::HISTORY && h.rebuilds(AccelSettings::HISTORY) >= n
+        })
+}
+
+/// Counts this frame into auto's trial (after the trace stage timed it): the first frame of
+/// each kind switches and is not measured; after [`AccelSettings::trial_frames`] measured
+/// ones the next available kind is tried, and after the last the fastest is kept.
+pub(crate) fn record_trial(
+    settings: Res<AccelSettings>,
+    stats: Res<FrameStats>,
+    mut trial: ResMut<AutoTrial>,
+) {
+    let AutoTrial { state, medians } = &mut *trial;
+    let TrialState::Trying {
+        kind,
+        frame,
+        totals,
+    } = state
+    else {
+        return;
+    };
+    *frame += 1;
+    if *frame > 1 {
+        totals.push(stats.update_ms + stats.primary_ms + stats.shadow_ms);
+    }
+    if (totals.len() as u32) < settings.trial_frames.max(1) {
+        return;
+    }
+    totals.sort_by(f64::total_cmp);
+    medians.push((*kind, totals[totals.len() / 2]));
+    let next = settings.available.iter().find(|&&k| k > *kind).copied();
+    *state = match next {
+        Some(kind) => TrialState::Trying {
+            kind,
+            frame: 0,
+            totals: Vec::new(),
+        },
+        None => {
+            let best = medians
+                .iter()
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or(AccelKind::Bvh, |m| m.0);
+            TrialState::Decided(best)
+        }
+    };
 }
 
 /// Records this frame's BVH updates of deforming objects into their [`RebuildHistory`]
@@ -112,10 +190,11 @@ pub(crate) fn record_rebuilds(
 mod tests {
     use super::*;
 
-    fn settings(mode: AccelMode, kinds: &[AccelKind], n: u32) -> AccelSettings {
+    fn settings(kinds: &[AccelKind], n: u32) -> AccelSettings {
         AccelSettings {
-            mode,
-            grid_after_rebuilds: n,
+            mode: AccelMode::Auto,
+            trial_after_rebuilds: n,
+            trial_frames: 3,
             available: kinds.iter().copied().collect(),
         }
     }
@@ -127,34 +206,20 @@ mod tests {
     }
 
     #[test]
-    fn fixed_modes_fall_back_to_the_bvh_without_their_plugin() {
-        let s = settings(AccelMode::Fixed(AccelKind::Grid), &[AccelKind::Bvh], 0);
-        assert_eq!(choose(&s, None, true, None), AccelKind::Bvh);
-        let s = settings(
-            AccelMode::Fixed(AccelKind::KdTree),
-            &[AccelKind::Bvh, AccelKind::KdTree],
-            0,
-        );
-        assert_eq!(choose(&s, None, false, None), AccelKind::KdTree);
-    }
-
-    #[test]
-    fn auto_moves_often_rebuilt_deforming_objects_to_a_grid_and_keeps_them_there() {
-        let s = settings(AccelMode::Auto, &[AccelKind::Bvh, AccelKind::Grid], 6);
-        let often = history(&[true, true, false, true, true, true, true, true]);
-        let seldom = history(&[true, false, false, true, false, false, true, true]);
-        assert_eq!(choose(&s, None, true, Some(&often)), AccelKind::Grid);
-        assert_eq!(choose(&s, None, true, Some(&seldom)), AccelKind::Bvh);
-        assert_eq!(choose(&s, None, false, Some(&often)), AccelKind::Bvh);
-        assert_eq!(
-            choose(&s, Some(AccelKind::Grid), true, Some(&seldom)),
-            AccelKind::Grid
-        );
-        // Never without the grid plugin, nor with the rule off.
-        let s = settings(AccelMode::Auto, &[AccelKind::Bvh], 6);
-        assert_eq!(choose(&s, None, true, Some(&often)), AccelKind::Bvh);
-        let s = settings(AccelMode::Auto, &[AccelKind::Bvh, AccelKind::Grid], 0);
-        assert_eq!(choose(&s, None, true, Some(&often)), AccelKind::Bvh);
+    fn candidates_are_objects_whose_bvh_keeps_being_rebuilt() {
+        let s = settings(&[AccelKind::Bvh, AccelKind::Grid], 4);
+        let often = history(&[true, true, false, true, false, true, false, false]);
+        let seldom = history(&[true, false, false, true, false, false, false, true]);
+        assert!(is_candidate(&s, Some(&often)));
+        assert!(!is_candidate(&s, Some(&seldom)));
+        assert!(!is_candidate(&s, None));
+        // Not before a full history, not without another kind, not with the rule off.
+        assert!(!is_candidate(&s, Some(&history(&[true; 7]))));
+        assert!(!is_candidate(&settings(&[AccelKind::Bvh], 4), Some(&often)));
+        assert!(!is_candidate(
+            &settings(&[AccelKind::Bvh, AccelKind::Grid], 0),
+            Some(&often)
+        ));
     }
 
     #[test]
@@ -166,5 +231,49 @@ mod tests {
         assert_eq!(h.rebuilds(AccelSettings::HISTORY), 5);
         assert_eq!(h.rebuilds(3), 0);
         assert_eq!(h.updates, 11);
+    }
+
+    /// Runs the trial over frames whose time is `ms(kind)`; returns its end state.
+    fn run_trial(kinds: &[AccelKind], ms: impl Fn(AccelKind) -> f64) -> AutoTrial {
+        let mut world = World::new();
+        world.insert_resource(settings(kinds, 4));
+        world.insert_resource(FrameStats::default());
+        world.insert_resource(AutoTrial {
+            state: TrialState::Trying {
+                kind: kinds[0],
+                frame: 0,
+                totals: Vec::new(),
+            },
+            medians: Vec::new(),
+        });
+        let mut sys = IntoSystem::into_system(record_trial);
+        sys.initialize(&mut world);
+        for _ in 0..40 {
+            let kind = world.resource::<AutoTrial>().kind();
+            world.resource_mut::<FrameStats>().primary_ms = ms(kind);
+            sys.run((), &mut world).unwrap();
+        }
+        world.resource::<AutoTrial>().clone()
+    }
+
+    #[test]
+    fn the_trial_measures_every_kind_and_keeps_the_fastest() {
+        let kinds = [AccelKind::Bvh, AccelKind::Grid, AccelKind::KdTree];
+        let t = run_trial(&kinds, |k| match k {
+            AccelKind::Bvh => 10.0,
+            AccelKind::Grid => 7.0,
+            AccelKind::KdTree => 12.0,
+        });
+        assert_eq!(t.state, TrialState::Decided(AccelKind::Grid));
+        assert_eq!(
+            t.medians,
+            [
+                (AccelKind::Bvh, 10.0),
+                (AccelKind::Grid, 7.0),
+                (AccelKind::KdTree, 12.0)
+            ]
+        );
+        let t = run_trial(&kinds[..2], |k| if k == AccelKind::Bvh { 5.0 } else { 9.0 });
+        assert_eq!(t.state, TrialState::Decided(AccelKind::Bvh));
     }
 }

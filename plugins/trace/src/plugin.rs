@@ -11,7 +11,7 @@ use kinetrace_engine::{
 };
 
 use crate::bounds::{VertexBounds, insert_vertex_bounds, update_vertex_bounds};
-use crate::choice::{choose_structures, record_rebuilds};
+use crate::choice::{AutoTrial, choose_structures, record_rebuilds, record_trial};
 use crate::{View, shadow_tnear, summarize, trace_primary, trace_shadow};
 
 /// Traces the protocol's primary rays from the first camera and shadow rays toward the
@@ -23,6 +23,7 @@ pub struct TracePlugin;
 impl Plugin for TracePlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<kinetrace_engine::AccelSettings>()
+            .init_resource::<AutoTrial>()
             .add_systems(PostUpdate, choose_structures.in_set(UpdateSystems::Choose))
             .add_systems(
                 PostUpdate,
@@ -31,6 +32,7 @@ impl Plugin for TracePlugin {
                     insert_vertex_bounds,
                     update_vertex_bounds,
                     trace_frame,
+                    record_trial,
                 )
                     .chain()
                     .in_set(Stage::Trace),
