@@ -28,6 +28,7 @@ pub use kinetrace_bvh as bvh;
 pub use kinetrace_engine as engine;
 pub use kinetrace_gltf as gltf;
 pub use kinetrace_grid as grid;
+pub use kinetrace_kdtree as kdtree;
 pub use kinetrace_shade as shade;
 pub use kinetrace_trace as trace;
 
@@ -47,6 +48,7 @@ impl PluginGroup for DefaultPlugins {
             .add(kinetrace_animation::AnimationPlugin)
             .add(kinetrace_bvh::BvhPlugin)
             .add(kinetrace_grid::GridPlugin::default())
+            .add(kinetrace_kdtree::KdTreePlugin::default())
             .add(kinetrace_trace::TracePlugin)
             .add(kinetrace_shade::ShadePlugin)
     }

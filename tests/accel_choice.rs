@@ -124,7 +124,7 @@ fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_i
         .resource_mut::<kinetrace::bvh::UpdateSettings>()
         .mode = kinetrace::bvh::UpdateMode::Rebuild;
     let mut kinds = Vec::new();
-    for f in 0..24 {
+    for f in 0..28 {
         let (got, stats) = frame(&mut sa, f);
         let (want, _) = frame(&mut bvh, f);
         agree(&format!("auto frame {f}"), &want, &got);
@@ -147,7 +147,7 @@ fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_i
         panic!("trial not over: {trial:?}");
     };
     let tried: Vec<AccelKind> = trial.medians.iter().map(|m| m.0).collect();
-    assert_eq!(tried, [AccelKind::Bvh, AccelKind::Grid]);
+    assert_eq!(tried, AccelKind::ALL);
     let fastest = trial
         .medians
         .iter()
@@ -158,7 +158,7 @@ fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_i
     assert_eq!(kinds.last().unwrap(), &[chosen]);
     // Back to the BVH on request: its structure comes back, the other kind's goes.
     sa.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
-    for f in 24..26 {
+    for f in 28..30 {
         let (got, stats) = frame(&mut sa, f);
         let (want, _) = frame(&mut bvh, f);
         agree(&format!("back frame {f}"), &want, &got);
@@ -206,7 +206,7 @@ fn a_static_scene_builds_once_and_then_does_nothing() {
 }
 
 #[test]
-fn the_real_grid_traces_the_same_frames_as_the_bvh() {
+fn the_real_grid_and_kd_tree_trace_the_same_frames_as_the_bvh() {
     let real = |scene: &str, mode: AccelMode| {
         let settings = RenderSettings {
             width: 40,
@@ -221,11 +221,14 @@ fn the_real_grid_traces_the_same_frames_as_the_bvh() {
     for scene in ["toys.glb", "explode.glb", "robot.glb"] {
         let mut bvh = real(scene, AccelMode::Fixed(AccelKind::Bvh));
         let mut grid = real(scene, AccelMode::Fixed(AccelKind::Grid));
+        let mut kd = real(scene, AccelMode::Fixed(AccelKind::KdTree));
         for f in [0, 9, 30] {
             let (want, _) = frame(&mut bvh, f);
-            let (got, stats) = frame(&mut grid, f);
-            agree(&format!("{scene} grid frame {f}"), &want, &got);
-            assert!(stats.objects.iter().all(|o| o.structure == AccelKind::Grid));
+            for (kind, app) in [(AccelKind::Grid, &mut grid), (AccelKind::KdTree, &mut kd)] {
+                let (got, stats) = frame(app, f);
+                agree(&format!("{scene} {} frame {f}", kind.name()), &want, &got);
+                assert!(stats.objects.iter().all(|o| o.structure == kind));
+            }
         }
     }
 }

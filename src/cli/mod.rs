@@ -134,6 +134,10 @@ pub struct SceneArgs {
     /// Grid packets skip triangles outside their frustum: on, off.
     #[arg(long, default_value = "on")]
     pub grid_cull: String,
+    /// kd-tree builds: exact (Wald and Havran 2006), approximate (sampled SAH) or lazy
+    /// (approximate, subtrees built when a ray first reaches them; Hunt et al. 2006).
+    #[arg(long, default_value = "exact")]
+    pub kd_build: String,
 }
 
 /// `on` or `off`.
@@ -187,9 +191,20 @@ impl SceneArgs {
         }
         grid.mailbox = on_off("grid-mailbox", &self.grid_mailbox)?;
         grid.frustum_cull = on_off("grid-cull", &self.grid_cull)?;
+        let kd = match self.kd_build.as_str() {
+            "exact" => kinetrace::kdtree::KdSettings::exact(),
+            "approximate" => kinetrace::kdtree::KdSettings::approximate(),
+            "lazy" => kinetrace::kdtree::KdSettings::lazy(),
+            other => {
+                return Err(Error::Usage(format!(
+                    "--kd-build {other}: expected exact, approximate or lazy"
+                )));
+            }
+        };
         Ok(SceneOptions {
             accel,
             grid,
+            kd,
             clip: self.clip.clone(),
             update: UpdateChoice::parse(&self.update, self.threshold).map_err(Error::Usage)?,
             trace,
@@ -216,6 +231,8 @@ pub struct SceneOptions {
     pub accel: kinetrace::engine::AccelMode,
     /// How grids are built and traversed.
     pub grid: kinetrace::grid::GridSettings,
+    /// How kd-trees are built.
+    pub kd: kinetrace::kdtree::KdSettings,
 }
 
 impl Default for SceneOptions {
@@ -228,6 +245,7 @@ impl Default for SceneOptions {
             simd: None,
             accel: kinetrace::engine::AccelMode::Auto,
             grid: kinetrace::grid::GridSettings::default(),
+            kd: kinetrace::kdtree::KdSettings::default(),
         }
     }
 }
@@ -250,6 +268,13 @@ impl SceneOptions {
             .get_resource_mut::<kinetrace::grid::GridBuilder>()
         {
             g.0 = self.grid;
+        }
+        if let Some(mut k) = sa
+            .app
+            .world_mut()
+            .get_resource_mut::<kinetrace::kdtree::KdBuilder>()
+        {
+            k.0 = self.kd;
         }
         if let Some(mut r) = sa
             .app

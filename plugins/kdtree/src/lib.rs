@@ -17,7 +17,8 @@
 //! One file per operation: `node.rs` (the 8-byte node), `settings.rs`, `sah.rs` (the cost
 //! and the event sweep), `clip.rs` (perfect splits), `build/` (the driver, the exact and the
 //! approximate builds), `traverse.rs`, `packet/`, `validate.rs` (structure checks, SAH cost,
-//! build statistics). This crate is the ECS-free core.
+//! build statistics); the core is ECS-free, and `plugin.rs` is its thin ECS side
+//! ([`KdTreePlugin`]).
 //!
 //! ```
 //! use glam::Vec3;
@@ -34,6 +35,7 @@ mod build;
 mod clip;
 mod node;
 mod packet;
+mod plugin;
 mod sah;
 mod settings;
 mod traverse;
@@ -54,6 +56,7 @@ pub use build::approx::MAX_SAMPLES;
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use node::KdNode;
 pub use packet::MIN_PACKET;
+pub use plugin::{KdBuilder, KdTreePlugin};
 pub use settings::{KdMode, KdSettings};
 pub use validate::{KdBuildStats, KdValidationError};
 

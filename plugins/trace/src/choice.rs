@@ -95,15 +95,16 @@ pub(crate) fn choose_structures(
             commands.entity(entity).insert(Structure(want));
         }
     }
-    if any && trial.state == TrialState::Waiting {
-        if let Some(&kind) = settings.available.iter().next() {
-            trial.state = TrialState::Trying {
-                kind,
-                frame: 0,
-                totals: Vec::new(),
-            };
-            // Candidates switch next frame; this one is counted as the switch.
-        }
+    // Candidates switch next frame; this one is counted as the switch.
+    if any
+        && trial.state == TrialState::Waiting
+        && let Some(&kind) = settings.available.iter().next()
+    {
+        trial.state = TrialState::Trying {
+            kind,
+            frame: 0,
+            totals: Vec::new(),
+        };
     }
 }
 
