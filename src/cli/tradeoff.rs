@@ -60,9 +60,11 @@ fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> 
         ..RenderSettings::default()
     };
     let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
+    // The BVH's update strategies are what is measured: no other structure takes part.
     let options = SceneOptions {
         clip: args.clip.clone(),
         update: choice,
+        accel: kinetrace::engine::AccelMode::Fixed(kinetrace::engine::AccelKind::Bvh),
         ..SceneOptions::default()
     };
     options.apply(&mut sa, &args.scene)?;
