@@ -199,15 +199,21 @@ fn per_ray(s: &TraversalStats) -> String {
     )
 }
 
-fn build_ms(tris: &[Triangle], settings: &GridSettings, runs: usize) -> (Grid, f64) {
+/// The minimum over `runs` of [`Grid::rebuild_from_vec`] (the soup handed over, not copied)
+/// and of [`Grid::rebuild`] (copied).
+fn build_ms(tris: &[Triangle], settings: &GridSettings, runs: usize) -> (Grid, f64, f64) {
     let mut grid = Grid::build(tris, settings);
-    let mut best = f64::INFINITY;
+    let (mut best, mut best_copy) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..runs {
+        let soup = grid.take_triangles();
+        let t = Instant::now();
+        grid.rebuild_from_vec(soup, settings);
+        best = best.min(t.elapsed().as_secs_f64() * 1e3);
         let t = Instant::now();
         grid.rebuild(tris, settings);
-        best = best.min(t.elapsed().as_secs_f64() * 1e3);
+        best_copy = best_copy.min(t.elapsed().as_secs_f64() * 1e3);
     }
-    (grid, best)
+    (grid, best, best_copy)
 }
 
 fn main() {
@@ -217,10 +223,11 @@ fn main() {
         let tris = split(&read_tris(arg(2).expect("dump file")));
         let runs = arg(3).map_or(5, |s| s.parse().unwrap());
         let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
-        let (grid, ms) = build_ms(&tris, &GridSettings::default().with_density(density), runs);
+        let (grid, ms, copy_ms) =
+            build_ms(&tris, &GridSettings::default().with_density(density), runs);
         let st = grid.stats();
         println!(
-            "split soup: {} triangles, res {}, {} refs, build min {ms:.1} ms over {runs}",
+            "split soup: {} triangles, λ {density}, res {}, {} refs, build min {ms:.1} ms (copying the soup {copy_ms:.1} ms) over {runs}",
             tris.len(),
             grid.space().res,
             st.primitives
@@ -232,10 +239,10 @@ fn main() {
     let runs = arg(3).map_or(5, |s| s.parse().unwrap());
     let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
     let settings = GridSettings::default().with_density(density);
-    let (mut grid, ms) = build_ms(&tris, &settings, runs);
+    let (mut grid, ms, copy_ms) = build_ms(&tris, &settings, runs);
     let st = grid.stats();
     println!(
-        "{} triangles, λ {density}, res {}, {} refs ({:.2}/tri), {:.1} MB, build min {ms:.2} ms over {runs}",
+        "{} triangles, λ {density}, res {}, {} refs ({:.2}/tri), {:.1} MB, build min {ms:.2} ms (copying {copy_ms:.2} ms) over {runs}",
         tris.len(),
         grid.space().res,
         st.primitives,

@@ -1,7 +1,10 @@
 //! The per-frame build: bounds, resolution, then count, prefix sum and fill (Ize, Wald,
 //! Robertson and Parker 2006, "An evaluation of parallel grid construction for ray tracing
-//! dynamic scenes"), each pass parallel over triangles with atomic per-cell counters, so no
-//! cell owns an allocation. A triangle is listed in the cells its triangle–box overlap test
+//! dynamic scenes"), each pass parallel over a few contiguous parts of the soup (one per
+//! thread), each part counting into and filling from its own per-cell counters (no atomic
+//! read-modify-write), so no cell owns an allocation. The cell of a triangle in one cell,
+//! and the (triangle, cell) pairs of the others, are found once, by the counting pass; the
+//! fill pass does not read the soup again. A triangle is listed in the cells its triangle–box overlap test
 //! accepts (Akenine-Möller 2001), not in every cell of its bounding box; one whose box lies in
 //! one cell skips the test.
 
@@ -23,35 +26,50 @@ pub(crate) const CELL_PAD: f32 = 2e-3;
 /// Cells per block of the parallel prefix sum.
 const SCAN_BLOCK: usize = 1 << 15;
 
-/// Triangles per rayon task.
-const TRI_BLOCK: usize = 1024;
-
 impl Grid {
     /// Builds a grid over `triangles` (world space; `Hit::prim` indexes them). Triangles
-    /// with a non-finite corner are left out (no ray hits them).
+    /// with a non-finite corner are left out (no ray hits them). The soup is copied; see
+    /// [`Grid::build_from_vec`] to hand it over instead.
     ///
     /// # Performance
     ///
-    /// Parallel (rayon) from [`GridSettings::parallel_threshold`] triangles; a few passes
-    /// over the soup and the cells, no allocation per cell.
+    /// Parallel (rayon) from [`GridSettings::parallel_threshold`] triangles; two passes over
+    /// the soup (bounds, then cells) and one over a cell index per triangle (fill), no
+    /// atomic counter and no allocation per cell.
     pub fn build(triangles: &[Triangle], settings: &GridSettings) -> Self {
         let mut g = Self::default();
         g.rebuild(triangles, settings);
         g
     }
 
+    /// [`Grid::build`] over a soup the grid takes (no copy).
+    pub fn build_from_vec(triangles: Vec<Triangle>, settings: &GridSettings) -> Self {
+        let mut g = Self::default();
+        g.rebuild_from_vec(triangles, settings);
+        g
+    }
+
     /// Rebuilds this grid over `triangles`, reusing its buffers (the per-frame path: after
-    /// the first frames it allocates only when the scene grows).
+    /// the first frames it allocates only when the scene grows). Copies the soup.
     pub fn rebuild(&mut self, triangles: &[Triangle], settings: &GridSettings) {
         let par = triangles.len() >= settings.parallel_threshold;
-        self.settings = *settings;
-        self.triangles.clear();
+        let mut own = std::mem::take(&mut self.triangles);
+        own.clear();
         if par {
-            self.triangles.par_extend(triangles.par_iter().copied());
+            own.par_extend(triangles.par_iter().copied());
         } else {
-            self.triangles.extend_from_slice(triangles);
+            own.extend_from_slice(triangles);
         }
-        let (bounds, finite) = soup_bounds(triangles, par);
+        self.rebuild_from_vec(own, settings);
+    }
+
+    /// Rebuilds this grid over `triangles`, which it keeps (no copy); the previous soup is
+    /// dropped (take it back first with [`Grid::take_triangles`] to reuse it).
+    pub fn rebuild_from_vec(&mut self, triangles: Vec<Triangle>, settings: &GridSettings) {
+        let par = triangles.len() >= settings.parallel_threshold;
+        self.settings = *settings;
+        self.triangles = triangles;
+        let (bounds, finite) = soup_bounds(&self.triangles, par);
         self.bounds = bounds;
         self.space = resolution(&bounds, finite, settings);
         let cells = self.space.cells();
@@ -60,51 +78,102 @@ impl Grid {
             self.refs.clear();
             return;
         }
-        self.count(par);
-        let total = self.prefix_sum(par);
-        self.fill_refs(total as usize, par);
+        let parts = if par {
+            rayon::current_num_threads().max(1)
+        } else {
+            1
+        };
+        self.count(parts, par);
+        let total = self.prefix_sum(parts, par);
+        self.fill_refs(total as usize, parts);
     }
 
-    /// Pass 1: per cell, the triangles that overlap it.
-    fn count(&mut self, par: bool) {
+    /// Gives the soup back (leaving the grid empty of triangles: rebuild it before tracing).
+    pub fn take_triangles(&mut self) -> Vec<Triangle> {
+        self.space = GridSpace::default();
+        self.cell_start.clear();
+        self.refs.clear();
+        std::mem::take(&mut self.triangles)
+    }
+
+    /// Pass 1, over the soup in `parts` contiguous parts (one task each): per triangle its
+    /// cell (or [`NO_CELL`] for one in several cells or none), the (triangle, cell) pairs of
+    /// the others, and per part and cell the number of references.
+    fn count(&mut self, parts: usize, par: bool) {
         let cells = self.space.cells();
-        if self.counters.len() < cells {
-            self.counters.resize_with(cells, || AtomicU32::new(0));
-        }
-        let counters = &self.counters[..cells];
-        if par {
-            counters
-                .par_iter()
-                .with_min_len(SCAN_BLOCK)
-                .for_each(|c| c.store(0, Relaxed));
-        } else {
-            counters.iter().for_each(|c| c.store(0, Relaxed));
-        }
+        let n = self.triangles.len();
+        let per = n.div_ceil(parts).max(1);
+        let parts = n.div_ceil(per).max(1);
+        self.counts.clear();
+        self.counts.resize(parts * cells, 0);
+        self.tri_cell.resize(n, NO_CELL);
+        self.pairs.resize_with(parts, Vec::new);
         let space = &self.space;
         let tris = &self.triangles;
-        for_each_tri(tris.len(), par, |i| {
-            for_each_cell(space, &tris[i], |c, _| {
-                counters[c].fetch_add(1, Relaxed);
-            });
-        });
+        let part = |(k, ((cnt, tc), pairs)): CountJob<'_>| {
+            pairs.clear();
+            let base = k * per;
+            for (j, slot) in tc.iter_mut().enumerate() {
+                let i = base + j;
+                *slot = classify(space, &tris[i], |c| {
+                    cnt[c] += 1;
+                    pairs.push(i as u32);
+                    pairs.push(c as u32);
+                });
+                if *slot != NO_CELL {
+                    cnt[*slot as usize] += 1;
+                }
+            }
+        };
+        let counts = self.counts.chunks_mut(cells);
+        let tc = self.tri_cell.chunks_mut(per);
+        if par {
+            counts
+                .zip(tc)
+                .zip(self.pairs.iter_mut())
+                .enumerate()
+                .collect::<Vec<_>>()
+                .into_par_iter()
+                .for_each(part);
+        } else {
+            counts
+                .zip(tc)
+                .zip(self.pairs.iter_mut())
+                .enumerate()
+                .for_each(part);
+        }
     }
 
-    /// Pass 2: `cell_start` from the counts, and the counters turned into fill cursors (each
-    /// cell's start). Returns the number of references.
-    fn prefix_sum(&mut self, par: bool) -> u32 {
+    /// Pass 2: `cell_start` from the counts, and each part's counts turned into its fill
+    /// cursors (where its references of each cell start). Returns the number of references.
+    fn prefix_sum(&mut self, parts: usize, par: bool) -> u32 {
         let cells = self.space.cells();
-        let counters = &self.counters[..cells];
+        let parts = parts.min(self.counts.len() / cells);
         self.cell_start.resize(cells + 1, 0);
+        // Per block of cells: the part slices of that block.
+        let mut per_part: Vec<_> = self
+            .counts
+            .chunks_mut(cells)
+            .map(|c| c.chunks_mut(SCAN_BLOCK))
+            .collect();
+        let mut blocks: Vec<(&mut [u32], Vec<&mut [u32]>)> = self.cell_start[..cells]
+            .chunks_mut(SCAN_BLOCK)
+            .map(|starts| {
+                let cs = per_part
+                    .iter_mut()
+                    .take(parts)
+                    .map(|it| it.next().expect("one block per part"))
+                    .collect();
+                (starts, cs)
+            })
+            .collect();
+        let sum = |b: &(&mut [u32], Vec<&mut [u32]>)| -> u32 {
+            b.1.iter().map(|c| c.iter().sum::<u32>()).sum()
+        };
         let block_sums: Vec<u32> = if par {
-            counters
-                .par_chunks(SCAN_BLOCK)
-                .map(|b| b.iter().map(|c| c.load(Relaxed)).sum())
-                .collect()
+            blocks.par_iter().map(sum).collect()
         } else {
-            counters
-                .chunks(SCAN_BLOCK)
-                .map(|b| b.iter().map(|c| c.load(Relaxed)).sum())
-                .collect()
+            blocks.iter().map(sum).collect()
         };
         let mut offsets = Vec::with_capacity(block_sums.len());
         let mut run = 0u32;
@@ -114,63 +183,84 @@ impl Grid {
                 .checked_add(*s)
                 .expect("fewer than 2^32 cell references");
         }
-        let scan = |(block, (starts, cs)): (usize, (&mut [u32], &[AtomicU32]))| {
-            let mut at = offsets[block];
-            for (s, c) in starts.iter_mut().zip(cs) {
+        let scan = |(at, (starts, cs)): (u32, (&mut [u32], Vec<&mut [u32]>))| {
+            let mut at = at;
+            let mut cs = cs;
+            for (c, s) in starts.iter_mut().enumerate() {
                 *s = at;
-                at += c.swap(at, Relaxed);
+                for part in cs.iter_mut() {
+                    let n = part[c];
+                    part[c] = at;
+                    at += n;
+                }
             }
         };
-        let starts = &mut self.cell_start[..cells];
         if par {
-            starts
-                .par_chunks_mut(SCAN_BLOCK)
-                .zip(counters.par_chunks(SCAN_BLOCK))
-                .enumerate()
+            offsets
+                .into_par_iter()
+                .zip(blocks.into_par_iter())
                 .for_each(scan);
         } else {
-            starts
-                .chunks_mut(SCAN_BLOCK)
-                .zip(counters.chunks(SCAN_BLOCK))
-                .enumerate()
-                .for_each(scan);
+            offsets.into_iter().zip(blocks.drain(..)).for_each(scan);
         }
         self.cell_start[cells] = run;
         run
     }
 
-    /// Pass 3: every triangle written into its cells, at slots claimed from the cursors.
-    fn fill_refs(&mut self, total: usize, par: bool) {
+    /// Pass 3: every part writes its references at its own cursors (no atomic
+    /// read-modify-write: the parts' slots are disjoint by construction).
+    fn fill_refs(&mut self, total: usize, parts: usize) {
+        let cells = self.space.cells();
+        let n = self.triangles.len();
+        let per = n.div_ceil(parts).max(1);
         // The previous frame's buffer, reinterpreted in place (the element types have one
-        // layout, so these collects reuse the allocation).
+        // layout, so these collects reuse the allocation); relaxed stores are plain stores.
         let mut fill: Vec<AtomicU32> = std::mem::take(&mut self.refs)
             .into_iter()
             .map(AtomicU32::new)
             .collect();
         fill.truncate(total);
         fill.resize_with(total, || AtomicU32::new(0));
-        let space = &self.space;
-        let tris = &self.triangles;
-        let cursors = &self.counters[..space.cells()];
         let out = &fill;
-        for_each_tri(tris.len(), par, |i| {
-            for_each_cell(space, &tris[i], |c, multi| {
-                let slot = cursors[c].fetch_add(1, Relaxed);
-                out[slot as usize].store(i as u32 | if multi { MULTI } else { 0 }, Relaxed);
-            });
-        });
+        let part = |(k, ((cur, tc), pairs)): FillJob<'_>| {
+            let base = k * per;
+            for (j, &c) in tc.iter().enumerate() {
+                if c != NO_CELL {
+                    let slot = &mut cur[c as usize];
+                    out[*slot as usize].store((base + j) as u32, Relaxed);
+                    *slot += 1;
+                }
+            }
+            for pair in pairs.chunks_exact(2) {
+                let slot = &mut cur[pair[1] as usize];
+                out[*slot as usize].store(pair[0] | MULTI, Relaxed);
+                *slot += 1;
+            }
+        };
+        let jobs: Vec<_> = self
+            .counts
+            .chunks_mut(cells)
+            .zip(self.tri_cell.chunks(per))
+            .zip(self.pairs.iter())
+            .enumerate()
+            .collect();
+        if jobs.len() > 1 {
+            jobs.into_par_iter().for_each(part);
+        } else {
+            jobs.into_iter().for_each(part);
+        }
         self.refs = fill.into_iter().map(AtomicU32::into_inner).collect();
     }
 }
 
-/// Runs `f(i)` for `i in 0..n`, in parallel blocks when `par`.
-fn for_each_tri(n: usize, par: bool, f: impl Fn(usize) + Sync + Send) {
-    if par {
-        (0..n).into_par_iter().with_min_len(TRI_BLOCK).for_each(f);
-    } else {
-        (0..n).for_each(f);
-    }
-}
+/// A part of the counting pass: its index, counts, triangles' cells and pairs.
+type CountJob<'a> = (usize, ((&'a mut [u32], &'a mut [u32]), &'a mut Vec<u32>));
+
+/// A part of the fill pass: its index, cursors, triangles' cells and pairs.
+type FillJob<'a> = (usize, ((&'a mut [u32], &'a [u32]), &'a Vec<u32>));
+
+/// A triangle's cell in `Grid::tri_cell` when it has none or several.
+pub(crate) const NO_CELL: u32 = u32::MAX;
 
 /// True when every corner is finite (the others never hit and stay out of the grid).
 #[inline(always)]
@@ -180,22 +270,61 @@ pub(crate) fn is_finite(t: &Triangle) -> bool {
 
 /// The bounds of the finite triangles and how many there are.
 fn soup_bounds(tris: &[Triangle], par: bool) -> (Aabb, usize) {
-    let one = |t: &Triangle| {
-        if is_finite(t) {
-            (Aabb::from_points(*t), 1usize)
-        } else {
-            (Aabb::EMPTY, 0)
-        }
-    };
     let join = |a: (Aabb, usize), b: (Aabb, usize)| (a.0.union(b.0), a.1 + b.1);
     if par {
-        tris.par_iter()
-            .with_min_len(TRI_BLOCK)
-            .map(one)
+        tris.par_chunks(BOUNDS_BLOCK)
+            .map(block_bounds)
             .reduce(|| (Aabb::EMPTY, 0), join)
     } else {
-        tris.iter().map(one).fold((Aabb::EMPTY, 0), join)
+        tris.chunks(BOUNDS_BLOCK)
+            .map(block_bounds)
+            .fold((Aabb::EMPTY, 0), join)
     }
+}
+
+/// Triangles per block of [`soup_bounds`].
+const BOUNDS_BLOCK: usize = 4096;
+
+/// The bounds of a block of triangles: four at a time as three 12-float rows (each row
+/// holds four points' x, y, z in a fixed lane pattern, so the minimum over rows is
+/// lane-wise), the block redone triangle by triangle when it holds a non-finite corner.
+fn block_bounds(tris: &[Triangle]) -> (Aabb, usize) {
+    let quads = tris.len() / 4;
+    let flat: &[f32] = bytemuck::cast_slice(&tris[..quads * 4]);
+    let mut lo = [f32::INFINITY; 12];
+    let mut hi = [f32::NEG_INFINITY; 12];
+    // `x * 0` is 0 for finite x and NaN otherwise, so `bad` stays 0 exactly when every
+    // coordinate is finite.
+    let mut bad = [0.0f32; 12];
+    for row in flat.chunks_exact(12) {
+        {
+            for l in 0..12 {
+                lo[l] = lo[l].min(row[l]);
+                hi[l] = hi[l].max(row[l]);
+                bad[l] += row[l] * 0.0;
+            }
+        }
+    }
+    let rest = &tris[quads * 4..];
+    if bad.iter().any(|b| *b != 0.0) || rest.iter().any(|t| !is_finite(t)) {
+        return tris.iter().fold((Aabb::EMPTY, 0), |(b, n), t| {
+            if is_finite(t) {
+                (b.union(Aabb::from_points(*t)), n + 1)
+            } else {
+                (b, n)
+            }
+        });
+    }
+    let mut b = Aabb::EMPTY;
+    for p in 0..4 {
+        let q = Vec3::new(lo[3 * p], lo[3 * p + 1], lo[3 * p + 2]);
+        let r = Vec3::new(hi[3 * p], hi[3 * p + 1], hi[3 * p + 2]);
+        b = b.union(Aabb::new(q, r));
+    }
+    for t in rest {
+        b = b.union(Aabb::from_points(*t));
+    }
+    (b, tris.len())
 }
 
 /// The resolution of the density heuristic: about `density * n` cells, as cubic as the
@@ -240,11 +369,22 @@ pub(crate) fn resolution(bounds: &Aabb, n: usize, settings: &GridSettings) -> Gr
 
 /// Calls `f(cell, multi)` for every cell `tri` overlaps (its box padded by [`CELL_PAD`]);
 /// `multi` is true when its bounding box spans more than one cell. Non-finite triangles
-/// touch no cell. The same cells, in the same order, every time: count and fill agree.
-#[inline(always)]
+/// touch no cell. The cells of the build, in the same order.
+#[cfg(test)]
 pub(crate) fn for_each_cell(space: &GridSpace, tri: &Triangle, mut f: impl FnMut(usize, bool)) {
+    let one = classify(space, tri, |c| f(c, true));
+    if one != NO_CELL {
+        f(one as usize, false);
+    }
+}
+
+/// The one cell of a triangle whose padded box lies in one cell; otherwise [`NO_CELL`],
+/// after calling `f(cell)` for every cell of its box that its overlap test accepts.
+/// Non-finite triangles touch no cell.
+#[inline(always)]
+pub(crate) fn classify(space: &GridSpace, tri: &Triangle, mut f: impl FnMut(usize)) -> u32 {
     if !is_finite(tri) {
-        return;
+        return NO_CELL;
     }
     let g = tri.map(|p| space.to_grid(p));
     let lo_p = g[0].min(g[1]).min(g[2]) - CELL_PAD;
@@ -255,8 +395,7 @@ pub(crate) fn for_each_cell(space: &GridSpace, tri: &Triangle, mut f: impl FnMut
     let lo = lo_p.clamp(Vec3::ZERO, top).as_uvec3();
     let hi = hi_p.clamp(Vec3::ZERO, top).as_uvec3();
     if lo == hi {
-        f(space.index(lo.x, lo.y, lo.z), false);
-        return;
+        return space.index(lo.x, lo.y, lo.z) as u32;
     }
     // A box one cell across on two axes: the (connected) triangle spans the third axis's
     // cells of its box, so it meets every one of them.
@@ -265,11 +404,11 @@ pub(crate) fn for_each_cell(space: &GridSpace, tri: &Triangle, mut f: impl FnMut
         for z in lo.z..=hi.z {
             for y in lo.y..=hi.y {
                 for x in lo.x..=hi.x {
-                    f(space.index(x, y, z), true);
+                    f(space.index(x, y, z));
                 }
             }
         }
-        return;
+        return NO_CELL;
     }
     // PERF: the axes and the triangle's projections once per triangle, a dot product per
     // axis and cell (the centred test cost 40 % more build time on bunny).
@@ -280,9 +419,10 @@ pub(crate) fn for_each_cell(space: &GridSpace, tri: &Triangle, mut f: impl FnMut
                 let c = Vec3::new(x as f32 + 0.5, y as f32 + 0.5, z as f32 + 0.5);
                 // The box normals hold by construction of the range.
                 if sat.overlaps(c) {
-                    f(space.index(x, y, z), true);
+                    f(space.index(x, y, z));
                 }
             }
         }
     }
+    NO_CELL
 }

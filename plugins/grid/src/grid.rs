@@ -1,8 +1,6 @@
 //! The grid itself: its cells in CSR form, its mapping from world space to canonical grid
 //! space (a cell is the unit cube), and the checks tests call.
 
-use std::sync::atomic::AtomicU32;
-
 use glam::{UVec3, Vec3};
 use kinetrace_engine::{Aabb, Triangle};
 
@@ -23,8 +21,14 @@ pub struct Grid {
     pub(crate) triangles: Vec<Triangle>,
     pub(crate) cell_start: Vec<u32>,
     pub(crate) refs: Vec<u32>,
-    /// Build scratch: per-cell counters, then fill cursors (kept for the next rebuild).
-    pub(crate) counters: Vec<AtomicU32>,
+    /// Build scratch (kept for the next rebuild): per part of the soup and cell, the
+    /// references, then that part's fill cursors (`parts * cells`).
+    pub(crate) counts: Vec<u32>,
+    /// Build scratch: per triangle its one cell, or `build::NO_CELL`.
+    pub(crate) tri_cell: Vec<u32>,
+    /// Build scratch: per part, the (triangle, cell) pairs of its triangles listed in
+    /// several cells, flattened.
+    pub(crate) pairs: Vec<Vec<u32>>,
     pub(crate) space: GridSpace,
     /// The bounds of the finite triangles (unpadded).
     pub(crate) bounds: Aabb,

@@ -267,3 +267,46 @@ fn density_sets_about_lambda_n_cells() {
         assert!(c.max_element() / c.min_element() < 1.3, "cubic cells: {c}");
     }
 }
+
+#[test]
+fn non_finite_corners_among_many_are_left_out_and_a_handed_over_soup_builds_the_same() {
+    let mut rng = Rng(12);
+    let mut tris: Vec<Triangle> = (0..9001)
+        .map(|_| {
+            let c = rng.cube() * 5.0;
+            [c, c + rng.cube() * 0.2, c + rng.cube() * 0.2]
+        })
+        .collect();
+    let finite = tris.clone();
+    // Non-finite corners in some bounds blocks (and in the tail of one), far outside.
+    for (i, bad) in [
+        (7, f32::NAN),
+        (4100, f32::INFINITY),
+        (9000, f32::NEG_INFINITY),
+    ] {
+        tris[i][i % 3] = Vec3::new(bad, 1e6, -1e6);
+    }
+    let want = finite
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| ![7, 4100, 9000].contains(i))
+        .fold(kinetrace_engine::Aabb::EMPTY, |b, (_, t)| {
+            b.union(kinetrace_engine::Aabb::from_points(*t))
+        });
+    for threshold in [0, usize::MAX] {
+        let settings = GridSettings {
+            parallel_threshold: threshold,
+            ..GridSettings::default()
+        };
+        let grid = Grid::build(&tris, &settings);
+        grid.validate().unwrap();
+        assert_eq!(grid.bounds(), want);
+        let handed = Grid::build_from_vec(tris.clone(), &settings);
+        assert_eq!(handed.space(), grid.space());
+        assert_eq!(handed.cell_start(), grid.cell_start());
+        assert_eq!(handed.refs(), grid.refs(), "the build is deterministic");
+        check_cells(&grid).unwrap();
+    }
+    let rays = rays_at(&mut rng, &finite, 300, 1.0);
+    check_all(&tris, &rays, 64);
+}
