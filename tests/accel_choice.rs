@@ -19,8 +19,8 @@ struct BruteAsGrid;
 
 impl ObjectBuilder for BruteAsGrid {
     const KIND: AccelKind = AccelKind::Grid;
-    fn build(&self, triangles: &[Triangle]) -> Arc<dyn Intersector> {
-        Arc::new(BruteForce::new(triangles))
+    fn build(&self, triangles: Vec<Triangle>) -> Arc<dyn Intersector> {
+        Arc::new(BruteForce::new(&triangles))
     }
 }
 

@@ -23,8 +23,9 @@ pub trait ObjectBuilder: Resource + Clone {
     /// The kind it builds.
     const KIND: AccelKind;
 
-    /// The structure over `triangles` (object space; `Hit::prim` must index them).
-    fn build(&self, triangles: &[Triangle]) -> Arc<dyn Intersector>;
+    /// The structure over `triangles` (object space; `Hit::prim` must index them), which it
+    /// may keep (they are made for it).
+    fn build(&self, triangles: Vec<Triangle>) -> Arc<dyn Intersector>;
 }
 
 /// Keeps an [`ObjectAccel`] built by `B` on every mesh entity whose [`Structure`] is
@@ -202,7 +203,7 @@ fn par_build<B: ObjectBuilder, T: Sync>(
         .par_iter()
         .map(|item| {
             let t = Instant::now();
-            let s = builder.build(&triangles(item));
+            let s = builder.build(triangles(item));
             (s, t.elapsed().as_secs_f64() * 1e3)
         })
         .collect()

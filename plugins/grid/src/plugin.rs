@@ -18,8 +18,8 @@ pub struct GridBuilder(pub GridSettings);
 impl ObjectBuilder for GridBuilder {
     const KIND: AccelKind = AccelKind::Grid;
 
-    fn build(&self, triangles: &[Triangle]) -> Arc<dyn Intersector> {
-        Arc::new(Grid::build(triangles, &self.0))
+    fn build(&self, triangles: Vec<Triangle>) -> Arc<dyn Intersector> {
+        Arc::new(Grid::build_from_vec(triangles, &self.0))
     }
 }
 

@@ -20,8 +20,8 @@ pub struct KdBuilder(pub KdSettings);
 impl ObjectBuilder for KdBuilder {
     const KIND: AccelKind = AccelKind::KdTree;
 
-    fn build(&self, triangles: &[Triangle]) -> Arc<dyn Intersector> {
-        Arc::new(KdTree::build(triangles, &self.0))
+    fn build(&self, triangles: Vec<Triangle>) -> Arc<dyn Intersector> {
+        Arc::new(KdTree::build(&triangles, &self.0))
     }
 }
 
