@@ -9,6 +9,7 @@
 //! ```
 //! `--split` only builds, over the soup with every triangle cut in two across its longest
 //! edge (forest's 1.39 M become 2.78 M). Timings are minimums over `RUNS` (default 5).
+//! With `GRID_MEASURE_CGT_ONLY` set, only the packets are traced (to profile them).
 
 use std::time::Instant;
 
@@ -250,7 +251,33 @@ fn main() {
         st.bytes as f64 / 1e6
     );
     let mrays = |n: u64, ms: f64| n as f64 / ms / 1e3;
+    let counts: Vec<u32> = grid.cell_start().windows(2).map(|w| w[1] - w[0]).collect();
+    let mut sorted = counts.clone();
+    sorted.sort_unstable();
+    let pct = |q: f64| sorted[((sorted.len() - 1) as f64 * q) as usize];
+    println!(
+        "cells: {:.1} % empty, refs per cell p50 {} p90 {} p99 {} max {}; per non-empty cell {:.2}",
+        100.0 * counts.iter().filter(|&&c| c == 0).count() as f64 / counts.len() as f64,
+        pct(0.5),
+        pct(0.9),
+        pct(0.99),
+        sorted.last().unwrap(),
+        st.primitives as f64 / counts.iter().filter(|&&c| c > 0).count() as f64
+    );
     let mut best = [(f64::INFINITY, f64::INFINITY); 2];
+    if std::env::var("GRID_MEASURE_CGT_ONLY").is_ok() {
+        // For profiling the packets alone.
+        let mut best = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..runs {
+            let p = run(&grid, &cam, yfov, light, true);
+            best = (best.0.min(p.ms), best.1.min(p.shadow_ms));
+        }
+        println!(
+            "CGT only: primary {:.1} ms, shadow {:.1} ms",
+            best.0, best.1
+        );
+        return;
+    }
     let mut last = Vec::new();
     for _ in 0..runs {
         last.clear();

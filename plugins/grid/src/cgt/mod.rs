@@ -85,6 +85,7 @@ pub(crate) struct Packet {
     pub prim: Lanes<u32>,
     /// Last slice (march index) in which the ray takes part; `-1`: none.
     pub last: Lanes<i32>,
+
     /// Grid-space origin along the march axis (f64, for the exact slice of a hit).
     pub ok_march: [f64; PACKET_RAYS],
     /// Grid-space direction along the march axis.
@@ -112,6 +113,7 @@ impl Packet {
             v: f,
             prim: z,
             last: Lanes([-1; PACKET_RAYS]),
+
             ok_march: [0.0; PACKET_RAYS],
             dk_march: [0.0; PACKET_RAYS],
             valid: [0; CHUNKS],

@@ -19,17 +19,25 @@ use crate::mailbox::{Mailbox, with_mailbox};
 const MARCH_PAD: f64 = 2.0 * CELL_PAD as f64;
 
 /// A packet is traced ray by ray when its slice boxes would hold more than this many cells
-/// per valid ray on average: it has diverged too far for slices to pay.
+/// per valid ray: in all for a scattered packet, on average per slice for the others. It
+/// has diverged too far for slices to pay.
+///
+/// PERF: for scattered packets, cells summed over the slices (grid_measure, CGT only,
+/// explode f30 / marbles f30, shadow): 2 -> 114 / 31 ms, 8 -> 185 / 40, 32 -> 209 / 44.
 const MAX_CELLS_PER_RAY: f64 = 2.0;
 
 /// How a loaded packet is traced.
+#[expect(
+    clippy::large_enum_variant,
+    reason = "made once per packet on the stack (a box was a heap allocation per packet)"
+)]
 enum Plan {
     /// No ray has a segment in the grid.
     Nothing,
     /// No shared march axis, or too incoherent: ray by ray.
     Single,
     /// Slice by slice.
-    March(Box<March>),
+    March(March),
 }
 
 /// The march of a packet.
@@ -42,10 +50,12 @@ struct March {
     first: i32,
     /// The plane where the march coordinate `s` is 0.
     k0: f64,
-    /// The packet's `[a_min_u, b_min_u, a_max_u, b_max_u, a_min_v, b_min_v, a_max_v,
-    /// b_max_v]` (see [`ChunkPlanes`]).
-    bounds: [f64; 8],
     planes: ChunkPlanes,
+    lines: ChunkLines,
+    /// The packet's line bounds (see [`ChunkPlanes`]) when its rays share their origin:
+    /// the slice boxes are then those of the lines, a few additions per slice; `None`: the
+    /// chunks' boxes ([`ChunkLines::slice_box`]).
+    packet_lines: Option<[f64; 8]>,
     /// The last slice any ray takes part in.
     max_last: i32,
 }
@@ -110,6 +120,7 @@ fn load(p: &mut Packet, grid: &Grid, rays: &RayPacket) -> Plan {
 
 /// The march axis: one along which every valid ray moves the same way, the one they move
 /// fastest along (in cells); `None` when there is none.
+#[inline(always)]
 fn march_axis(seg: &[Option<Segment>]) -> Option<(usize, i32)> {
     let mut best: Option<(usize, i32, f32)> = None;
     for a in 0..3 {
@@ -126,7 +137,7 @@ fn march_axis(seg: &[Option<Segment>]) -> Option<(usize, i32)> {
     best.map(|(a, s, _)| (a, s))
 }
 
-/// The march's slices, bounds and planes, and each ray's last slice.
+/// The march's slices, bounds and planes, and each ray's first and last slice.
 fn plan(p: &mut Packet, grid: &Grid, seg: &[Option<Segment>]) -> Plan {
     let valid = seg.iter().flatten().count();
     if valid == 0 {
@@ -157,23 +168,21 @@ fn plan(p: &mut Packet, grid: &Grid, seg: &[Option<Segment>]) -> Plan {
         (f, f64::from(f + 1))
     };
     let slices = if sign > 0 { res_k - first } else { first + 1 };
-    let mut bounds = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    let mut bounds_v = bounds;
     let mut planes = ChunkPlanes::empty();
+    let mut lines = ChunkLines::empty();
     let mut max_last = -1;
     for (i, sg) in seg.iter().enumerate() {
         let Some(sg) = sg else { continue };
         let (ok, dk) = (f64::from(sg.oc[ka]), f64::from(sg.dc[ka]));
         p.ok_march[i] = ok;
         p.dk_march[i] = dk;
+        let s_in = sgn * (k_at(sg, sg.t0) - k0);
         let s_end = sgn * (k_at(sg, sg.t1) - k0);
-        let last = ((s_end + MARCH_PAD).floor() as i32).clamp(0, slices - 1);
+        // PERF: clamped to be non-negative first, truncation is floor (`floor` is a libm
+        // call in this baseline-compiled function).
+        let last = ((s_end + MARCH_PAD).max(0.0) as i32).min(slices - 1);
         p.last.0[i] = last;
+        let first = ((s_in - MARCH_PAD).max(0.0) as i32).min(last);
         max_last = max_last.max(last);
         let across = |a: usize| {
             let slope = f64::from(sg.dc[a]) / dk;
@@ -181,39 +190,163 @@ fn plan(p: &mut Packet, grid: &Grid, seg: &[Option<Segment>]) -> Plan {
         };
         let (au, bu) = across(axes[1]);
         let (av, bv) = across(axes[2]);
-        for (b, (x, y)) in [(&mut bounds, (au, bu)), (&mut bounds_v, (av, bv))] {
-            b[0] = b[0].min(x);
-            b[1] = b[1].min(y);
-            b[2] = b[2].max(x);
-            b[3] = b[3].max(y);
-        }
-        planes.add_ray(i / LANES, au, bu, av, bv, MARCH_PAD);
+        lines.add_ray(i / LANES, [au, bu, av, bv], [s_in, s_end], [first, last]);
+        planes.add_ray(i / LANES, [au, bu, av, bv], [s_in, s_end], MARCH_PAD);
     }
-    let all = [
-        bounds[0],
-        bounds[1],
-        bounds[2],
-        bounds[3],
-        bounds_v[0],
-        bounds_v[1],
-        bounds_v[2],
-        bounds_v[3],
-    ];
-    // The average box over the slices the packet may visit.
-    let mid = f64::from(max_last + 1) / 2.0;
-    let width = |b: &[f64]| (b[2] - b[0]) + (b[3] - b[1]) * mid + b[1].abs().max(b[3].abs()) + 1.0;
-    if width(&all[..4]) * width(&all[4..]) > MAX_CELLS_PER_RAY * valid as f64 {
+    let res = grid.space.res;
+    let (ru, rv) = (f64::from(res[axes[1]]), f64::from(res[axes[2]]));
+    // Rays from one point (a pinhole camera's) are bounded well by their lines; others
+    // (shadow rays from scattered hit points) only where their segments are.
+    let o0 = seg.iter().flatten().next().map_or(Vec3::ZERO, |sg| sg.oc);
+    let scattered = seg.iter().flatten().any(|sg| sg.oc != o0);
+    // The packet's line bounds: [a_min_u, b_min_u, a_max_u, b_max_u, then v].
+    let pl: [f64; 8] = core::array::from_fn(|q| {
+        let x = lines.l[q].iter().copied();
+        if q % 4 < 2 {
+            x.fold(f64::INFINITY, f64::min)
+        } else {
+            x.fold(f64::NEG_INFINITY, f64::max)
+        }
+    });
+    // Scattered: the cells the chunks' slice boxes hold in all, before any hit. Otherwise
+    // the average line box over the slices the packet may visit (not times the slices:
+    // primary packets stop at their hits, long before the last slice).
+    let cells = if scattered {
+        let mut cells = 0.0;
+        for j in 0..=max_last {
+            if let Some(b) = lines.slice_box(j, lines.active(j)) {
+                let w = (b[1].min(ru) - b[0].max(0.0)).max(0.0) + 1.0;
+                let h = (b[3].min(rv) - b[2].max(0.0)).max(0.0) + 1.0;
+                cells += w * h;
+            }
+        }
+        cells
+    } else {
+        let mid = f64::from(max_last + 1) / 2.0;
+        let width =
+            |b: &[f64]| (b[2] - b[0]) + (b[3] - b[1]) * mid + b[1].abs().max(b[3].abs()) + 1.0;
+        width(&pl[..4]) * width(&pl[4..])
+    };
+    if cells > MAX_CELLS_PER_RAY * valid as f64 {
         return Plan::Single;
     }
-    Plan::March(Box::new(March {
+    Plan::March(March {
         axes,
         sign,
         first,
         k0,
-        bounds: all,
         planes,
+        lines,
+        packet_lines: (!scattered).then_some(pl),
         max_last,
-    }))
+    })
+}
+
+/// Per 16-ray chunk, the bounds of its rays' lines across the march (`U = a + b s`, as
+/// [`ChunkPlanes`] but in f64) and the march range `[s_in, s_out]` of their segments: the
+/// slice boxes are made of the chunks that have a ray in the slice, each chunk's lines
+/// taken only over the part of the slice its segments cover. Shadow rays from scattered
+/// points thus get a box per slice around the rays that are there, not around every ray's
+/// line extended back to the first slice.
+#[derive(Clone, Copy)]
+struct ChunkLines {
+    /// `[a_min_u, b_min_u, a_max_u, b_max_u, a_min_v, b_min_v, a_max_v, b_max_v]` per chunk.
+    l: [[f64; CHUNKS]; 8],
+    s_in: [f64; CHUNKS],
+    s_out: [f64; CHUNKS],
+    /// Per chunk, the slices its rays take part in: `j_first..=j_last` (a hull).
+    j_first: [i32; CHUNKS],
+    j_last: [i32; CHUNKS],
+}
+
+impl ChunkLines {
+    fn empty() -> Self {
+        let (lo, hi) = ([f64::INFINITY; CHUNKS], [f64::NEG_INFINITY; CHUNKS]);
+        Self {
+            l: [lo, lo, hi, hi, lo, lo, hi, hi],
+            s_in: lo,
+            s_out: hi,
+            j_first: [i32::MAX; CHUNKS],
+            j_last: [-1; CHUNKS],
+        }
+    }
+
+    /// Widens chunk `c` by a ray's line `[au, bu, av, bv]`, segment `[s_in, s_out]` and
+    /// slices `[first, last]`.
+    #[inline(always)]
+    fn add_ray(&mut self, c: usize, line: [f64; 4], [s_in, s_out]: [f64; 2], j: [i32; 2]) {
+        self.j_first[c] = self.j_first[c].min(j[0]);
+        self.j_last[c] = self.j_last[c].max(j[1]);
+        let l = &mut self.l;
+        for (q, x) in line.into_iter().enumerate() {
+            let (lo, hi) = (2 * (q / 2) * 2 + q % 2, 2 * (q / 2) * 2 + q % 2 + 2);
+            l[lo][c] = l[lo][c].min(x);
+            l[hi][c] = l[hi][c].max(x);
+        }
+        self.s_in[c] = self.s_in[c].min(s_in);
+        self.s_out[c] = self.s_out[c].max(s_out);
+    }
+
+    /// The chunks that may have a ray in slice `j`.
+    #[inline(always)]
+    fn active(&self, j: i32) -> u16 {
+        let on: [bool; CHUNKS] =
+            core::array::from_fn(|c| self.j_first[c] <= j && j <= self.j_last[c]);
+        super::kernel::bits(&on)
+    }
+
+    /// After hits: each chunk's last slice from its rays' (lowered) last slices.
+    #[inline(always)]
+    fn lower_last(&mut self, p: &Packet) {
+        for c in 0..p.chunks {
+            self.j_last[c] = p.last.chunk(c).iter().copied().fold(-1, i32::max);
+        }
+    }
+
+    /// The box `[lo_u, hi_u, lo_v, hi_v]` (grid space, padded) of slice `j` over the chunks
+    /// set in `on`; `None` when `on` is empty.
+    #[inline(always)]
+    fn slice_box(&self, j: i32, on: u16) -> Option<[f64; 4]> {
+        if on == 0 {
+            return None;
+        }
+        // The chunk bounds hold for s >= 0 (every segment starts there, see `plan`).
+        let (s_lo, s_hi) = (
+            (f64::from(j) - MARCH_PAD).max(0.0),
+            f64::from(j + 1) + MARCH_PAD,
+        );
+        let mut out = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let l = &self.l;
+        #[expect(
+            clippy::needless_range_loop,
+            reason = "`c` indexes ten per-chunk arrays"
+        )]
+        for c in 0..CHUNKS {
+            if on & (1 << c) == 0 {
+                continue;
+            }
+            let s0 = (self.s_in[c] - MARCH_PAD).max(s_lo);
+            let s1 = (self.s_out[c] + MARCH_PAD).min(s_hi).max(s0);
+            for (axis, base) in [(0, 0), (1, 4)] {
+                let lo = (l[base][c] + l[base + 1][c] * s0).min(l[base][c] + l[base + 1][c] * s1);
+                let hi = (l[base + 2][c] + l[base + 3][c] * s0)
+                    .max(l[base + 2][c] + l[base + 3][c] * s1);
+                out[2 * axis] = out[2 * axis].min(lo);
+                out[2 * axis + 1] = out[2 * axis + 1].max(hi);
+            }
+        }
+        Some([
+            out[0] - MARCH_PAD,
+            out[1] + MARCH_PAD,
+            out[2] - MARCH_PAD,
+            out[3] + MARCH_PAD,
+        ])
+    }
 }
 
 /// What a march counted.
@@ -240,11 +373,15 @@ fn march<const ANY: bool>(
         s.res.x as usize * s.res.y as usize,
     ];
     let [ka, ua, va] = m.axes;
-    let b = m.bounds;
-    let mut lo_u = b[0] + b[1].min(0.0) - MARCH_PAD;
-    let mut hi_u = b[2] + b[3].max(0.0) + MARCH_PAD;
-    let mut lo_v = b[4] + b[5].min(0.0) - MARCH_PAD;
-    let mut hi_v = b[6] + b[7].max(0.0) + MARCH_PAD;
+    // The packet's line box of slice `j` (when it has one), moved on by a slice each step.
+    let mut line_box = m.packet_lines.map_or([0.0; 4], |b| {
+        [
+            b[0] + b[1].min(0.0) - MARCH_PAD,
+            b[2] + b[3].max(0.0) + MARCH_PAD,
+            b[4] + b[5].min(0.0) - MARCH_PAD,
+            b[6] + b[7].max(0.0) + MARCH_PAD,
+        ]
+    });
     let mut counts = Counts::default();
     let mut j = 0i32;
     while j <= m.max_last {
@@ -252,11 +389,29 @@ fn march<const ANY: bool>(
         let mut act = [0u16; CHUNKS];
         let mut act_any = 0u16;
         for (c, a) in act.iter_mut().enumerate().take(p.chunks) {
+            // Every ray not done yet, also those whose segment starts in a later slice: a
+            // triangle met now is mailboxed for the whole packet, so it is tested against
+            // every ray that may still hit it.
             let last = p.last.chunk(c);
             let alive: [bool; LANES] = core::array::from_fn(|l| last[l] >= j);
             *a = super::kernel::bits(&alive);
             act_any |= u16::from(*a != 0) << c;
         }
+        let slice_box = match m.packet_lines {
+            _ if act_any == 0 => None,
+            Some(_) => Some(line_box),
+            None => m.lines.slice_box(j, m.lines.active(j)),
+        };
+        if let Some(b) = m.packet_lines {
+            line_box[0] += b[1];
+            line_box[1] += b[3];
+            line_box[2] += b[5];
+            line_box[3] += b[7];
+        }
+        let Some([lo_u, hi_u, lo_v, hi_v]) = slice_box else {
+            j += 1;
+            continue;
+        };
         let u0 = (lo_u.floor().max(0.0) as i32).min(res[ua]);
         let u1 = (hi_u.floor() as i32).min(res[ua] - 1);
         let v0 = (lo_v.floor().max(0.0) as i32).min(res[va]);
@@ -307,15 +462,9 @@ fn march<const ANY: bool>(
             }
         }
         if hit_any {
-            m.max_last = (0..p.chunks * LANES)
-                .map(|i| p.last.0[i])
-                .max()
-                .unwrap_or(-1);
+            m.lines.lower_last(p);
+            m.max_last = m.lines.j_last.iter().copied().fold(-1, i32::max);
         }
-        lo_u += b[1];
-        hi_u += b[3];
-        lo_v += b[5];
-        hi_v += b[7];
         j += 1;
     }
     counts
