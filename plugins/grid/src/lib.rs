@@ -2,11 +2,12 @@
 //! marbles): the acceleration structure of Wald, Ize, Kensler, Knoll and Parker 2006 ("Ray
 //! tracing animated scenes using coherent grid traversal").
 //!
-//! - **Build** ([`Grid::build`], [`Grid::rebuild`]): about λ·N cells (λ =
-//!   [`GridSettings::density`]), as cubic as the bounds allow, in compressed sparse rows;
-//!   count, prefix sum and fill, each parallel over triangles (rayon), no allocation per
-//!   cell; each triangle listed in the cells its triangle–box overlap test accepts
-//!   (Akenine-Möller 2001), not its whole bounding box.
+//! - **Build** ([`Grid::build`], [`Grid::rebuild`], or [`Grid::build_from_vec`] to hand
+//!   the soup over without a copy): about λ·N cells (λ = [`GridSettings::density`]), as
+//!   cubic as the bounds allow, in compressed sparse rows; bounds, count, prefix sum and
+//!   fill, parallel over one part of the soup per thread with per-part counters (no atomic
+//!   adds), no allocation per cell; each triangle listed in the cells its triangle–box
+//!   overlap test accepts (Akenine-Möller 2001), not its whole bounding box.
 //! - **Single rays** ([`kinetrace_engine::Intersector::intersect`], `occluded`): 3D-DDA
 //!   (Amanatides and Woo 1987) with mailboxing.
 //! - **Packets** (`intersect_packet`, `occluded_packet`, up to 256 rays): coherent grid

@@ -7,9 +7,11 @@
 //!   the packet travels fastest along); a packet without one is traced ray by ray;
 //! - each ray's other two coordinates are linear in `K`, so the packet's extent in slice `j`
 //!   is bounded by `min a + j min b` and `max a + j max b` (`a` a ray's coordinate on the
-//!   first slice plane, `b` its slope): a few additions per slice, in f64, conservative for
-//!   rays of any origins (shadow rays from scattered hit points included), and every cell
-//!   of that box is visited ([`walk`]);
+//!   first slice plane, `b` its slope): a few additions per slice, in f64, and every cell
+//!   of that box is visited ([`walk`]). That box suits rays from one point (a camera); for
+//!   rays from scattered points (shadow rays from hit points) each slice is bounded by the
+//!   16-ray chunks that have a ray in it, each chunk's lines taken over the part of the
+//!   slice its segments cover, so the box follows the rays that are there;
 //! - each triangle met is culled against the planes bounding each 16-ray chunk, all sixteen
 //!   chunks at once ([`cull`]), tested once per packet (the mailbox), and tested against the
 //!   still-active rays of the chunks it may touch, sixteen lanes at a time ([`kernel`]), the
