@@ -232,3 +232,29 @@ fn the_real_grid_and_kd_tree_trace_the_same_frames_as_the_bvh() {
         }
     }
 }
+
+#[test]
+fn a_mesh_spawned_or_despawned_under_another_kind_is_in_or_gone_from_that_frame() {
+    for kind in [AccelKind::Grid, AccelKind::KdTree] {
+        let mut app = common::small_app(16);
+        app.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(kind);
+        app.update();
+        assert!(
+            common::centre_hit(&app).is_none(),
+            "{kind:?}: empty scene hit"
+        );
+        let square = common::spawn_square(&mut app, glam::Vec3::ZERO);
+        app.update();
+        let hit = common::centre_hit(&app).expect("the new square, this very frame");
+        assert_eq!(hit.entity, square, "{kind:?}");
+        let world = app.world_mut();
+        let mut q = world.query::<&ObjectAccel>();
+        assert_eq!(q.single(world).unwrap().kind, kind.name());
+        app.world_mut().despawn(square);
+        app.update();
+        assert!(
+            common::centre_hit(&app).is_none(),
+            "{kind:?}: despawned square still hit"
+        );
+    }
+}
