@@ -29,30 +29,40 @@ impl ChunkPlanes {
         Self([lo, z, hi, z, lo, z, hi, z, lo, hi])
     }
 
-    /// Widens chunk `c`'s bounds by a ray with `U = au + bu s`, `V = av + bv s`, over
-    /// `s` in `seg`.
-    #[inline(always)]
-    pub fn add_ray(&mut self, c: usize, [au, bu, av, bv]: [f64; 4], seg: [f64; 2], pad: f64) {
+    /// The planes of every chunk from its rays' line bounds in f64 (`l`, as the rows of
+    /// this struct, with `+inf` minima for a chunk without rays) and march range
+    /// `[s_in, s_out]`, rounded outwards by `pad` and a relative margin (the rounding to
+    /// f32 is monotone, so this equals widening by each ray in turn).
+    pub fn from_lines(
+        l: &[[f64; CHUNKS]; 8],
+        s_in: &[f64; CHUNKS],
+        s_out: &[f64; CHUNKS],
+        pad: f64,
+    ) -> Self {
         let down = |x: f64| (x - pad - 1e-6 * x.abs()) as f32;
         let up = |x: f64| (x + pad + 1e-6 * x.abs()) as f32;
         let slope_down = |x: f64| (x - 1e-6 * (1.0 + x.abs())) as f32;
         let slope_up = |x: f64| (x + 1e-6 * (1.0 + x.abs())) as f32;
-        let p = &mut self.0;
-        let fresh = p[0][c] == f32::INFINITY;
-        let min = |old: f32, new: f32| if fresh || new < old { new } else { old };
-        let max = |old: f32, new: f32| if fresh || new > old { new } else { old };
-        // The slopes are widened with the offsets: a plane is (a, b) together, so a chunk's
-        // bound is (min a, min b), valid for s >= 0.
-        p[0][c] = min(p[0][c], down(au));
-        p[1][c] = min(p[1][c], slope_down(bu));
-        p[2][c] = max(p[2][c], up(au));
-        p[3][c] = max(p[3][c], slope_up(bu));
-        p[4][c] = min(p[4][c], down(av));
-        p[5][c] = min(p[5][c], slope_down(bv));
-        p[6][c] = max(p[6][c], up(av));
-        p[7][c] = max(p[7][c], slope_up(bv));
-        p[8][c] = min(p[8][c], down(seg[0]));
-        p[9][c] = max(p[9][c], up(seg[1]));
+        let mut out = Self::empty();
+        let p = &mut out.0;
+        for c in 0..CHUNKS {
+            if l[0][c] == f64::INFINITY {
+                continue;
+            }
+            // The slopes are widened with the offsets: a plane is (a, b) together, so a
+            // chunk's bound is (min a, min b), valid for s >= 0.
+            p[0][c] = down(l[0][c]);
+            p[1][c] = slope_down(l[1][c]);
+            p[2][c] = up(l[2][c]);
+            p[3][c] = slope_up(l[3][c]);
+            p[4][c] = down(l[4][c]);
+            p[5][c] = slope_down(l[5][c]);
+            p[6][c] = up(l[6][c]);
+            p[7][c] = slope_up(l[7][c]);
+            p[8][c] = down(s_in[c]);
+            p[9][c] = up(s_out[c]);
+        }
+        out
     }
 
     /// The chunks whose planes the triangle with corners `(U, V, s)` may cross, one bit per

@@ -94,6 +94,15 @@ pub(crate) struct Packet {
     pub dk_march: [f64; PACKET_RAYS],
     /// Per chunk, the rays that have a segment in the grid.
     pub valid: [u16; CHUNKS],
+    /// Set-up scratch: each ray's grid-space origin and direction and its segment's
+    /// `[seg_t, seg_t1]` in the grid (meaningful for the rays set in `valid`).
+    pub seg_oc: [Lanes<f32>; 3],
+    /// See `seg_oc`.
+    pub seg_dc: [Lanes<f32>; 3],
+    /// See `seg_oc`.
+    pub seg_t: Lanes<f32>,
+    /// See `seg_oc`.
+    pub seg_t1: Lanes<f32>,
 }
 
 impl Packet {
@@ -119,6 +128,10 @@ impl Packet {
             ok_march: [0.0; PACKET_RAYS],
             dk_march: [0.0; PACKET_RAYS],
             valid: [0; CHUNKS],
+            seg_oc: [f; 3],
+            seg_dc: [f; 3],
+            seg_t: f,
+            seg_t1: f,
         }
     }
 }

@@ -1,8 +1,6 @@
 //! The march: a packet loaded into grid space, its march axis chosen, then slice by slice
 //! every cell of the slice's box visited and its triangles culled, mailboxed and tested.
 
-use glam::Vec3;
-use kinetrace_engine::geometry::WatertightRay;
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
@@ -10,7 +8,7 @@ use super::cull::ChunkPlanes;
 use super::kernel::{MIXED, pack_axes, test_chunk};
 use super::{CHUNKS, LANES, Packet, with_packet};
 use crate::build::CELL_PAD;
-use crate::dda::{clip, walk};
+use crate::dda::walk;
 use crate::grid::{Grid, MULTI};
 use crate::mailbox::{Mailbox, with_mailbox};
 
@@ -60,145 +58,228 @@ struct March {
     max_last: i32,
 }
 
-/// A ray's grid-space segment, for the set-up.
-#[derive(Clone, Copy)]
-struct Segment {
-    oc: Vec3,
-    dc: Vec3,
-    t0: f32,
-    t1: f32,
-}
-
-/// Loads `rays` into `p` (constants, cleared hits) and plans the walk.
+/// Loads `rays` into `p` (constants, cleared hits, grid-space segments) and plans the walk.
+///
+/// PERF: written as loops over the sixteen lanes of a chunk, with selects for the
+/// watertight permutation and the clip, so that the dispatched copies vectorise them
+/// (the set-up was most of a primary packet's time: one ray at a time through
+/// `WatertightRay::new`, `dda::clip` and `Option<Segment>`s).
 #[inline(always)]
-#[expect(clippy::needless_range_loop, reason = "`i` indexes a dozen SoA arrays")]
+#[expect(clippy::needless_range_loop, reason = "`l` and `i` index a dozen SoA arrays")]
 fn load(p: &mut Packet, grid: &Grid, rays: &RayPacket) -> Plan {
     let n = rays.len();
     p.n = n;
     p.chunks = n.div_ceil(LANES);
     let s = &grid.space;
-    let res = s.res.as_vec3();
-    let mut seg = [None::<Segment>; kinetrace_engine::PACKET_RAYS];
-    for i in 0..p.chunks * LANES {
-        let r = rays.ray(i.min(n - 1));
-        let tfar = if i < n { r.tfar } else { f32::NEG_INFINITY };
-        let wr = WatertightRay::new(r.origin, r.dir, r.tnear, tfar);
-        let k = wr.axes();
-        let sh = wr.shear();
-        for a in 0..3 {
-            p.o[a].0[i] = r.origin[a];
-            p.d[a].0[i] = r.dir[a];
-            p.k[a].0[i] = k[a] as u32;
-            p.shear[a].0[i] = sh[a];
-            p.ok[a].0[i] = r.origin[k[a]];
-        }
-        p.tnear.0[i] = r.tnear;
-        p.tfar.0[i] = tfar;
-        p.prim.0[i] = u32::MAX;
-        p.last.0[i] = -1;
-        if i < n
-            && s.cells() > 0
-            && r.origin.is_finite()
-            && r.dir.is_finite()
-            && r.dir != Vec3::ZERO
-        {
-            let oc = s.to_grid(r.origin);
-            let dc = r.dir * s.inv_cell;
-            seg[i] = clip(oc, dc, res, r.tnear, r.tfar).map(|(t0, t1)| Segment { oc, dc, t0, t1 });
-        }
-    }
+    let any_cells = s.cells() > 0;
+    let (gmin, inv_cell) = (s.min.to_array(), s.inv_cell.to_array());
+    let res = s.res.as_vec3().to_array();
+    let pick = |v: [f32; 3], k: u32| {
+        let xy = if k == 0 { v[0] } else { v[1] };
+        if k == 2 { v[2] } else { xy }
+    };
     for c in 0..p.chunks {
-        let first = pack_axes(core::array::from_fn(|a| p.k[a].0[c * LANES] as usize));
-        let same = (0..LANES).all(|l| {
-            pack_axes(core::array::from_fn(|a| p.k[a].0[c * LANES + l] as usize)) == first
-        });
-        p.axes[c] = if same { first } else { MIXED };
-        p.valid[c] = (0..LANES).fold(0, |m, l| m | (u16::from(seg[c * LANES + l].is_some()) << l));
+        let mut valid = [false; LANES];
+        for l in 0..LANES {
+            let i = c * LANES + l;
+            let src = i.min(n - 1);
+            let o = [0, 1, 2].map(|a| rays.origin[a][src]);
+            let d = [0, 1, 2].map(|a| rays.dir[a][src]);
+            let tnear = rays.tnear[src];
+            let tfar_ray = rays.tfar[src];
+            let tfar = if i < n { tfar_ray } else { f32::NEG_INFINITY };
+            // The permutation and shear of `WatertightRay::new`, by selects.
+            let ad = d.map(f32::abs);
+            let kz: u32 = if ad[0] >= ad[1] && ad[0] >= ad[2] {
+                0
+            } else if ad[1] >= ad[2] {
+                1
+            } else {
+                2
+            };
+            let kx0 = if kz == 2 { 0 } else { kz + 1 };
+            let ky0 = if kx0 == 2 { 0 } else { kx0 + 1 };
+            let dz = pick(d, kz);
+            let (kx, ky) = if dz < 0.0 { (ky0, kx0) } else { (kx0, ky0) };
+            let k = [kx, ky, kz];
+            let shear = [pick(d, kx) / dz, pick(d, ky) / dz, 1.0 / dz];
+            for a in 0..3 {
+                p.o[a].0[i] = o[a];
+                p.d[a].0[i] = d[a];
+                p.k[a].0[i] = k[a];
+                p.shear[a].0[i] = shear[a];
+                p.ok[a].0[i] = pick(o, k[a]);
+            }
+            p.tnear.0[i] = tnear;
+            p.tfar.0[i] = tfar;
+            p.prim.0[i] = u32::MAX;
+            p.last.0[i] = -1;
+            // The grid-space segment of `dda::clip`, by selects.
+            let oc = [0, 1, 2].map(|a| (o[a] - gmin[a]) * inv_cell[a]);
+            let dc = [0, 1, 2].map(|a| d[a] * inv_cell[a]);
+            let finite = o.iter().chain(&d).all(|x| x.is_finite());
+            let moving = d[0] != 0.0 || d[1] != 0.0 || d[2] != 0.0;
+            let (mut t0, mut t1, mut inside) = (tnear, tfar_ray, true);
+            for a in 0..3 {
+                let (lo, hi) = (-CELL_PAD, res[a] + CELL_PAD);
+                let zero = dc[a] == 0.0;
+                let inv = 1.0 / dc[a];
+                let ta = (lo - oc[a]) * inv;
+                let tb = (hi - oc[a]) * inv;
+                inside &= !zero || (oc[a] >= lo && oc[a] <= hi);
+                t0 = if zero { t0 } else { t0.max(ta.min(tb)) };
+                t1 = if zero { t1 } else { t1.min(ta.max(tb)) };
+            }
+            valid[l] = i < n && any_cells && finite && moving && inside && t0 <= t1;
+            for a in 0..3 {
+                p.seg_oc[a].0[i] = oc[a];
+                p.seg_dc[a].0[i] = dc[a];
+            }
+            p.seg_t.0[i] = t0;
+            p.seg_t1.0[i] = t1;
+        }
+        p.valid[c] = super::kernel::bits(&valid);
+        let code = |l: usize| pack_axes(core::array::from_fn(|a| p.k[a].0[c * LANES + l] as usize));
+        let first = code(0);
+        p.axes[c] = if (1..LANES).all(|l| code(l) == first) {
+            first
+        } else {
+            MIXED
+        };
     }
-    plan(p, grid, &seg[..n])
+    plan(p, grid)
+}
+
+/// The valid rays of chunk `c` as lane flags.
+#[inline(always)]
+fn valid_lanes(p: &Packet, c: usize) -> [bool; LANES] {
+    core::array::from_fn(|l| p.valid[c] & (1 << l) != 0)
 }
 
 /// The march axis: one along which every valid ray moves the same way, the one they move
 /// fastest along (in cells); `None` when there is none.
 #[inline(always)]
-fn march_axis(seg: &[Option<Segment>]) -> Option<(usize, i32)> {
+fn march_axis(p: &Packet) -> Option<(usize, i32)> {
+    let mut pos = [true; 3];
+    let mut neg = [true; 3];
+    let mut speed = [0.0f32; 3];
+    for c in 0..p.chunks {
+        let on = valid_lanes(p, c);
+        let dc = [0, 1, 2].map(|a| *p.seg_dc[a].chunk(c));
+        let mut sp = [[0.0f32; LANES]; 3];
+        let mut ps = [[true; LANES]; 3];
+        let mut ng = [[true; LANES]; 3];
+        for l in 0..LANES {
+            let m = dc[0][l].abs().max(dc[1][l].abs()).max(dc[2][l].abs());
+            let inv = 1.0 / m;
+            for a in 0..3 {
+                sp[a][l] = if on[l] { dc[a][l].abs() * inv } else { 0.0 };
+                ps[a][l] = !on[l] || dc[a][l] > 0.0;
+                ng[a][l] = !on[l] || dc[a][l] < 0.0;
+            }
+        }
+        for a in 0..3 {
+            speed[a] += sp[a].iter().sum::<f32>();
+            pos[a] &= ps[a].iter().all(|&b| b);
+            neg[a] &= ng[a].iter().all(|&b| b);
+        }
+    }
     let mut best: Option<(usize, i32, f32)> = None;
     for a in 0..3 {
-        let (mut pos, mut neg, mut speed) = (true, true, 0.0f32);
-        for sg in seg.iter().flatten() {
-            pos &= sg.dc[a] > 0.0;
-            neg &= sg.dc[a] < 0.0;
-            speed += sg.dc[a].abs() / sg.dc.abs().max_element();
-        }
-        if (pos || neg) && best.is_none_or(|b| speed > b.2) {
-            best = Some((a, if pos { 1 } else { -1 }, speed));
+        if (pos[a] || neg[a]) && best.is_none_or(|b| speed[a] > b.2) {
+            best = Some((a, if pos[a] { 1 } else { -1 }, speed[a]));
         }
     }
     best.map(|(a, s, _)| (a, s))
 }
 
-/// The march's slices, bounds and planes, and each ray's first and last slice.
-fn plan(p: &mut Packet, grid: &Grid, seg: &[Option<Segment>]) -> Plan {
-    let valid = seg.iter().flatten().count();
+/// The march's slices, bounds and planes, and each ray's last slice.
+#[inline(always)]
+fn plan(p: &mut Packet, grid: &Grid) -> Plan {
+    let valid: u32 = p.valid[..p.chunks].iter().map(|v| v.count_ones()).sum();
     if valid == 0 {
         return Plan::Nothing;
     }
-    let Some((ka, sign)) = march_axis(seg) else {
+    let Some((ka, sign)) = march_axis(p) else {
         return Plan::Single;
     };
     let axes = [ka, (ka + 1) % 3, (ka + 2) % 3];
     let res_k = grid.space.res[ka] as i32;
     let sgn = f64::from(sign);
-    let k_at = |sg: &Segment, t: f32| f64::from(sg.oc[ka]) + f64::from(t) * f64::from(sg.dc[ka]);
+    // The march coordinate of every segment's start, and its extreme over the packet.
+    let mut k_in = [0.0f64; kinetrace_engine::PACKET_RAYS];
+    let mut k_lo = f64::INFINITY;
+    let mut k_hi = f64::NEG_INFINITY;
+    for c in 0..p.chunks {
+        let on = valid_lanes(p, c);
+        let (oc, dc, t0) = (
+            p.seg_oc[ka].chunk(c),
+            p.seg_dc[ka].chunk(c),
+            p.seg_t.chunk(c),
+        );
+        let mut lo = [f64::INFINITY; LANES];
+        let mut hi = [f64::NEG_INFINITY; LANES];
+        for l in 0..LANES {
+            let k = f64::from(oc[l]) + f64::from(t0[l]) * f64::from(dc[l]);
+            k_in[c * LANES + l] = k;
+            lo[l] = if on[l] { k } else { f64::INFINITY };
+            hi[l] = if on[l] { k } else { f64::NEG_INFINITY };
+        }
+        k_lo = lo.iter().copied().fold(k_lo, f64::min);
+        k_hi = hi.iter().copied().fold(k_hi, f64::max);
+    }
     let (first, k0) = if sign > 0 {
-        let kmin = seg
-            .iter()
-            .flatten()
-            .map(|sg| k_at(sg, sg.t0))
-            .fold(f64::INFINITY, f64::min);
-        let f = ((kmin - MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
+        let f = ((k_lo - MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
         (f, f64::from(f))
     } else {
-        let kmax = seg
-            .iter()
-            .flatten()
-            .map(|sg| k_at(sg, sg.t0))
-            .fold(f64::NEG_INFINITY, f64::max);
-        let f = ((kmax + MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
+        let f = ((k_hi + MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
         (f, f64::from(f + 1))
     };
     let slices = if sign > 0 { res_k - first } else { first + 1 };
-    let mut planes = ChunkPlanes::empty();
     let mut lines = ChunkLines::empty();
     let mut max_last = -1;
-    for (i, sg) in seg.iter().enumerate() {
-        let Some(sg) = sg else { continue };
-        let (ok, dk) = (f64::from(sg.oc[ka]), f64::from(sg.dc[ka]));
-        p.ok_march[i] = ok;
-        p.dk_march[i] = dk;
-        let s_in = sgn * (k_at(sg, sg.t0) - k0);
-        let s_end = sgn * (k_at(sg, sg.t1) - k0);
-        // PERF: clamped to be non-negative first, truncation is floor (`floor` is a libm
-        // call in this baseline-compiled function).
-        let last = ((s_end + MARCH_PAD).max(0.0) as i32).min(slices - 1);
-        p.last.0[i] = last;
-        let first = ((s_in - MARCH_PAD).max(0.0) as i32).min(last);
-        max_last = max_last.max(last);
-        let across = |a: usize| {
-            let slope = f64::from(sg.dc[a]) / dk;
-            (f64::from(sg.oc[a]) + (k0 - ok) * slope, slope * sgn)
-        };
-        let (au, bu) = across(axes[1]);
-        let (av, bv) = across(axes[2]);
-        lines.add_ray(i / LANES, [au, bu, av, bv], [s_in, s_end], [first, last]);
-        planes.add_ray(i / LANES, [au, bu, av, bv], [s_in, s_end], MARCH_PAD);
+    let o0 = {
+        let c = p.valid.iter().position(|&v| v != 0).expect("a valid ray");
+        let i = c * LANES + p.valid[c].trailing_zeros() as usize;
+        [0, 1, 2].map(|a| p.seg_oc[a].0[i])
+    };
+    let mut scattered = false;
+    for c in 0..p.chunks {
+        let on = valid_lanes(p, c);
+        let mut line = [[0.0f64; LANES]; 4];
+        let mut seg = [[0.0f64; LANES]; 2];
+        let mut span = [[0i32; LANES]; 2];
+        for l in 0..LANES {
+            let i = c * LANES + l;
+            let (ok, dk) = (f64::from(p.seg_oc[ka].0[i]), f64::from(p.seg_dc[ka].0[i]));
+            p.ok_march[i] = ok;
+            p.dk_march[i] = dk;
+            let s_in = sgn * (k_in[i] - k0);
+            let s_end = sgn * (ok + f64::from(p.seg_t1.0[i]) * dk - k0);
+            // Clamped to be non-negative first, truncation is floor.
+            let last = ((s_end + MARCH_PAD).max(0.0) as i32).min(slices - 1);
+            p.last.0[i] = if on[l] { last } else { -1 };
+            let first = ((s_in - MARCH_PAD).max(0.0) as i32).min(last);
+            let inv_dk = 1.0 / dk;
+            for (q, a) in [axes[1], axes[2]].into_iter().enumerate() {
+                let slope = f64::from(p.seg_dc[a].0[i]) * inv_dk;
+                line[2 * q][l] = f64::from(p.seg_oc[a].0[i]) + (k0 - ok) * slope;
+                line[2 * q + 1][l] = slope * sgn;
+            }
+            seg[0][l] = s_in;
+            seg[1][l] = s_end;
+            span[0][l] = if on[l] { first } else { i32::MAX };
+            span[1][l] = if on[l] { last } else { -1 };
+            scattered |= on[l] && (0..3).any(|a| p.seg_oc[a].0[i] != o0[a]);
+        }
+        lines.add_chunk(c, &on, &line, &seg, &span);
+        max_last = max_last.max(lines.j_last[c]);
     }
+    let planes = ChunkPlanes::from_lines(&lines.l, &lines.s_in, &lines.s_out, MARCH_PAD);
     let res = grid.space.res;
     let (ru, rv) = (f64::from(res[axes[1]]), f64::from(res[axes[2]]));
-    // Rays from one point (a pinhole camera's) are bounded well by their lines; others
-    // (shadow rays from scattered hit points) only where their segments are.
-    let o0 = seg.iter().flatten().next().map_or(Vec3::ZERO, |sg| sg.oc);
-    let scattered = seg.iter().flatten().any(|sg| sg.oc != o0);
+    // Rays from one point (a pinhole camera's, `scattered` false) are bounded well by their
+    // lines; others (shadow rays from scattered hit points) only where their segments are.
     // The packet's line bounds: [a_min_u, b_min_u, a_max_u, b_max_u, then v].
     let pl: [f64; 8] = core::array::from_fn(|q| {
         let x = lines.l[q].iter().copied();
@@ -271,20 +352,39 @@ impl ChunkLines {
         }
     }
 
-    /// Widens chunk `c` by a ray's line `[au, bu, av, bv]`, segment `[s_in, s_out]` and
-    /// slices `[first, last]`.
+    /// Chunk `c`'s bounds from its rays (lanes set in `on`): their lines `[au, bu, av, bv]`,
+    /// segments `[s_in, s_out]` and slices `[first, last]`; a chunk without rays keeps
+    /// bounds that exclude everything.
     #[inline(always)]
-    fn add_ray(&mut self, c: usize, line: [f64; 4], [s_in, s_out]: [f64; 2], j: [i32; 2]) {
-        self.j_first[c] = self.j_first[c].min(j[0]);
-        self.j_last[c] = self.j_last[c].max(j[1]);
-        let l = &mut self.l;
-        for (q, x) in line.into_iter().enumerate() {
-            let (lo, hi) = (2 * (q / 2) * 2 + q % 2, 2 * (q / 2) * 2 + q % 2 + 2);
-            l[lo][c] = l[lo][c].min(x);
-            l[hi][c] = l[hi][c].max(x);
+    fn add_chunk(
+        &mut self,
+        c: usize,
+        on: &[bool; LANES],
+        line: &[[f64; LANES]; 4],
+        seg: &[[f64; LANES]; 2],
+        span: &[[i32; LANES]; 2],
+    ) {
+        let min = |x: &[f64; LANES]| {
+            (0..LANES).fold(
+                f64::INFINITY,
+                |m, l| if on[l] && x[l] < m { x[l] } else { m },
+            )
+        };
+        let max = |x: &[f64; LANES]| {
+            (0..LANES).fold(
+                f64::NEG_INFINITY,
+                |m, l| if on[l] && x[l] > m { x[l] } else { m },
+            )
+        };
+        for (q, x) in line.iter().enumerate() {
+            let lo = 4 * (q / 2) + q % 2;
+            self.l[lo][c] = min(x);
+            self.l[lo + 2][c] = max(x);
         }
-        self.s_in[c] = self.s_in[c].min(s_in);
-        self.s_out[c] = self.s_out[c].max(s_out);
+        self.s_in[c] = min(&seg[0]);
+        self.s_out[c] = max(&seg[1]);
+        self.j_first[c] = span[0].iter().copied().fold(i32::MAX, i32::min);
+        self.j_last[c] = span[1].iter().copied().fold(-1, i32::max);
     }
 
     /// The chunks that may have a ray in slice `j`.
