@@ -65,7 +65,10 @@ struct March {
 /// (the set-up was most of a primary packet's time: one ray at a time through
 /// `WatertightRay::new`, `dda::clip` and `Option<Segment>`s).
 #[inline(always)]
-#[expect(clippy::needless_range_loop, reason = "`l` and `i` index a dozen SoA arrays")]
+#[expect(
+    clippy::needless_range_loop,
+    reason = "`l` and `i` index a dozen SoA arrays"
+)]
 fn load(p: &mut Packet, grid: &Grid, rays: &RayPacket) -> Plan {
     let n = rays.len();
     p.n = n;
