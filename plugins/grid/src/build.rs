@@ -4,9 +4,10 @@
 //! thread), each part counting into and filling from its own per-cell counters (no atomic
 //! read-modify-write), so no cell owns an allocation. The cell of a triangle in one cell,
 //! and the (triangle, cell) pairs of the others, are found once, by the counting pass; the
-//! fill pass does not read the soup again. A triangle is listed in the cells its triangle–box overlap test
-//! accepts (Akenine-Möller 2001), not in every cell of its bounding box; one whose box lies in
-//! one cell skips the test.
+//! fill pass does not read the soup again. A triangle whose box spans more than
+//! [`SAT_MIN_CELLS`] cells is listed in the cells its triangle–box overlap test accepts
+//! (Akenine-Möller 2001), not in every cell of its bounding box; smaller boxes (and columns
+//! of cells) skip the test.
 
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
@@ -22,6 +23,15 @@ use crate::overlap::TriSat;
 /// the cell range: it covers the rounding of the world-to-grid map and of the traversals'
 /// cell crossings, so that a hit point always lies in a cell that lists its triangle.
 pub(crate) const CELL_PAD: f32 = 2e-3;
+
+/// A triangle whose box spans at most this many cells is listed in all of them, without
+/// the overlap test.
+///
+/// PERF: grid_measure --split forest0.tris 5 (2.78 M triangles, λ 2), alternating runs:
+/// 1 (test every box of more than one cell, except columns) 133-143 ms, 4.52 M refs;
+/// 4 -> 118-123 ms, +2 % refs; 8 -> 109-112 ms, +6 % refs. The packets' tests per ray did
+/// not move (marbles f30: 1.39 primary, 8.53 -> 8.61 shadow), nor their times beyond noise.
+const SAT_MIN_CELLS: u32 = 8;
 
 /// Cells per block of the parallel prefix sum.
 const SCAN_BLOCK: usize = 1 << 15;
@@ -400,7 +410,10 @@ pub(crate) fn classify(space: &GridSpace, tri: &Triangle, mut f: impl FnMut(usiz
     // A box one cell across on two axes: the (connected) triangle spans the third axis's
     // cells of its box, so it meets every one of them.
     let wide = (hi - lo).cmpgt(UVec3::ZERO);
-    if u32::from(wide.x) + u32::from(wide.y) + u32::from(wide.z) == 1 {
+    let span = hi - lo + 1;
+    if u32::from(wide.x) + u32::from(wide.y) + u32::from(wide.z) == 1
+        || span.x * span.y * span.z <= SAT_MIN_CELLS
+    {
         for z in lo.z..=hi.z {
             for y in lo.y..=hi.y {
                 for x in lo.x..=hi.x {

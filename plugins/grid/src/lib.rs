@@ -6,8 +6,10 @@
 //!   the soup over without a copy): about λ·N cells (λ = [`GridSettings::density`]), as
 //!   cubic as the bounds allow, in compressed sparse rows; bounds, count, prefix sum and
 //!   fill, parallel over one part of the soup per thread with per-part counters (no atomic
-//!   adds), no allocation per cell; each triangle listed in the cells its triangle–box
-//!   overlap test accepts (Akenine-Möller 2001), not its whole bounding box.
+//!   adds), no allocation per cell; a triangle whose box spans more than 8 cells is
+//!   listed in the cells its triangle–box overlap test accepts (Akenine-Möller 2001), not
+//!   its whole bounding box (smaller boxes are listed whole: cheaper to build, as fast to
+//!   trace).
 //! - **Single rays** ([`kinetrace_engine::Intersector::intersect`], `occluded`): 3D-DDA
 //!   (Amanatides and Woo 1987) with mailboxing.
 //! - **Packets** (`intersect_packet`, `occluded_packet`, up to 256 rays): coherent grid
