@@ -17,7 +17,10 @@ fn app(scene: &str) -> kinetrace::SceneApp {
         shadows: true,
         ..RenderSettings::default()
     };
-    kinetrace::scene_app(&common::asset(scene), settings, false).unwrap()
+    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+    // These tests are about the BVH's updates: auto's structure trial stays out.
+    sa.app.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
+    sa
 }
 
 fn frame(sa: &mut kinetrace::SceneApp, f: u64) -> FrameStats {
