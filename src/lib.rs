@@ -38,7 +38,8 @@ pub mod prelude {
     pub use kinetrace_engine::prelude::*;
 }
 
-/// Every kinetrace plugin: engine schedule, animation, BVH, trace and shade.
+/// Every kinetrace plugin: engine schedule, animation, the structures (BVH with its top level,
+/// grid, kd-tree), trace (with the per-object structure choice) and shade.
 pub struct DefaultPlugins;
 
 impl PluginGroup for DefaultPlugins {
