@@ -15,7 +15,7 @@ pub use accel::{
 };
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use scene::*;
-pub use schedule::{EnginePlugin, EngineSystems, FrameClock, Stage, UpdateSystems};
+pub use schedule::{EnginePlugin, EngineSystems, FrameClock, ObjectsOf, Stage, UpdateSystems};
 
 /// The types a host or a plugin usually needs.
 pub mod prelude {
@@ -26,5 +26,7 @@ pub mod prelude {
     };
     pub use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
     pub use crate::scene::*;
-    pub use crate::schedule::{EnginePlugin, EngineSystems, FrameClock, Stage, UpdateSystems};
+    pub use crate::schedule::{
+        EnginePlugin, EngineSystems, FrameClock, ObjectsOf, Stage, UpdateSystems,
+    };
 }

@@ -39,6 +39,12 @@ pub enum UpdateSystems {
     TopLevel,
 }
 
+/// One kind's object structures inside [`UpdateSystems::Objects`]: the kinds run one after
+/// the other in [`crate::AccelKind`]'s order (they all count into `FrameStats`, so that its
+/// per-object rows come in a fixed order).
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct ObjectsOf(pub crate::accel::AccelKind);
+
 /// The engine's own bookkeeping around the stages.
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub enum EngineSystems {
@@ -128,6 +134,16 @@ impl Plugin for EnginePlugin {
                 )
                     .chain()
                     .in_set(Stage::Update),
+            )
+            .configure_sets(
+                PostUpdate,
+                (
+                    ObjectsOf(crate::accel::AccelKind::Bvh),
+                    ObjectsOf(crate::accel::AccelKind::Grid),
+                    ObjectsOf(crate::accel::AccelKind::KdTree),
+                )
+                    .chain()
+                    .in_set(UpdateSystems::Objects),
             )
             .add_systems(PostUpdate, begin_frame.in_set(EngineSystems::BeginFrame))
             .add_systems(PostUpdate, end_update.in_set(EngineSystems::EndUpdate))

@@ -16,7 +16,7 @@ use bevy_ecs::prelude::*;
 use super::{AccelKind, AccelSettings, Intersector, ObjectAccel, Structure};
 use crate::geometry::Triangle;
 use crate::scene::{FrameStats, Mesh, ObjectUpdate, PosedVertices, TriangleMesh, UpdateAction};
-use crate::schedule::UpdateSystems;
+use crate::schedule::ObjectsOf;
 
 /// How a structure plugin builds its structure over one object's triangles.
 pub trait ObjectBuilder: Resource + Clone {
@@ -53,7 +53,7 @@ impl<B: ObjectBuilder + Default> Plugin for ObjectStructurePlugin<B> {
             PostUpdate,
             (drop_other_kinds::<B>, update_objects::<B>)
                 .chain()
-                .in_set(UpdateSystems::Objects),
+                .in_set(ObjectsOf(B::KIND)),
         );
     }
 }

@@ -52,7 +52,6 @@ impl DeformingBlas {
 /// Entities whose deforming BVH may need work this frame.
 type NeedsUpdate = (
     With<GlobalTransform>,
-    Without<ObjectAccel>,
     Or<(
         Changed<PosedVertices>,
         Changed<Mesh>,
@@ -131,7 +130,7 @@ pub(crate) fn update_deforming_blas(
     let start = Instant::now();
     let mut jobs: Vec<Job<'_>> = query
         .iter_mut()
-        .filter(|row| crate::plugin::served(row.5))
+        .filter(|row| crate::plugin::served(row.5, row.6))
         .map(job)
         .collect();
     if jobs.is_empty() {
@@ -161,6 +160,7 @@ type DeformingRow = (
     Option<&'static mut Blas>,
     Option<&'static mut DeformingBlas>,
     Option<&'static Structure>,
+    Has<ObjectAccel>,
 );
 
 /// One fetched [`DeformingRow`].
@@ -171,9 +171,10 @@ type Row<'w> = (
     Option<Mut<'w, Blas>>,
     Option<Mut<'w, DeformingBlas>>,
     Option<&'w Structure>,
+    bool,
 );
 
-fn job((entity, mesh, posed, blas, state, _): Row<'_>) -> Job<'_> {
+fn job((entity, mesh, posed, blas, state, _, _): Row<'_>) -> Job<'_> {
     let fresh = blas.is_none() || state.as_ref().is_none_or(|s| !s.built_for(mesh));
     Job {
         entity,

@@ -20,8 +20,8 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
-    AccelKind, FrameStats, Mesh, ObjectAccel, PosedVertices, SceneAccel, Structure, TriangleMesh,
-    UpdateSystems,
+    AccelKind, FrameStats, Mesh, ObjectAccel, ObjectsOf, PosedVertices, SceneAccel, Structure,
+    TriangleMesh, UpdateSystems,
 };
 use rayon::prelude::*;
 
@@ -118,7 +118,7 @@ impl Plugin for BvhPlugin {
                 PostUpdate,
                 (BvhSystems::BuildBlas, BvhSystems::UpdateDeforming)
                     .chain()
-                    .in_set(UpdateSystems::Objects),
+                    .in_set(ObjectsOf(AccelKind::Bvh)),
             )
             .configure_sets(
                 PostUpdate,
@@ -144,7 +144,6 @@ impl Plugin for BvhPlugin {
 type NeedsBlas = (
     With<GlobalTransform>,
     Without<PosedVertices>,
-    Without<ObjectAccel>,
     Or<(Changed<Mesh>, Without<Blas>, With<DeformingBlas>)>,
 );
 
@@ -155,6 +154,7 @@ type SharedRow = (
     Option<&'static Blas>,
     Has<DeformingBlas>,
     Option<&'static Structure>,
+    Has<ObjectAccel>,
 );
 
 /// What tells that an entity with a BVH no longer needs it.
@@ -165,11 +165,16 @@ type OrphanRow = (
     Option<&'static Structure>,
 );
 
-/// True when an entity's [`Structure`] (none: the BVH) says the BVH plugin serves it.
-pub(crate) fn served(structure: Option<&Structure>) -> bool {
-    structure.is_none_or(|s| s.0 == AccelKind::Bvh)
+/// True when the BVH plugin serves an entity: its [`Structure`] says the BVH, or it has none
+/// and no [`ObjectAccel`] either (a host may place a structure of its own without a choice).
+/// The choice alone decides when there is one, so that in the frame an entity moves back to
+/// the BVH it gets its BVH while the other kind's structure is still being dropped.
+pub(crate) fn served(structure: Option<&Structure>, custom: bool) -> bool {
+    match structure {
+        Some(s) => s.0 == AccelKind::Bvh,
+        None => !custom,
+    }
 }
-
 /// Gives each new or changed non-deforming mesh entity its shared BVH, building each
 /// distinct new mesh once (in parallel when there are several), and drops the BVH of
 /// entities that lost their mesh.
@@ -183,7 +188,7 @@ fn build_blas(
 ) {
     // Entities that lost their mesh, or are traced through a structure of another kind.
     for (e, has_mesh, custom, structure) in &orphans {
-        if !has_mesh || custom || !served(structure) {
+        if !has_mesh || !served(structure, custom) {
             commands.entity(e).remove::<(Blas, DeformingBlas)>();
         }
     }
@@ -192,8 +197,8 @@ fn build_blas(
     }
     let start = Instant::now();
     let mut missing: HashMap<usize, &Mesh> = HashMap::new();
-    for (_, mesh, _, _, structure) in &needs {
-        if served(structure) && cache.get(mesh).is_none() {
+    for (_, mesh, _, _, structure, custom) in &needs {
+        if served(structure, custom) && cache.get(mesh).is_none() {
             missing.entry(mesh.key()).or_insert(mesh);
         }
     }
@@ -210,8 +215,8 @@ fn build_blas(
     for (mesh, bvh) in &built {
         cache.insert(mesh, bvh);
     }
-    for (entity, mesh, current, deformed, structure) in &needs {
-        if !served(structure) {
+    for (entity, mesh, current, deformed, structure, custom) in &needs {
+        if !served(structure, custom) {
             continue;
         }
         if deformed {

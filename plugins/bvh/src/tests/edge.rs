@@ -283,3 +283,37 @@ fn rays_in_a_box_face_plane_hit_edges_lying_in_it() {
     );
     check_all(&tris, &rays);
 }
+
+#[test]
+fn rays_with_negative_tnear_find_what_lies_behind_their_origin() {
+    // Axis-aligned squares (flat boxes: entry and exit distances equal) behind and in front
+    // of the origin, and a ray range reaching back past them.
+    let square = |z: f32| -> [Triangle; 2] {
+        let p = |x: f32, y: f32| Vec3::new(x, y, z);
+        [
+            [p(-1.0, -1.0), p(1.0, -1.0), p(1.0, 1.0)],
+            [p(-1.0, -1.0), p(1.0, 1.0), p(-1.0, 1.0)],
+        ]
+    };
+    let tris: Vec<Triangle> = [-7.0, -5.0, -2.5, 3.0]
+        .into_iter()
+        .flat_map(square)
+        .collect();
+    let mut rays = Vec::new();
+    for (i, tnear) in [-10.0f32, -6.0, -3.0, -1.0].into_iter().enumerate() {
+        let o = Vec3::new(0.1 * i as f32 - 0.15, 0.2, 0.0);
+        rays.push(Ray::new(o, Vec3::Z, tnear, f32::INFINITY));
+        rays.push(Ray::new(o, -Vec3::Z, tnear, 4.0));
+        rays.push(Ray::new(o, Vec3::new(0.01, 0.02, 1.0), tnear, 2.0));
+    }
+    check_all(&tris, &rays);
+    // Packets too (every ray of the packet with a negative tnear).
+    let bvh = Bvh::build(&tris, &crate::BvhSettings::default());
+    let mut s = TraversalStats::default();
+    let mut packed = vec![None; rays.len()];
+    bvh.intersect_many(&rays, &mut packed, &mut s);
+    for (ray, got) in rays.iter().zip(&packed) {
+        let want = BruteForce::new(&tris).intersect(ray, &mut s);
+        assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "packet {ray:?}");
+    }
+}
