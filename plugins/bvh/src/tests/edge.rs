@@ -317,3 +317,29 @@ fn rays_with_negative_tnear_find_what_lies_behind_their_origin() {
         assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "packet {ray:?}");
     }
 }
+
+/// Known bug, kept as its reproduction: the slab test pads exit distances by multiplying them
+/// by `1 + 2 gamma(3)` (folded into the reciprocal direction), which shrinks a negative exit
+/// distance, so a flat box wholly behind the origin is dropped when `tnear < 0` lets the ray
+/// reach back to it. The protocol never uses `tnear < 0`; the fix (padding by magnitude, or
+/// shifting such rays' origins to `tnear`) must be measured on the hot loops first.
+#[test]
+#[ignore = "known bug: exit padding with tnear < 0 (see the comment)"]
+fn a_flat_mesh_behind_the_origin_is_found_with_negative_tnear() {
+    // Every leaf box is flat in z: entry and exit distances are equal.
+    let tris: Vec<Triangle> = quad_grid(8)
+        .into_iter()
+        .map(|t| t.map(|p| Vec3::new(p.x, p.y, -5.0)))
+        .collect();
+    let rays: Vec<Ray> = (0..64)
+        .map(|i| {
+            let o = Vec3::new(
+                0.05 + 0.11 * (i % 8) as f32,
+                0.07 + 0.1 * (i / 8) as f32,
+                0.0,
+            );
+            Ray::new(o, Vec3::Z, -10.0, f32::INFINITY)
+        })
+        .collect();
+    check_all(&tris, &rays);
+}
