@@ -18,49 +18,13 @@ use kinetrace_engine::{Intersector, Ray, RayPacket, TraversalStats, Triangle};
 use kinetrace_grid::{Grid, GridSettings};
 use rayon::prelude::*;
 
+// The triangle dumps and protocol camera, read as the BVH's examples read them.
+#[path = "../../bvh/examples/common/mod.rs"]
+mod common;
+use common::{camera_and_light, read_tris};
+
 const SIZE: u32 = 1024;
 const TILE: u32 = 16;
-
-/// Reads a triangle dump: a little-endian `u32` count, then `count * 9` `f32`s.
-fn read_tris(path: &str) -> Vec<Triangle> {
-    let bytes = std::fs::read(path).expect("reading the triangle dump");
-    let n = u32::from_le_bytes(bytes[0..4].try_into().unwrap()) as usize;
-    let f: Vec<f32> = bytes[4..4 + n * 36]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    f.chunks_exact(9)
-        .map(|c| {
-            [
-                Vec3::new(c[0], c[1], c[2]),
-                Vec3::new(c[3], c[4], c[5]),
-                Vec3::new(c[6], c[7], c[8]),
-            ]
-        })
-        .collect()
-}
-
-/// Camera world matrix, yfov, and light world position of a protocol scene.
-fn camera_and_light(path: &str) -> (Mat4, f32, Vec3) {
-    let (doc, _, _) = gltf::import(path).expect("reading the glb");
-    let (mut cam, mut light) = (None, None);
-    let scene = doc.default_scene().or_else(|| doc.scenes().next()).unwrap();
-    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
-    while let Some((node, parent)) = stack.pop() {
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        if let Some(c) = node.camera()
-            && let gltf::camera::Projection::Perspective(p) = c.projection()
-        {
-            cam = Some((world, p.yfov()));
-        }
-        if node.light().is_some() {
-            light = Some(world.w_axis.truncate());
-        }
-        stack.extend(node.children().map(|c| (c, world)));
-    }
-    let (m, yfov) = cam.expect("a camera");
-    (m, yfov, light.expect("a light"))
-}
 
 /// Every triangle cut in two across its longest edge.
 fn split(tris: &[Triangle]) -> Vec<Triangle> {

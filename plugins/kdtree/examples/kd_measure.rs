@@ -15,51 +15,17 @@
 use std::time::Instant;
 
 use glam::{Mat4, Vec3};
-use kinetrace_engine::{Aabb, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
+use kinetrace_engine::{Aabb, Hit, Intersector, Ray, RayPacket, TraversalStats};
 use kinetrace_kdtree::{KdSettings, KdTree};
 use rayon::prelude::*;
 
+// The triangle dumps and protocol camera, read as the BVH's examples read them.
+#[path = "../../bvh/examples/common/mod.rs"]
+mod common;
+use common::{camera_and_light, read_tris};
+
 const SIZE: u32 = 1024;
 const TILE: u32 = 16;
-
-/// Reads a triangle dump: a little-endian `u32` count, then `count * 9` `f32`s.
-fn read_tris(path: &str) -> Vec<Triangle> {
-    let bytes = std::fs::read(path).expect("reading the triangle dump");
-    let n = u32::from_le_bytes(bytes[0..4].try_into().unwrap()) as usize;
-    bytes[4..4 + n * 36]
-        .chunks_exact(36)
-        .map(|c| {
-            let f = |i: usize| f32::from_le_bytes(c[4 * i..4 * i + 4].try_into().unwrap());
-            [
-                Vec3::new(f(0), f(1), f(2)),
-                Vec3::new(f(3), f(4), f(5)),
-                Vec3::new(f(6), f(7), f(8)),
-            ]
-        })
-        .collect()
-}
-
-/// Camera world matrix, yfov, and light world position of the glb.
-fn camera_and_light(path: &str) -> (Mat4, f32, Vec3) {
-    let (doc, _, _) = gltf::import(path).expect("reading the glb");
-    let (mut cam, mut light) = (None, None);
-    let scene = doc.default_scene().or_else(|| doc.scenes().next()).unwrap();
-    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
-    while let Some((node, parent)) = stack.pop() {
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        if let Some(c) = node.camera()
-            && let gltf::camera::Projection::Perspective(p) = c.projection()
-        {
-            cam = Some((world, p.yfov()));
-        }
-        if node.light().is_some() {
-            light = Some(world.w_axis.truncate());
-        }
-        stack.extend(node.children().map(|c| (c, world)));
-    }
-    let (m, yfov) = cam.expect("a camera");
-    (m, yfov, light.expect("a light"))
-}
 
 fn primary(cam: &Mat4, tan: f32, x: u32, y: u32) -> Ray {
     let u = (2.0 * (x as f32 + 0.5) / SIZE as f32 - 1.0) * tan;
