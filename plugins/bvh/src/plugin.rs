@@ -281,12 +281,17 @@ fn build_tlas(
     let start = Instant::now();
     let mut index: HashMap<*const Bvh, u32> = HashMap::new();
     let mut blases: Vec<Arc<Bvh>> = Vec::new();
+    let mut custom_index: HashMap<*const (), u32> = HashMap::new();
     let mut customs: Vec<crate::Custom> = Vec::new();
     let mut list = Vec::with_capacity(instances.iter().len());
     for (entity, blas, custom, transform) in &instances {
         if let Some(custom) = custom {
-            customs.push(custom.accel.clone());
-            let k = customs.len() as u32 - 1;
+            // Instances of one mesh share its structure, as they share a BVH.
+            let key = Arc::as_ptr(&custom.accel).cast::<()>();
+            let k = *custom_index.entry(key).or_insert_with(|| {
+                customs.push(custom.accel.clone());
+                customs.len() as u32 - 1
+            });
             let bounds = custom.accel.bounds();
             list.push(Instance::new_custom(transform.affine(), &bounds, k, entity));
             continue;
