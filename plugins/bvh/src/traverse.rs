@@ -26,6 +26,22 @@ use crate::{Bvh, TriangleTest};
 pub(crate) const EXIT_PAD: f32 =
     1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
+/// Relative slack, `8 gamma(3)`, added to the exit distance of a ray whose range reaches back
+/// behind its origin (`tnear < 0`), times `|tnear|`: [`EXIT_PAD`] multiplies, which lengthens
+/// a positive exit but shortens a negative one, so a box wholly behind the origin needs the
+/// absolute bound. The entry and exit errors are at most `gamma(3)` of their distances each,
+/// and the padding pulls a negative exit the wrong way by `2 gamma(3)`; relevant boxes lie
+/// within `|tnear|` behind the origin, so `4 gamma(3) |tnear|` would do: twice that covers
+/// the rounding of the slack and of its addition.
+pub(crate) const BACK_PAD: f32 =
+    8.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
+/// The absolute exit slack of a ray starting at `tnear` (0 unless `tnear < 0`).
+#[inline(always)]
+pub(crate) fn back_slack(tnear: f32) -> f32 {
+    if tnear < 0.0 { -tnear * BACK_PAD } else { 0.0 }
+}
+
 /// Distance reported for a box the ray misses.
 pub(crate) const MISS: f32 = f32::INFINITY;
 
@@ -37,6 +53,8 @@ pub(crate) struct SlabRay {
     /// Lanes where the ray goes towards `+axis` (so `min` is the entry plane).
     pos: BVec3A,
     tnear: Vec3A,
+    /// [`back_slack`] of `tnear`.
+    slack: f32,
 }
 
 impl SlabRay {
@@ -48,6 +66,7 @@ impl SlabRay {
             inv_dir,
             pos: inv_dir.cmpge(Vec3A::ZERO),
             tnear: Vec3A::splat(tnear),
+            slack: back_slack(tnear),
         }
     }
 
@@ -62,7 +81,11 @@ impl SlabRay {
         let tmin = Vec3A::select(tn.cmpgt(self.tnear), tn, self.tnear).max_element();
         let far = Vec3A::splat(tfar);
         let tmax = Vec3A::select(tf.cmplt(far), tf, far).min_element();
-        if tmin <= tmax { tmin } else { MISS }
+        if tmin <= tmax + self.slack {
+            tmin
+        } else {
+            MISS
+        }
     }
 
     #[inline(always)]

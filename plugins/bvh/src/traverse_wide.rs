@@ -13,7 +13,7 @@ use glam::{BVec4A, Vec4};
 use kinetrace_engine::{Ray, TraversalStats};
 
 use crate::build_binned::MAX_DEPTH;
-use crate::traverse::EXIT_PAD;
+use crate::traverse::{EXIT_PAD, back_slack};
 use crate::tri4::BlockTest;
 use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
 
@@ -103,9 +103,17 @@ impl SlabRay4 {
         }
     }
 
-    /// Entry distances of the four children and the mask of those entered within `tfar`.
+    /// Whether the ray's range reaches back behind its origin (its exit slack is not 0).
     #[inline(always)]
-    pub fn enter(&self, n: &Bvh4Node, tfar: f32) -> (Vec4, BVec4A) {
+    pub fn reaches_back(&self) -> bool {
+        self.tnear.x < 0.0
+    }
+
+    /// Entry distances of the four children and the mask of those entered within `tfar`.
+    /// `BACK` adds the exit slack of a ray that reaches back behind its origin: a walk picks
+    /// it once per ray ([`SlabRay4::reaches_back`]), so rays with `tnear >= 0` pay nothing.
+    #[inline(always)]
+    pub fn enter<const BACK: bool>(&self, n: &Bvh4Node, tfar: f32) -> (Vec4, BVec4A) {
         let b = &n.bounds;
         let mut tmin = self.tnear;
         let mut tmax = Vec4::splat(tfar);
@@ -115,6 +123,11 @@ impl SlabRay4 {
             tmin = max_keep(tn, tmin);
             tmax = min_keep(tf, tmax);
         }
+        let tmax = if BACK {
+            tmax + Vec4::splat(back_slack(self.tnear.x))
+        } else {
+            tmax
+        };
         (tmin, tmin.cmple(tmax))
     }
 }
@@ -285,6 +298,23 @@ pub(crate) fn walk_closest4_slab(
     slab: &SlabRay4,
     ray: &Ray,
     c: &mut TraversalStats,
+    leaf: impl FnMut(u32, &mut f32),
+) {
+    if slab.reaches_back() {
+        walk_closest4::<true>(nodes, start, slab, ray, c, leaf);
+    } else {
+        walk_closest4::<false>(nodes, start, slab, ray, c, leaf);
+    }
+}
+
+/// [`walk_closest4_slab`] with the slab test's `BACK` chosen.
+#[inline(always)]
+fn walk_closest4<const BACK: bool>(
+    nodes: &[Bvh4Node],
+    start: u32,
+    slab: &SlabRay4,
+    ray: &Ray,
+    c: &mut TraversalStats,
     mut leaf: impl FnMut(u32, &mut f32),
 ) {
     if nodes.is_empty() {
@@ -304,7 +334,7 @@ pub(crate) fn walk_closest4_slab(
         visited += 1;
         if cur & LEAF_BIT == 0 {
             let node = &nodes[cur as usize];
-            let (tmin, mask) = slab.enter(node, tfar);
+            let (tmin, mask) = slab.enter::<BACK>(node, tfar);
             boxes += 4;
             let bits = mask.bitmask();
             if bits != 0 {
@@ -343,6 +373,23 @@ pub(crate) fn walk_any4_slab(
     slab: &SlabRay4,
     ray: &Ray,
     c: &mut TraversalStats,
+    leaf: impl FnMut(u32) -> bool,
+) -> bool {
+    if slab.reaches_back() {
+        walk_any4::<true>(nodes, start, slab, ray, c, leaf)
+    } else {
+        walk_any4::<false>(nodes, start, slab, ray, c, leaf)
+    }
+}
+
+/// [`walk_any4_slab`] with the slab test's `BACK` chosen.
+#[inline(always)]
+fn walk_any4<const BACK: bool>(
+    nodes: &[Bvh4Node],
+    start: u32,
+    slab: &SlabRay4,
+    ray: &Ray,
+    c: &mut TraversalStats,
     mut leaf: impl FnMut(u32) -> bool,
 ) -> bool {
     if nodes.is_empty() {
@@ -361,7 +408,7 @@ pub(crate) fn walk_any4_slab(
         visited += 1;
         if cur & LEAF_BIT == 0 {
             let node = &nodes[cur as usize];
-            let (tmin, mask) = slab.enter(node, ray.tfar);
+            let (tmin, mask) = slab.enter::<BACK>(node, ray.tfar);
             boxes += 4;
             // PERF: nearest first for any-hit too: 20 % more shadow rays per second on
             // dragon than visiting the children in lane order.

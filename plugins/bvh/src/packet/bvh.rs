@@ -145,15 +145,15 @@ fn trace<const ANY: bool>(
     });
 }
 
-/// Closest hits of `rays` in `bvh`, as one packet (fewer than [`MIN_PACKET`] rays: one by
-/// one).
+/// Closest hits of `rays` in `bvh`, as one packet (fewer than [`MIN_PACKET`] rays, or rays
+/// reaching back behind their origins: one by one).
 pub(crate) fn closest(
     bvh: &Bvh,
     rays: &RayPacket,
     hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
 ) {
-    if rays.len() < MIN_PACKET {
+    if rays.len() < MIN_PACKET || super::reaches_back(rays) {
         return super::single::intersect_each(bvh, rays, hits, stats);
     }
     trace::<false>(bvh, rays, stats, |p| {
@@ -166,7 +166,7 @@ pub(crate) fn closest(
 
 /// Whether each of `rays` is occluded in `bvh`, as one packet.
 pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mut TraversalStats) {
-    if rays.len() < MIN_PACKET {
+    if rays.len() < MIN_PACKET || super::reaches_back(rays) {
         return super::single::occluded_each(bvh, rays, out, stats);
     }
     trace::<true>(bvh, rays, stats, |p| {

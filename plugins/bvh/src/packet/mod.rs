@@ -283,6 +283,17 @@ impl Packet {
     }
 }
 
+/// Whether a ray of `rays` reaches back behind its origin (`tnear < 0`). Such packets are
+/// traced ray by ray: the single-ray slab test adds the absolute exit slack those rays need
+/// ([`crate::traverse::BACK_PAD`]), which the packet kernels and the frustum leave out of
+/// their hot loops. Engines' primary and shadow rays start at `tnear >= 0`.
+#[inline]
+pub(crate) fn reaches_back(rays: &RayPacket) -> bool {
+    rays.tnear[..rays.len()]
+        .iter()
+        .fold(false, |a, &t| a | (t < 0.0))
+}
+
 /// Rays set in `m`.
 #[inline(always)]
 pub(crate) fn count(m: &Mask, chunks: usize) -> u32 {

@@ -251,15 +251,15 @@ fn trace<const ANY: bool>(
     });
 }
 
-/// Closest hits of `rays` in `tlas`, as one packet (fewer than [`MIN_PACKET`] rays: one by
-/// one).
+/// Closest hits of `rays` in `tlas`, as one packet (fewer than [`MIN_PACKET`] rays, or rays
+/// reaching back behind their origins: one by one).
 pub(crate) fn closest(
     tlas: &Tlas,
     rays: &RayPacket,
     hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
 ) {
-    if rays.len() < MIN_PACKET {
+    if rays.len() < MIN_PACKET || super::reaches_back(rays) {
         return super::single::intersect_each(tlas, rays, hits, stats);
     }
     trace::<false>(tlas, rays, stats, |p| {
@@ -279,7 +279,7 @@ pub(crate) fn occluded(
     out: &mut [bool],
     stats: &mut TraversalStats,
 ) {
-    if rays.len() < MIN_PACKET {
+    if rays.len() < MIN_PACKET || super::reaches_back(rays) {
         return super::single::occluded_each(tlas, rays, out, stats);
     }
     trace::<true>(tlas, rays, stats, |p| {

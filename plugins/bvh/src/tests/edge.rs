@@ -318,13 +318,11 @@ fn rays_with_negative_tnear_find_what_lies_behind_their_origin() {
     }
 }
 
-/// Known bug, kept as its reproduction: the slab test pads exit distances by multiplying them
-/// by `1 + 2 gamma(3)` (folded into the reciprocal direction), which shrinks a negative exit
-/// distance, so a flat box wholly behind the origin is dropped when `tnear < 0` lets the ray
-/// reach back to it. The protocol never uses `tnear < 0`; the fix (padding by magnitude, or
-/// shifting such rays' origins to `tnear`) must be measured on the hot loops first.
+/// The slab test pads exit distances by multiplying them by `1 + 2 gamma(3)`, which shortens
+/// a negative exit: a flat box wholly behind the origin was dropped when `tnear < 0` let the
+/// ray reach back to it (entry and exit equal). Such rays now carry an absolute exit slack
+/// (`traverse::BACK_PAD`), and packets holding one go ray by ray.
 #[test]
-#[ignore = "known bug: exit padding with tnear < 0 (see the comment)"]
 fn a_flat_mesh_behind_the_origin_is_found_with_negative_tnear() {
     // Every leaf box is flat in z: entry and exit distances are equal.
     let tris: Vec<Triangle> = quad_grid(8)
@@ -342,4 +340,13 @@ fn a_flat_mesh_behind_the_origin_is_found_with_negative_tnear() {
         })
         .collect();
     check_all(&tris, &rays);
+    let bvh = Bvh::build(&tris, &crate::BvhSettings::default());
+    let mut s = TraversalStats::default();
+    let mut packed = vec![None; rays.len()];
+    bvh.intersect_many(&rays, &mut packed, &mut s);
+    for (ray, got) in rays.iter().zip(&packed) {
+        let want = BruteForce::new(&tris).intersect(ray, &mut s);
+        assert!(want.is_some(), "the reference finds the flat mesh");
+        assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "packet {ray:?}");
+    }
 }

@@ -253,3 +253,55 @@ fn custom_instances_answer_as_the_flattened_scene_single_and_packets() {
         );
     }
 }
+
+/// A flat instance wholly behind the rays' origins, reached back to by `tnear < 0`: the top
+/// level's boxes and the instance's are flat, so their entry and exit distances are equal and
+/// negative (the case `traverse::BACK_PAD` covers), single rays and packets.
+#[test]
+fn a_flat_instance_behind_the_origin_is_found_with_negative_tnear() {
+    let mut rng = Rng(3);
+    let grid = meshes(&mut rng).swap_remove(2);
+    let blas = Arc::new(Bvh::build(&grid, &BvhSettings::default()));
+    let mut reference = BruteForce::default();
+    let mut instances = Vec::new();
+    for k in 0..2u32 {
+        let at = Affine3A::from_translation(Vec3::new(2.5 * k as f32, 0.0, -5.0));
+        let e = Entity::from_raw_u32(10 + k).unwrap();
+        instances.push(Instance::new(at, &blas.bounds(), 0, e));
+        reference.push_transformed(&grid, &at);
+    }
+    let tlas = Tlas::build(&instances, vec![blas]);
+    let rays: Vec<Ray> = (0..64)
+        .map(|i| {
+            let o = Vec3::new(
+                -0.93 + 0.061 * (i % 8) as f32 + 2.5 * (i / 32) as f32,
+                -0.91 + 0.23 * (i / 8 % 4) as f32,
+                0.0,
+            );
+            Ray::new(o, Vec3::Z, -10.0, f32::INFINITY)
+        })
+        .collect();
+    let mut stats = TraversalStats::default();
+    let (mut packed, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
+    tlas.intersect_many(&rays, &mut packed, &mut stats);
+    tlas.occluded_many(&rays, &mut occ, &mut stats);
+    for (i, ray) in rays.iter().enumerate() {
+        let want = reference.intersect(ray, &mut stats);
+        assert!(
+            want.is_some(),
+            "the reference finds the flat instances {ray:?}"
+        );
+        let (w, got) = (want.unwrap(), tlas.intersect(ray, &mut stats));
+        // Object space rounds differently from the translated reference: t within 1e-4.
+        let g = got.unwrap_or_else(|| panic!("single {ray:?}: lost, want {w:?}"));
+        assert!(
+            close(g.t, w.t, 1e-4),
+            "single {ray:?}: t {} vs {}",
+            g.t,
+            w.t
+        );
+        assert_eq!(packed[i], got, "packet {ray:?}");
+        assert!(tlas.occluded(ray, &mut stats), "single occluded {ray:?}");
+        assert!(occ[i], "packet occluded {ray:?}");
+    }
+}
