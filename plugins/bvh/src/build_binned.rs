@@ -300,12 +300,7 @@ enum Split {
 /// The SAH's choice for a node, or `None` for a leaf.
 fn choose_split(ctx: &Ctx, task: &Task<'_>) -> Option<Split> {
     let n = task.prims.len();
-    // One block as a leaf costs `C_i`; any split costs at least `C_t` plus two blocks
-    // weighted by area, so when `C_t >= C_i` binning could only confirm the leaf. PERF:
-    // skipping it took the recursive build of dragon from about 29 to 24 ms on one thread.
-    if n == 1
-        || (n <= ctx.max_leaf && n <= 1 << ctx.block_shift && ctx.traversal >= ctx.intersection)
-    {
+    if n == 1 || (n <= ctx.max_leaf && n <= 1 << ctx.block_shift && one_block_stays(ctx, &task)) {
         return None;
     }
     let log2n = usize::BITS - (n - 1).leading_zeros();
@@ -346,6 +341,29 @@ fn choose_split(ctx: &Ctx, task: &Task<'_>) -> Option<Split> {
         left,
         right,
     })
+}
+
+/// Whether a node of at most one leaf block is a leaf whatever split binning would find.
+///
+/// As a leaf it costs `C_i`. A split costs `C_t + C_i (A_L + A_R) / A`, and one child holds
+/// the primitive with the largest box, the other at least the one with the smallest, so
+/// `A_L + A_R >= a_max + a_min`: when `C_t + C_i (a_max + a_min) / A >= C_i` no split pays.
+/// That holds for the leaves of a dense mesh (neighbouring triangles fill their leaf's box),
+/// so only sparse leaves are binned. PERF: skipping the binning took the recursive build of
+/// dragon from about 29 to 24 ms on one thread; sparse leaves (the fragments of
+/// explode.glb, 4 tiny triangles in a box 100 times their size) need it: held in leaves of
+/// four, they cost 8.5 triangle tests per ray, split, 3.2.
+#[inline]
+fn one_block_stays(ctx: &Ctx, task: &Task<'_>) -> bool {
+    let (lo, hi) = task
+        .prims
+        .iter()
+        .fold((f32::INFINITY, 0.0f32), |(lo, hi), p| {
+            let a = p.half_area();
+            (lo.min(a), hi.max(a))
+        });
+    let whole = task.bounds.half_area();
+    ctx.traversal * whole + ctx.intersection * (lo + hi) >= ctx.intersection * whole
 }
 
 /// One centroid bin: the box of its primitives.

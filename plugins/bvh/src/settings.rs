@@ -50,18 +50,24 @@ impl BvhSettings {
         }
     }
 
-    /// The default: 16 bins, leaves of up to 4 triangles, a node visit costing as much as one
+    /// The default: 16 bins, leaves of up to 4 triangles, a binary node visit costing half a
     /// leaf block, subtrees of 4096 primitives or more built in parallel, parallel binning
     /// from 64 Ki primitives.
     ///
-    /// PERF (dragon, one thread): with block counting the cost ratio hardly matters (1:1 to
-    /// 3:1 moved primary rays by under 1 %); 16 and 32 bins trace within 1 %, 8 bins 2–4 %
-    /// slower.
+    /// The binary tree is traced as a 4-wide collapse of it, where one node test takes the
+    /// place of about two binary ones, hence `C_t = C_i / 2`. The ratio only decides which
+    /// nodes of at most four triangles stay leaves (larger nodes are always split, and where
+    /// does not depend on it): dense meshes keep the same trees (bunny, dragon, marbles: the
+    /// same tests per ray), while the sparse fragments of explode.glb get leaves of one or
+    /// two triangles, 8.5 → 3.2 triangle tests per ray and 50–64 → 35–49 ms a frame (1:1
+    /// against 1:2, alternating runs).
+    ///
+    /// PERF (dragon, one thread): 16 and 32 bins trace within 1 %, 8 bins 2–4 % slower.
     pub const fn medium() -> Self {
         Self {
             bins: 16,
             max_leaf_size: 4,
-            traversal_cost: 1.0,
+            traversal_cost: 0.5,
             intersection_cost: 1.0,
             parallel_threshold: 4096,
             parallel_binning_threshold: 65536,
