@@ -300,7 +300,7 @@ enum Split {
 /// The SAH's choice for a node, or `None` for a leaf.
 fn choose_split(ctx: &Ctx, task: &Task<'_>) -> Option<Split> {
     let n = task.prims.len();
-    if n == 1 || (n <= ctx.max_leaf && n <= 1 << ctx.block_shift && one_block_stays(ctx, &task)) {
+    if n == 1 || (n <= ctx.max_leaf && n <= 1 << ctx.block_shift && one_block_stays(ctx, task)) {
         return None;
     }
     let log2n = usize::BITS - (n - 1).leading_zeros();
