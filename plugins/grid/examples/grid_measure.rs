@@ -9,7 +9,8 @@
 //! ```
 //! `--split` only builds, over the soup with every triangle cut in two across its longest
 //! edge (forest's 1.39 M become 2.78 M). Timings are minimums over `RUNS` (default 5).
-//! With `GRID_MEASURE_CGT_ONLY` set, only the packets are traced (to profile them).
+//! With `GRID_MEASURE_CGT_ONLY` set, only the packets are traced (to profile them); with
+//! `GRID_MEASURE_NO_MACROCELLS` set, single rays walk cell by cell.
 
 use std::time::Instant;
 
@@ -203,7 +204,9 @@ fn main() {
     let (cam, yfov, light) = camera_and_light(arg(2).expect("scene .glb"));
     let runs = arg(3).map_or(5, |s| s.parse().unwrap());
     let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
-    let settings = GridSettings::default().with_density(density);
+    let settings = GridSettings::default()
+        .with_density(density)
+        .with_macrocells(std::env::var("GRID_MEASURE_NO_MACROCELLS").is_err());
     let (mut grid, ms, copy_ms) = build_ms(&tris, &settings, runs);
     let st = grid.stats();
     println!(

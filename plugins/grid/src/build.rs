@@ -86,6 +86,7 @@ impl Grid {
         if cells == 0 {
             self.cell_start.clear();
             self.refs.clear();
+            self.macros.rebuild(&self.space, &self.cell_start);
             return;
         }
         let parts = if par {
@@ -96,6 +97,7 @@ impl Grid {
         self.count(parts, par);
         let total = self.prefix_sum(parts, par);
         self.fill_refs(total as usize, parts);
+        self.macros.rebuild(&self.space, &self.cell_start);
     }
 
     /// Gives the soup back (leaving the grid empty of triangles: rebuild it before tracing).
@@ -103,6 +105,7 @@ impl Grid {
         self.space = GridSpace::default();
         self.cell_start.clear();
         self.refs.clear();
+        self.macros.rebuild(&self.space, &self.cell_start);
         std::mem::take(&mut self.triangles)
     }
 

@@ -2,7 +2,8 @@
 //! voxel traversal algorithm for ray tracing"), in canonical grid space, visiting the cells
 //! a ray pierces in order. A triangle listed in several cells is tested once (the mailbox);
 //! the closest hit over the cells so far is kept, and the walk stops at the first cell that
-//! contains it (no later cell can hold a closer one).
+//! contains it (no later cell can hold a closer one). With macrocells on, a block of cells
+//! that holds no triangle is crossed in one step ([`crate::macrocell`]).
 
 use glam::Vec3;
 use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
@@ -10,6 +11,7 @@ use kinetrace_engine::{Hit, Ray, TraversalStats};
 
 use crate::build::CELL_PAD;
 use crate::grid::{Grid, MULTI};
+use crate::macrocell::past_block;
 use crate::mailbox::Mailbox;
 
 /// The `t` interval of `origin + t dir` (grid space) inside the grid's box, padded by
@@ -79,8 +81,54 @@ pub(crate) fn walk<const ANY: bool>(
     let mut best = None;
     let mut visited = 0u64;
     let mut tests = 0u64;
+    let macros = grid.settings.macrocells.then_some(&grid.macros);
     loop {
         visited += 1;
+        if let Some(m) = macros
+            && m.empty(cell)
+        {
+            // Leave the empty block: on the axis whose block boundary comes first (ties to
+            // the lowest axis, as the cell walk picks), the others moved to the cell the
+            // ray is in there, their distances recomputed from their boundaries as the cell
+            // walk recomputes them.
+            let mut past = [0i32; 3];
+            let mut tb = [f32::INFINITY; 3];
+            for a in 0..3 {
+                if step[a] != 0 {
+                    past[a] = past_block(cell[a], step[a]);
+                    let boundary = past[a] + i32::from(step[a] < 0);
+                    tb[a] = (boundary as f32 - oc[a]) * inv[a];
+                }
+            }
+            let a = if tb[0] <= tb[1] && tb[0] <= tb[2] {
+                0
+            } else if tb[1] <= tb[2] {
+                1
+            } else {
+                2
+            };
+            let leave = tb[a];
+            if leave >= wr.tfar.min(tend) {
+                break;
+            }
+            for b in 0..3 {
+                if b != a && step[b] != 0 {
+                    while tnext[b] < leave {
+                        cell[b] += step[b];
+                        let boundary = cell[b] + i32::from(step[b] > 0);
+                        tnext[b] = (boundary as f32 - oc[b]) * inv[b];
+                    }
+                }
+            }
+            cell[a] = past[a];
+            if cell[a] < 0 || cell[a] > top[a] {
+                break;
+            }
+            let boundary = cell[a] + i32::from(step[a] > 0);
+            tnext[a] = (boundary as f32 - oc[a]) * inv[a];
+            idx = s.index(cell.x as u32, cell.y as u32, cell.z as u32) as i64;
+            continue;
+        }
         for &r in grid.cell(idx as usize) {
             let prim = r & !MULTI;
             if r & MULTI != 0

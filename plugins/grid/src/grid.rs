@@ -30,6 +30,8 @@ pub struct Grid {
     /// several cells, flattened.
     pub(crate) pairs: Vec<Vec<u32>>,
     pub(crate) space: GridSpace,
+    /// Which blocks of cells hold a triangle, for the single-ray walk.
+    pub(crate) macros: crate::macrocell::Macrocells,
     /// The bounds of the finite triangles (unpadded).
     pub(crate) bounds: Aabb,
     pub(crate) settings: crate::GridSettings,

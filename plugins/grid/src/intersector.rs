@@ -51,7 +51,8 @@ impl Intersector for Grid {
             primitives: self.refs.len(),
             bytes: self.cell_start.len() * 4
                 + self.refs.len() * 4
-                + self.triangles.len() * size_of::<kinetrace_engine::Triangle>(),
+                + self.triangles.len() * size_of::<kinetrace_engine::Triangle>()
+                + self.macros.bytes(),
             sah_cost: 0.0,
         }
     }

@@ -47,6 +47,7 @@ mod cgt;
 mod dda;
 mod grid;
 mod intersector;
+mod macrocell;
 mod mailbox;
 mod overlap;
 mod plugin;

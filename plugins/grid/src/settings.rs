@@ -19,6 +19,9 @@ pub struct GridSettings {
     /// Cull each triangle against the planes bounding the packet (per 16-ray chunk) before
     /// testing it. Default on; off only to count what it saves.
     pub frustum_cull: bool,
+    /// Single rays cross blocks of 4 x 4 x 4 cells that hold no triangle in one step
+    /// (macrocells); packets are not affected.
+    pub macrocells: bool,
     /// Soups of at least this many triangles are built in parallel (rayon). Default 4096.
     pub parallel_threshold: usize,
 }
@@ -35,13 +38,15 @@ impl GridSettings {
     /// 10 % faster. Kept at 2.
     pub const DEFAULT_DENSITY: f32 = 2.0;
 
-    /// The defaults: λ = [`GridSettings::DEFAULT_DENSITY`], mailboxing and culling on.
+    /// The defaults: λ = [`GridSettings::DEFAULT_DENSITY`], mailboxing, culling and
+    /// macrocells on.
     pub const fn new() -> Self {
         Self {
             density: Self::DEFAULT_DENSITY,
             max_cells: 1 << 26,
             mailbox: true,
             frustum_cull: true,
+            macrocells: true,
             parallel_threshold: 4096,
         }
     }
@@ -64,6 +69,13 @@ impl GridSettings {
     #[must_use]
     pub const fn with_frustum_cull(mut self, on: bool) -> Self {
         self.frustum_cull = on;
+        self
+    }
+
+    /// These settings with macrocells switched.
+    #[must_use]
+    pub const fn with_macrocells(mut self, on: bool) -> Self {
+        self.macrocells = on;
         self
     }
 }

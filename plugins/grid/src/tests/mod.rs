@@ -6,6 +6,7 @@
 
 mod brute;
 mod edge;
+mod macrocell;
 mod overlap;
 mod packet;
 mod util;

@@ -1,0 +1,91 @@
+//! Macrocells: one occupancy bit per block of `M x M x M` cells (`M = 1 << shift`), so that
+//! the single-ray walk ([`crate::dda`]) crosses a block with no triangle in one step instead
+//! of cell by cell (the two-level grids of Parker et al. 1999, "Interactive ray tracing for
+//! isosurface rendering", and of the coherent grid traversal paper's single-ray baseline).
+//! The protocol scenes leave 83–96 % of the cells empty.
+//!
+//! The skip is exact: it moves the walk's cell and next-boundary distances to where the
+//! cell-by-cell walk would be on leaving the block, recomputing each distance from its
+//! boundary as the walk does, so the cells visited after it are the walk's own. A block
+//! crossed counts as one cell visited in `TraversalStats::nodes_visited`.
+//!
+//! Measured (`grid_measure`, protocol primary rays, single-ray walk, with and without
+//! `GRID_MEASURE_NO_MACROCELLS`): cells per ray bunny 36.8 → 15.6, explode (frame 30) 35.7 →
+//! 22.5, marbles (frame 30) 19.8 → 10.0, the same triangle tests and hits; primary rays 6 %,
+//! 42 % and 21 % faster.
+
+use glam::{IVec3, UVec3};
+
+use crate::grid::GridSpace;
+
+/// Cells per block edge, as a shift: 4 x 4 x 4 cells a block.
+pub(crate) const SHIFT: u32 = 2;
+
+/// Which blocks of cells hold a triangle.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Macrocells {
+    /// Blocks per axis (`ceil(res / M)`).
+    res: UVec3,
+    /// One bit per block, x fastest.
+    occupied: Vec<u64>,
+}
+
+impl Macrocells {
+    /// The blocks of `space` whose cells `cell_start` (the grid's CSR offsets) lists a
+    /// triangle in (none when `space` has no cells), into this one's buffer.
+    pub fn rebuild(&mut self, space: &GridSpace, cell_start: &[u32]) {
+        self.occupied.clear();
+        if space.cells() == 0 {
+            self.res = UVec3::ZERO;
+            return;
+        }
+        let r = space.res;
+        self.res = (r + (1 << SHIFT) - 1) >> SHIFT;
+        let blocks = self.res.x as usize * self.res.y as usize * self.res.z as usize;
+        self.occupied.resize(blocks.div_ceil(64), 0);
+        let mut c = 0usize;
+        for z in 0..r.z {
+            for y in 0..r.y {
+                let row = self.block(IVec3::new(0, y as i32, z as i32));
+                for x in 0..r.x {
+                    if cell_start[c + 1] > cell_start[c] {
+                        let b = row + (x >> SHIFT) as usize;
+                        self.occupied[b / 64] |= 1 << (b % 64);
+                    }
+                    c += 1;
+                }
+            }
+        }
+    }
+
+    /// The index of the block holding cell `cell` (in range).
+    #[inline(always)]
+    fn block(&self, cell: IVec3) -> usize {
+        let b = cell.as_uvec3() >> SHIFT;
+        b.x as usize + self.res.x as usize * (b.y as usize + self.res.y as usize * b.z as usize)
+    }
+
+    /// Whether the block of cell `cell` (in range) holds no triangle.
+    #[inline(always)]
+    pub fn empty(&self, cell: IVec3) -> bool {
+        let b = self.block(cell);
+        self.occupied[b / 64] & (1 << (b % 64)) == 0
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.occupied.len() * size_of::<u64>()
+    }
+}
+
+/// The cell one past the block of `cell` along an axis the walk steps by `step` (±1), which
+/// is where the ray leaves the block on that axis.
+#[inline(always)]
+pub(crate) fn past_block(cell: i32, step: i32) -> i32 {
+    let first = (cell >> SHIFT) << SHIFT;
+    if step > 0 {
+        first + (1 << SHIFT)
+    } else {
+        first - 1
+    }
+}
