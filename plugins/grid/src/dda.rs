@@ -5,7 +5,7 @@
 //! contains it (no later cell can hold a closer one). With macrocells on, a block of cells
 //! that holds no triangle is crossed in one step ([`crate::macrocell`]).
 
-use glam::Vec3;
+use glam::{IVec3, Vec3};
 use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
 use kinetrace_engine::{Hit, Ray, TraversalStats};
 
@@ -95,7 +95,9 @@ pub(crate) fn walk<const ANY: bool>(
             let mut tb = [f32::INFINITY; 3];
             for a in 0..3 {
                 if step[a] != 0 {
-                    past[a] = past_block(cell[a], step[a]);
+                    // A block at the grid's far side may reach past its last cell: the ray
+                    // leaves the grid there first.
+                    past[a] = past_block(cell[a], step[a]).min(top[a] + 1);
                     let boundary = past[a] + i32::from(step[a] < 0);
                     tb[a] = (boundary as f32 - oc[a]) * inv[a];
                 }
@@ -121,7 +123,7 @@ pub(crate) fn walk<const ANY: bool>(
                 }
             }
             cell[a] = past[a];
-            if cell[a] < 0 || cell[a] > top[a] {
+            if cell.cmplt(IVec3::ZERO).any() || cell.cmpgt(top).any() {
                 break;
             }
             let boundary = cell[a] + i32::from(step[a] > 0);

@@ -98,3 +98,47 @@ fn a_teapot_in_an_empty_hall_is_reached_in_fewer_steps() {
         off.nodes_visited
     );
 }
+
+/// Rays leaving the grid through blocks that reach past its last cells (resolutions that are
+/// not multiples of the block edge): the walk leaves the grid there, not at the block's side.
+#[test]
+fn rays_leave_through_blocks_cut_by_the_grid_side() {
+    let mut rng = Rng(12);
+    let mut tris = sphere(Vec3::splat(-9.0), 0.7, 16);
+    tris.push([
+        Vec3::splat(10.0),
+        Vec3::new(9.9, 10.0, 10.0),
+        Vec3::new(10.0, 9.9, 10.0),
+    ]);
+    let mut rays = Vec::new();
+    for i in 0..3000 {
+        let o = rng.cube() * 9.5;
+        let d = match i % 5 {
+            0 => Vec3::X,
+            1 => Vec3::Y,
+            2 => Vec3::Z,
+            3 => Vec3::ONE,
+            _ => rng.cube(),
+        };
+        rays.push(Ray::infinite(o, d));
+        // Near the far corner, outward on every axis: the last row of the last slice.
+        let o = Vec3::splat(8.0) + rng.cube() * 1.9;
+        rays.push(Ray::infinite(o, Vec3::ONE + rng.cube() * 0.5));
+    }
+    for density in [0.3, 1.0, 3.0, 5.0] {
+        let settings = GridSettings::default().with_density(density);
+        let res = Grid::build(&tris, &settings).space().res;
+        let (on, off) = (
+            walk(&tris, &rays, settings, true).unwrap(),
+            walk(&tris, &rays, settings, false).unwrap(),
+        );
+        assert_eq!(
+            on.ray_tri_tests, off.ray_tri_tests,
+            "density {density}, res {res}"
+        );
+        assert!(
+            on.nodes_visited <= off.nodes_visited,
+            "density {density}, res {res}"
+        );
+    }
+}
