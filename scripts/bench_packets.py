@@ -3,7 +3,11 @@
 and `--trace packet16`, on every protocol scene, the tracers taking turns scene by scene in one
 run, and the animated scenes' median total frame time against Embree's best configuration.
 
-    python3 scripts/bench_packets.py [--scenes bunny,dragon,...] [--out rows.jsonl]
+    python3 scripts/bench_packets.py [--scenes bunny,dragon,...] [--out rows.jsonl] [--repeat N]
+
+With --repeat N every configuration of a scene runs N times, the rounds taking turns, and
+each keeps its fastest run (lowest median total frame time): on a machine whose speed swings
+by tens of percent for tens of seconds at a time, one run per configuration compares phases.
 
 Needs target/release/kinetrace (cargo build --release) and the harness
 (make -C ../shared/tools/embree-bench BUILD=$PWD/target/embree-bench deps all).
@@ -49,6 +53,7 @@ def main():
     ap.add_argument("--scenes", default=ALL)
     ap.add_argument("--out", default=None)
     ap.add_argument("--static-frames", type=int, default=10)
+    ap.add_argument("--repeat", type=int, default=1)
     a = ap.parse_args()
     log = open(a.out, "w") if a.out else None
     head = ("| scene | tracer | primary Mray/s | shadow Mray/s | box/ray | tri/ray | total ms "
@@ -61,19 +66,25 @@ def main():
         frames = ["--frames", str(a.static_frames)] if scene in STATIC else []
         configs = UPDATE.get(scene, [("", [])])
         res = {}
-        for trace in ("single", "packet16"):
-            for label, flags in configs:
-                s, rows = run([EMBREE, path, "--trace", trace] + frames + flags)
-                res[("embree", trace, label)] = s
+
+        def keep(key, s):
+            if key not in res or s["total_ms"] < res[key]["total_ms"]:
+                res[key] = s
+
+        for rnd in range(a.repeat):
+            for trace in ("single", "packet16"):
+                for label, flags in configs:
+                    s, rows = run([EMBREE, path, "--trace", trace] + frames + flags)
+                    keep(("embree", trace, label), s)
+                    if log:
+                        for r in rows + [s]:
+                            log.write(json.dumps({"tracer": f"embree {trace} {label}", "round": rnd, **r}) + "\n")
+            for trace in ("single", "auto"):
+                s, rows = run([KT, "bench", path, "--json", "--trace", trace] + frames)
+                keep(("kt", trace), s)
                 if log:
                     for r in rows + [s]:
-                        log.write(json.dumps({"tracer": f"embree {trace} {label}", **r}) + "\n")
-        for trace in ("single", "auto"):
-            s, rows = run([KT, "bench", path, "--json", "--trace", trace] + frames)
-            res[("kt", trace)] = s
-            if log:
-                for r in rows + [s]:
-                    log.write(json.dumps({"tracer": f"kinetrace {trace}", **r}) + "\n")
+                        log.write(json.dumps({"tracer": f"kinetrace {trace}", "round": rnd, **r}) + "\n")
         first = configs[0][0]
         es, ep = res[("embree", "single", first)], res[("embree", "packet16", first)]
         ks, kp = res[("kt", "single")], res[("kt", "auto")]
