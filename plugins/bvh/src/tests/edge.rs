@@ -308,14 +308,23 @@ fn rays_with_negative_tnear_find_what_lies_behind_their_origin() {
     }
     check_all(&tris, &rays);
     // Packets too (every ray of the packet with a negative tnear).
-    let bvh = Bvh::build(&tris, &crate::BvhSettings::default());
+    check_packets(&tris, &rays);
+}
+
+/// `rays` as packets through the default BVH give brute force's `t`; returns how many hit.
+fn check_packets(tris: &[Triangle], rays: &[Ray]) -> usize {
+    let bvh = Bvh::build(tris, &crate::BvhSettings::default());
     let mut s = TraversalStats::default();
     let mut packed = vec![None; rays.len()];
-    bvh.intersect_many(&rays, &mut packed, &mut s);
+    bvh.intersect_many(rays, &mut packed, &mut s);
+    let reference = BruteForce::new(tris);
+    let mut hits = 0;
     for (ray, got) in rays.iter().zip(&packed) {
-        let want = BruteForce::new(&tris).intersect(ray, &mut s);
+        let want = reference.intersect(ray, &mut s);
+        hits += usize::from(want.is_some());
         assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "packet {ray:?}");
     }
+    hits
 }
 
 /// The slab test pads exit distances by multiplying them by `1 + 2 gamma(3)`, which shortens
@@ -340,13 +349,9 @@ fn a_flat_mesh_behind_the_origin_is_found_with_negative_tnear() {
         })
         .collect();
     check_all(&tris, &rays);
-    let bvh = Bvh::build(&tris, &crate::BvhSettings::default());
-    let mut s = TraversalStats::default();
-    let mut packed = vec![None; rays.len()];
-    bvh.intersect_many(&rays, &mut packed, &mut s);
-    for (ray, got) in rays.iter().zip(&packed) {
-        let want = BruteForce::new(&tris).intersect(ray, &mut s);
-        assert!(want.is_some(), "the reference finds the flat mesh");
-        assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "packet {ray:?}");
-    }
+    assert_eq!(
+        check_packets(&tris, &rays),
+        rays.len(),
+        "every ray finds the flat mesh"
+    );
 }
