@@ -76,9 +76,10 @@ impl AccelMode {
 /// [`AccelSettings::trial_after_rebuilds`] of its last [`AccelSettings::HISTORY`] updates,
 /// every such object is traced through each available kind in turn, for one frame to switch
 /// and [`AccelSettings::trial_frames`] frames measured; the kind with the lowest median frame
-/// time (update + primary + shadow) keeps them. Objects that deform coherently (refits keep
-/// up) stay on the BVH without a trial.
-#[derive(Resource, Clone, Debug, PartialEq, Eq)]
+/// time (update + primary + shadow) keeps them, the BVH unless another kind beats it by
+/// [`AccelSettings::switch_margin`]. Objects that deform coherently (refits keep up) stay on
+/// the BVH without a trial.
+#[derive(Resource, Clone, Debug, PartialEq)]
 pub struct AccelSettings {
     /// `--accel`.
     pub mode: AccelMode,
@@ -87,6 +88,12 @@ pub struct AccelSettings {
     pub trial_after_rebuilds: u32,
     /// Frames measured per kind in the trial (after one frame to switch).
     pub trial_frames: u32,
+    /// How much faster than the BVH (a fraction of its median frame time) another kind must
+    /// be in the trial to take the candidates over: the BVH is kept within that margin, so
+    /// that noise between medians of a few frames does not decide (forest's trial, whose
+    /// one deforming object is 578 of 1.4 M triangles, measured bvh / grid / kd-tree 74.6 /
+    /// 77.8 / 69.8 ms in one run and 62.5 / 64.4 / 69.2 in the next). Default 0.1.
+    pub switch_margin: f64,
     /// The kinds some plugin of the app builds.
     pub available: BTreeSet<AccelKind>,
 }
@@ -112,6 +119,7 @@ impl Default for AccelSettings {
             mode: AccelMode::Auto,
             trial_after_rebuilds: 4,
             trial_frames: 3,
+            switch_margin: 0.1,
             available: BTreeSet::new(),
         }
     }

@@ -151,14 +151,20 @@ pub(crate) fn record_trial(
             frame: 0,
             totals: Vec::new(),
         },
-        None => {
-            let best = medians
-                .iter()
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map_or(AccelKind::Bvh, |m| m.0);
-            TrialState::Decided(best)
-        }
+        None => TrialState::Decided(winner(medians, settings.switch_margin)),
     };
+}
+
+/// The kind with the lowest median, unless the BVH's is within `margin` of it (a fraction of
+/// the BVH's): the BVH then stays.
+fn winner(medians: &[(AccelKind, f64)], margin: f64) -> AccelKind {
+    let Some(&(best, ms)) = medians.iter().min_by(|a, b| a.1.total_cmp(&b.1)) else {
+        return AccelKind::Bvh;
+    };
+    match medians.iter().find(|m| m.0 == AccelKind::Bvh) {
+        Some(&(_, bvh)) if ms > bvh * (1.0 - margin) => AccelKind::Bvh,
+        _ => best,
+    }
 }
 
 /// Records this frame's BVH updates of deforming objects into their [`RebuildHistory`]
@@ -196,6 +202,7 @@ mod tests {
             mode: AccelMode::Auto,
             trial_after_rebuilds: n,
             trial_frames: 3,
+            switch_margin: 0.1,
             available: kinds.iter().copied().collect(),
         }
     }
@@ -276,5 +283,29 @@ mod tests {
         );
         let t = run_trial(&kinds[..2], |k| if k == AccelKind::Bvh { 5.0 } else { 9.0 });
         assert_eq!(t.state, TrialState::Decided(AccelKind::Bvh));
+    }
+
+    #[test]
+    fn another_kind_must_beat_the_bvh_by_the_margin() {
+        let kinds = [AccelKind::Bvh, AccelKind::Grid, AccelKind::KdTree];
+        // 5 % faster than the BVH: within the 10 % margin, the BVH stays.
+        let t = run_trial(&kinds, |k| match k {
+            AccelKind::Bvh => 10.0,
+            AccelKind::Grid => 9.5,
+            AccelKind::KdTree => 12.0,
+        });
+        assert_eq!(t.state, TrialState::Decided(AccelKind::Bvh));
+        // 15 % faster: it takes over.
+        let t = run_trial(&kinds, |k| match k {
+            AccelKind::Bvh => 10.0,
+            AccelKind::Grid => 12.0,
+            AccelKind::KdTree => 8.5,
+        });
+        assert_eq!(t.state, TrialState::Decided(AccelKind::KdTree));
+        // No BVH in the trial: the fastest.
+        assert_eq!(
+            winner(&[(AccelKind::Grid, 9.0), (AccelKind::KdTree, 8.9)], 0.1),
+            AccelKind::KdTree
+        );
     }
 }
