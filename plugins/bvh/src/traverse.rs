@@ -7,8 +7,10 @@
 //! planes are chosen by the sign of the inverse direction, a `0 * inf = NaN` (an origin on a
 //! slab plane of an axis-parallel ray) is dropped by NaN-ignoring max/min so the box is
 //! entered rather than lost, and the exit distance is padded by `1 + 2 gamma(3)` so rounding
-//! never shortens it. The leaves use the engine's watertight test (Woop, Benthin and Wald
-//! 2013) or Möller–Trumbore, as [`BvhSettings::triangle_test`](crate::BvhSettings) chose.
+//! never shortens it (and, for a ray whose range reaches back behind its origin, by an
+//! absolute [`BACK_PAD`] slack, which a factor cannot give a negative exit). The leaves use
+//! the engine's watertight test (Woop, Benthin and Wald 2013) or Möller–Trumbore, as
+//! [`BvhSettings::triangle_test`](crate::BvhSettings) chose.
 
 use glam::{BVec3A, Vec3, Vec3A};
 use kinetrace_engine::geometry::{WatertightRay, intersect_moller_trumbore, intersect_watertight};
