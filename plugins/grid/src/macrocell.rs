@@ -1,7 +1,7 @@
 //! Macrocells: one occupancy bit per block of `M x M x M` cells (`M = 1 << shift`), so that
 //! the single-ray walk ([`crate::dda`]) crosses a block with no triangle in one step instead
-//! of cell by cell (the two-level grids of Parker et al. 1999, "Interactive ray tracing for
-//! isosurface rendering", and of the coherent grid traversal paper's single-ray baseline).
+//! of cell by cell (the macrocells of Parker et al. 1998, "Interactive ray tracing for
+//! isosurface rendering").
 //! The protocol scenes leave 83–96 % of the cells empty.
 //!
 //! The skip is exact: it moves the walk's cell and next-boundary distances to where the
