@@ -57,10 +57,11 @@ impl BvhSettings {
     /// The binary tree is traced as a 4-wide collapse of it, where one node test takes the
     /// place of about two binary ones, hence `C_t = C_i / 2`. The ratio only decides which
     /// nodes of at most four triangles stay leaves (larger nodes are always split, and where
-    /// does not depend on it): dense meshes keep the same trees (bunny, dragon, marbles: the
-    /// same tests per ray), while the sparse fragments of explode.glb get leaves of one or
-    /// two triangles, 8.5 → 3.2 triangle tests per ray and 50–64 → 35–49 ms a frame (1:1
-    /// against 1:2, alternating runs).
+    /// does not depend on it): dense meshes keep nearly the same trees (bunny, dragon,
+    /// marbles: the same tests per ray; robot 2.41 → 2.37), while the sparse fragments of
+    /// explode.glb get leaves of one or two triangles: 8.5 → 3.2 triangle tests per ray,
+    /// median frame 43.1 / 43.6 / 46.9 → 43.3 / 38.4 / 39.8 ms (1:1 against 1:2, alternating
+    /// runs of 60 frames).
     ///
     /// PERF (dragon, one thread): 16 and 32 bins trace within 1 %, 8 bins 2–4 % slower.
     pub const fn medium() -> Self {
