@@ -121,8 +121,9 @@ pub struct SceneArgs {
     /// avx512 (capped at what the CPU has).
     #[arg(long, default_value = "auto")]
     pub simd: String,
-    /// Acceleration structure: bvh, grid or kdtree for every object, or auto (the BVH, and a
-    /// grid for deforming objects whose BVH keeps being rebuilt).
+    /// Acceleration structure: bvh, grid or kdtree for every object, or auto (the BVH; deforming
+    /// objects whose BVH keeps being rebuilt try each kind for a few frames and keep the
+    /// fastest, the BVH unless another is 10 % faster).
     #[arg(long, default_value = "auto")]
     pub accel: String,
     /// Grid cells per triangle, λ (default: the grid plugin's).
