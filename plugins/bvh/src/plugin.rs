@@ -175,6 +175,7 @@ pub(crate) fn served(structure: Option<&Structure>, custom: bool) -> bool {
         None => !custom,
     }
 }
+
 /// Gives each new or changed non-deforming mesh entity its shared BVH, building each
 /// distinct new mesh once (in parallel when there are several), and drops the BVH of
 /// entities that lost their mesh.

@@ -55,8 +55,6 @@ pub(crate) struct SlabRay {
     /// Lanes where the ray goes towards `+axis` (so `min` is the entry plane).
     pos: BVec3A,
     tnear: Vec3A,
-    /// [`back_slack`] of `tnear`.
-    slack: f32,
 }
 
 impl SlabRay {
@@ -68,7 +66,6 @@ impl SlabRay {
             inv_dir,
             pos: inv_dir.cmpge(Vec3A::ZERO),
             tnear: Vec3A::splat(tnear),
-            slack: back_slack(tnear),
         }
     }
 
@@ -83,7 +80,7 @@ impl SlabRay {
         let tmin = Vec3A::select(tn.cmpgt(self.tnear), tn, self.tnear).max_element();
         let far = Vec3A::splat(tfar);
         let tmax = Vec3A::select(tf.cmplt(far), tf, far).min_element();
-        if tmin <= tmax + self.slack {
+        if tmin <= tmax + back_slack(self.tnear.x) {
             tmin
         } else {
             MISS
