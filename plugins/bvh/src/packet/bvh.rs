@@ -5,6 +5,7 @@ use std::cell::RefCell;
 
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
+use super::frustum::Frustum;
 use super::walk::{Stack, TriangleLeaves, new_stack, walk};
 use super::{Mask, Packet};
 use crate::tri4::{MollerTrumbore4, WatertightRay4};
@@ -76,15 +77,17 @@ pub(crate) fn walk_bvh<const ANY: bool>(
     c: &mut TraversalStats,
 ) {
     let start = p.all();
-    walk_bvh_masked::<ANY>(bvh, p, start, stack, c);
+    walk_bvh_masked::<ANY>(bvh, p, start, None, stack, c);
 }
 
-/// [`walk_bvh`] with the rays of `start` only.
+/// [`walk_bvh`] with the rays of `start` only, within frustum `outer` if given (see
+/// [`walk`]).
 #[inline(always)]
 pub(crate) fn walk_bvh_masked<const ANY: bool>(
     bvh: &Bvh,
     p: &mut Packet,
     start: Mask,
+    outer: Option<&Frustum>,
     stack: &mut Stack,
     c: &mut TraversalStats,
 ) {
@@ -95,14 +98,14 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
                 wide,
                 test: core::marker::PhantomData,
             };
-            walk(&wide.nodes, p, start, stack, &mut v, c);
+            walk(&wide.nodes, p, start, outer, stack, &mut v, c);
         }
         TriangleTest::MollerTrumbore => {
             let mut v = TriangleLeaves::<MollerTrumbore4, ANY> {
                 wide,
                 test: core::marker::PhantomData,
             };
-            walk(&wide.nodes, p, start, stack, &mut v, c);
+            walk(&wide.nodes, p, start, outer, stack, &mut v, c);
         }
     }
 }

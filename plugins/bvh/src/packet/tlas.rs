@@ -5,6 +5,7 @@
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::bvh::{CustomScratch, walk_bvh, walk_bvh_masked, with_scratch};
+use super::frustum::Frustum;
 use super::kernels::bits;
 use super::walk::lanes_of;
 use super::walk::{Stack, Visitor, walk};
@@ -26,7 +27,14 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     const ANY: bool = ANY;
 
     #[inline(always)]
-    fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32 {
+    fn leaf(
+        &mut self,
+        p: &mut Packet,
+        leaf: u32,
+        m: &Mask,
+        f: &Frustum,
+        c: &mut TraversalStats,
+    ) -> u32 {
         let k = leaf_ref(leaf).0;
         let inst = &self.tlas.instances()[k];
         if inst.custom {
@@ -34,7 +42,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         }
         let blas = &self.tlas.blases()[inst.blas as usize];
         if inst.identity {
-            return identity_leaf::<ANY>(blas, k as u32, p, m, self.inner, c);
+            return identity_leaf::<ANY>(blas, k as u32, p, m, f, self.inner, c);
         }
         let q = &mut *self.object;
         let mut src = [0u16; MAX_PACKET];
@@ -94,14 +102,16 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     }
 }
 
-/// An instance under the identity: the rays of `m` walk its BVH as they are; those that
-/// found their closest hit (or were occluded) there are marked with instance `k_inst`.
+/// An instance under the identity: the rays of `m` walk its BVH as they are (within the top
+/// level's frustum `f`); those that found their closest hit (or were occluded) there are
+/// marked with instance `k_inst`.
 #[inline(always)]
 fn identity_leaf<const ANY: bool>(
     blas: &crate::Bvh,
     k_inst: u32,
     p: &mut Packet,
     m: &Mask,
+    f: &Frustum,
     stack: &mut Stack,
     c: &mut TraversalStats,
 ) -> u32 {
@@ -112,7 +122,7 @@ fn identity_leaf<const ANY: bool>(
         *b = *p.tfar.chunk(k);
     }
     c.instances_entered += u64::from(super::count(m, p.chunks));
-    walk_bvh_masked::<ANY>(blas, p, *m, stack, c);
+    walk_bvh_masked::<ANY>(blas, p, *m, Some(f), stack, c);
     let mut done = 0;
     for (k, &mk) in m.iter().enumerate().take(p.chunks) {
         if mk == 0 {
@@ -220,6 +230,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
             self.tlas.wide_nodes(),
             self.world,
             start,
+            None,
             self.stack,
             &mut v,
             self.c,

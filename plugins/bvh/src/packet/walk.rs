@@ -41,22 +41,37 @@ pub(crate) trait Visitor {
     /// with `tfar = -inf`).
     const ANY: bool;
 
-    /// Tests leaf reference `leaf` against the rays of `m`; returns the rays it finished
-    /// (occluded, for any-hit walks; 0 otherwise).
-    fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32;
+    /// Tests leaf reference `leaf` against the rays of `m` (`f`: the walk's frustum, which
+    /// bounds every lane of `p`); returns the rays it finished (occluded, for any-hit walks;
+    /// 0 otherwise).
+    fn leaf(
+        &mut self,
+        p: &mut Packet,
+        leaf: u32,
+        m: &Mask,
+        f: &Frustum,
+        c: &mut TraversalStats,
+    ) -> u32;
 
     /// Walks the subtree of child reference `start` with ray `i` alone; returns 1 when that
     /// finished the ray (any-hit walks), else 0.
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32;
 }
 
-/// Walks `nodes` (root first) with the rays of `p` set in `start` (the frustum bounds all of
-/// `p`'s lanes).
+/// Walks `nodes` (root first) with the rays of `p` set in `start`. `outer` is the frustum of
+/// a walk already under way with the same rays (an identity instance's walk inside the top
+/// level's), which bounds them still; without it the walk computes its own, of all of `p`'s
+/// lanes.
+///
+/// PERF: an identity instance reuses the top level's frustum: computed per walk, the frustum
+/// was 10 % of bunny's packet instructions (callgrind), its two meshes making three walks a
+/// packet.
 #[inline(always)]
 pub(crate) fn walk<V: Visitor>(
     nodes: &[Bvh4Node],
     p: &mut Packet,
     start: Mask,
+    outer: Option<&Frustum>,
     stack: &mut Stack,
     v: &mut V,
     c: &mut TraversalStats,
@@ -66,7 +81,10 @@ pub(crate) fn walk<V: Visitor>(
     if nodes.is_empty() || remaining == 0 {
         return;
     }
-    let frustum = Frustum::of(p);
+    let frustum = match outer {
+        Some(f) => *f,
+        None => Frustum::of(p),
+    };
     let mut alive = start;
     let mut sp = 0usize;
     let (mut cur, mut m) = (0u32, start);
@@ -131,7 +149,7 @@ pub(crate) fn walk<V: Visitor>(
             }
         } else {
             visited += 1;
-            let done = v.leaf(p, cur, &m, c);
+            let done = v.leaf(p, cur, &m, &frustum, c);
             if V::ANY && done > 0 {
                 remaining -= done;
                 if remaining == 0 {
@@ -270,7 +288,14 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
     const ANY: bool = ANY;
 
     #[inline(always)]
-    fn leaf(&mut self, p: &mut Packet, leaf: u32, m: &Mask, c: &mut TraversalStats) -> u32 {
+    fn leaf(
+        &mut self,
+        p: &mut Packet,
+        leaf: u32,
+        m: &Mask,
+        _: &Frustum,
+        c: &mut TraversalStats,
+    ) -> u32 {
         let (block, n) = leaf_ref(leaf);
         let b = &self.wide.blocks[block];
         let mut done = 0u32;
