@@ -139,6 +139,11 @@ pub struct SceneArgs {
     /// (approximate, subtrees built when a ray first reaches them; Hunt et al. 2006).
     #[arg(long, default_value = "exact")]
     pub kd_build: String,
+    /// The BVH's ray–triangle test: watertight (Woop, Benthin and Wald 2013: no ray slips
+    /// between triangles sharing an edge) or moller-trumbore (faster, not watertight, as
+    /// Embree's default).
+    #[arg(long, default_value = "watertight")]
+    pub triangle: String,
 }
 
 /// `on` or `off`.
@@ -202,8 +207,18 @@ impl SceneArgs {
                 )));
             }
         };
+        let triangle = match self.triangle.as_str() {
+            "watertight" => kinetrace::bvh::TriangleTest::Watertight,
+            "moller-trumbore" => kinetrace::bvh::TriangleTest::MollerTrumbore,
+            other => {
+                return Err(Error::Usage(format!(
+                    "--triangle {other}: expected watertight or moller-trumbore"
+                )));
+            }
+        };
         Ok(SceneOptions {
             accel,
+            triangle,
             grid,
             kd,
             clip: self.clip.clone(),
@@ -234,6 +249,8 @@ pub struct SceneOptions {
     pub grid: kinetrace::grid::GridSettings,
     /// How kd-trees are built.
     pub kd: kinetrace::kdtree::KdSettings,
+    /// The BVH's ray–triangle test.
+    pub triangle: kinetrace::bvh::TriangleTest,
 }
 
 impl Default for SceneOptions {
@@ -247,6 +264,7 @@ impl Default for SceneOptions {
             accel: kinetrace::engine::AccelMode::Auto,
             grid: kinetrace::grid::GridSettings::default(),
             kd: kinetrace::kdtree::KdSettings::default(),
+            triangle: kinetrace::bvh::TriangleTest::Watertight,
         }
     }
 }
@@ -276,6 +294,13 @@ impl SceneOptions {
             .get_resource_mut::<kinetrace::kdtree::KdBuilder>()
         {
             k.0 = self.kd;
+        }
+        if let Some(mut b) = sa
+            .app
+            .world_mut()
+            .get_resource_mut::<kinetrace::bvh::BvhSettings>()
+        {
+            b.triangle_test = self.triangle;
         }
         if let Some(mut r) = sa
             .app
