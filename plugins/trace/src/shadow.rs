@@ -158,14 +158,35 @@ impl SimdTask for ShadowBand<'_> {
                 {
                     let row = (y - y0) as usize * width;
                     let cols = c0 as usize..(c0 as usize + ROW_LANES).min(px1 as usize);
-                    let d = view.row_dirs(&us[cols.clone()], vs[y as usize]);
                     // `shadow_ray_from` lane by lane (misses get t = 0 and are dropped).
                     let mut t = [0.0f32; ROW_LANES];
+                    let mut lit = 0usize;
                     for (l, x) in cols.clone().enumerate() {
                         occ[row + x] = false;
-                        t[l] = hits[row + x].map_or(0.0, |h| h.t);
+                        let h = hits[row + x];
+                        t[l] = h.map_or(0.0, |h| h.t);
+                        lit += usize::from(h.is_some());
                     }
+                    if lit == 0 {
+                        continue;
+                    }
+                    let d = view.row_dirs(&us[cols.clone()], vs[y as usize]);
                     let r = shadow_lanes(view.origin, light, &t, &d);
+                    if lit == ROW_LANES {
+                        // Every lane hit: whole-row copies (most rows of a lit surface).
+                        let at = n..n + ROW_LANES;
+                        for a in 0..3 {
+                            packet.origin[a][at.clone()].copy_from_slice(&r[a]);
+                            packet.dir[a][at.clone()].copy_from_slice(&r[3 + a]);
+                        }
+                        packet.tnear[at.clone()].fill(tnear);
+                        packet.tfar[at.clone()].copy_from_slice(&r[6]);
+                        for (l, p) in pix[at].iter_mut().enumerate() {
+                            *p = row + c0 as usize + l;
+                        }
+                        n += ROW_LANES;
+                        continue;
+                    }
                     // Appended without branches: every lane is written at `n`, which
                     // advances past the lanes that hit (`n` stays below the block's
                     // pixel count, at most the packet's capacity).
