@@ -23,6 +23,11 @@ pub(crate) type Entry = (u32, f32, Mask);
 /// An entry with at most this many rays is finished ray by ray with the single-ray walk.
 pub(crate) const SINGLE_BELOW: u32 = 4;
 
+/// A chunk with at most this many rays active at a leaf tests them one by one against the
+/// leaf's four triangles at once ([`BlockTest`], the single-ray test): a chunk test costs
+/// about as much for one ray as for sixteen, and a block test covers four triangles.
+pub(crate) const SPARSE_LEAF: u32 = 4;
+
 /// Entries a walk may need: each level pushes at most three.
 pub(crate) const STACK: usize = 3 * MAX_DEPTH + 1;
 
@@ -300,17 +305,43 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
         let b = &self.wide.blocks[block];
         let mut done = 0u32;
         let mut tris = 0u64;
-        let mut m = *m;
-        for lane in 0..n as usize {
-            for (k, mk) in m.iter_mut().enumerate().take(p.chunks) {
-                if *mk == 0 {
-                    continue;
+        for (k, &mk) in m.iter().enumerate().take(p.chunks) {
+            if mk == 0 {
+                continue;
+            }
+            if mk.count_ones() <= SPARSE_LEAF {
+                tris += u64::from(mk.count_ones()) * u64::from(n);
+                // Ray by ray, the block's triangles four at a time.
+                let mut bits = mk;
+                while bits != 0 {
+                    let i = k * LANES + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let test = T::from_lane(p, i);
+                    if ANY {
+                        if test.occluded(b, n, p.tfar.0[i]) {
+                            p.tfar.0[i] = f32::NEG_INFINITY;
+                            p.prim.0[i] = b.ids[0];
+                            done += 1;
+                        }
+                    } else if let Some((t, u, v, lane)) = test.intersect(b, n, p.tfar.0[i]) {
+                        p.tfar.0[i] = t;
+                        p.u.0[i] = u;
+                        p.v.0[i] = v;
+                        p.prim.0[i] = b.ids[lane];
+                    }
+                }
+                continue;
+            }
+            let mut mk = mk;
+            for lane in 0..n as usize {
+                if mk == 0 {
+                    break;
                 }
                 tris += u64::from(mk.count_ones());
-                let hit = T::chunk::<ANY>(p, k, b, lane, *mk, b.ids[lane]);
+                let hit = T::chunk::<ANY>(p, k, b, lane, mk, b.ids[lane]);
                 if ANY && hit != 0 {
                     done += hit.count_ones();
-                    *mk &= !hit;
+                    mk &= !hit;
                 }
             }
         }
