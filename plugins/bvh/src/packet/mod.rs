@@ -167,6 +167,45 @@ impl Packet {
         self.tfar.0[i] = tfar;
     }
 
+    /// Copies ray `i` of `from` (origin, direction, interval) to ray `j` (its constants come
+    /// with [`Packet::finish`]).
+    #[inline(always)]
+    pub fn copy_ray(&mut self, j: usize, from: &Packet, i: usize) {
+        for a in 0..3 {
+            self.o[a].0[j] = from.o[a].0[i];
+            self.d[a].0[j] = from.d[a].0[i];
+        }
+        self.tnear.0[j] = from.tnear.0[i];
+        self.tfar.0[j] = from.tfar.0[i];
+    }
+
+    /// Moves the first `n` rays into the space `to_from_from` maps into, each exactly as
+    /// [`Ray::transformed`] moves a ray (glam's operations in its order, lane by lane):
+    /// the origin as a point, the direction as a vector, the interval unchanged. Lanes past
+    /// `n` in the last chunk are moved too (and then overwritten by [`Packet::finish`]).
+    ///
+    /// PERF: sixteen lanes at a time; moved ray by ray through glam, a packet entering a
+    /// rigid instance spent about a tenth of robot's packet instructions there.
+    #[inline(always)]
+    pub fn transform(&mut self, n: usize, to_from_from: &glam::Affine3A) {
+        let m = to_from_from.matrix3;
+        let cols = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.to_array());
+        let t = to_from_from.translation.to_array();
+        for c in 0..n.div_ceil(LANES) {
+            let o = [*self.o[0].chunk(c), *self.o[1].chunk(c), *self.o[2].chunk(c)];
+            let d = [*self.d[0].chunk(c), *self.d[1].chunk(c), *self.d[2].chunk(c)];
+            for a in 0..3 {
+                let (oa, da) = (self.o[a].chunk_mut(c), &mut [0.0f32; LANES]);
+                for l in 0..LANES {
+                    let v = cols[0][a] * o[0][l] + cols[1][a] * o[1][l] + cols[2][a] * o[2][l];
+                    oa[l] = v + t[a];
+                    da[l] = cols[0][a] * d[0][l] + cols[1][a] * d[1][l] + cols[2][a] * d[2][l];
+                }
+                *self.d[a].chunk_mut(c) = *da;
+            }
+        }
+    }
+
     /// Takes the first `n` rays written by [`Packet::set_ray`]: pads the last chunk with
     /// copies of the first ray that enter nothing (`tfar = -inf`), computes every ray's constants, clears the hits.
     #[inline(always)]

@@ -48,11 +48,11 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         let mut src = [0u16; MAX_PACKET];
         let mut j = 0usize;
         super::for_each(m, p.chunks, |i| {
-            let r = p.ray(i).transformed(&inst.object_from_world);
-            q.set_ray(j, r.origin, r.dir, r.tnear, r.tfar);
+            q.copy_ray(j, p, i);
             src[j] = i as u16;
             j += 1;
         });
+        q.transform(j, &inst.object_from_world);
         q.finish(j);
         c.instances_entered += j as u64;
         walk_bvh::<ANY>(blas, q, self.inner, c);
