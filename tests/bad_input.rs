@@ -144,6 +144,7 @@ fn bad_arguments_are_refused_without_panic() {
         &["tradeoff", "assets/toys.glb", "--repeat", "0"],
         &["tradeoff", "assets/toys.glb", "--thresholds", "-0.1"],
         &["bench", "assets/toys.glb", "--accel", "octree"],
+        &["bench", "assets/toys.glb", "--triangle", "pluecker"],
         &[
             "bench",
             "assets/toys.glb",
@@ -174,4 +175,60 @@ fn bad_arguments_are_refused_without_panic() {
         "{}",
         text(&o)
     );
+}
+
+#[test]
+fn the_triangle_test_option_reaches_the_bvh_and_agrees_with_the_default() {
+    let run = |test: &str| {
+        let o = kinetrace(&[
+            "bench",
+            "assets/toys.glb",
+            "--frames",
+            "1",
+            "--size",
+            "128",
+            "--json",
+            "--accel",
+            "bvh",
+            "--triangle",
+            test,
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let out = String::from_utf8_lossy(&o.stdout).to_string();
+        let summary = out
+            .lines()
+            .find(|l| l.contains("\"summary\":true"))
+            .expect("a summary line")
+            .to_string();
+        let frame = out
+            .lines()
+            .find(|l| l.contains("\"frame\":0"))
+            .expect("a frame row")
+            .to_string();
+        let field = |l: &str, k: &str| -> String {
+            let at = l.find(&format!("\"{k}\":")).expect("field") + k.len() + 3;
+            l[at..]
+                .split([',', '}'])
+                .next()
+                .expect("value")
+                .trim_matches('"')
+                .to_string()
+        };
+        (
+            field(&summary, "triangle"),
+            field(&frame, "hits"),
+            field(&frame, "occluded"),
+        )
+    };
+    let (wt, wt_hits, wt_occ) = run("watertight");
+    let (mt, mt_hits, mt_occ) = run("moller-trumbore");
+    assert_eq!(wt, "watertight");
+    assert_eq!(mt, "moller-trumbore");
+    // The protocol's tolerance: 0.01 % of the pixels (128², so 1 pixel).
+    let close = |a: &str, b: &str| {
+        let (a, b): (i64, i64) = (a.parse().unwrap(), b.parse().unwrap());
+        (a - b).abs() <= 1
+    };
+    assert!(close(&wt_hits, &mt_hits), "hits {wt_hits} vs {mt_hits}");
+    assert!(close(&wt_occ, &mt_occ), "occluded {wt_occ} vs {mt_occ}");
 }

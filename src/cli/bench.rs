@@ -101,6 +101,8 @@ struct Summary {
     simd: &'static str,
     /// `--accel`: the structure choice.
     accel: &'static str,
+    /// `--triangle`: the BVH's ray–triangle test.
+    triangle: &'static str,
     /// Auto's trial on often-rebuilt deforming objects: median frame ms per kind tried.
     auto_trial: Vec<(&'static str, f64)>,
     /// The kind the trial kept, when it ran.
@@ -247,6 +249,16 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         packet,
         simd: kinetrace::bvh::simd_level().name(),
         accel: options.accel.name(),
+        // What the BVH plugin used, read back from the app.
+        triangle: match sa
+            .app
+            .world()
+            .get_resource::<kinetrace::bvh::BvhSettings>()
+            .map_or(options.triangle, |b| b.triangle_test)
+        {
+            kinetrace::bvh::TriangleTest::Watertight => "watertight",
+            kinetrace::bvh::TriangleTest::MollerTrumbore => "moller-trumbore",
+        },
         auto_trial: trial
             .medians
             .iter()
@@ -324,7 +336,7 @@ fn print_table(rows: &[Row], s: &Summary) {
         );
     }
     println!(
-        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms; trace {} ({}x{} packets, {}), accel {}",
+        "median over {} frames of {} ({} triangles drawn, {} threads): update {:.2} ms, primary {:.2} ms ({:.2} Mray/s), shadow {:.2} ms ({:.2} Mray/s), total {:.2} ms; load {:.1} ms, initial build {:.2} ms; trace {} ({}x{} packets, {}), accel {}, {} triangle test",
         s.frames,
         s.scene,
         s.triangles,
@@ -341,7 +353,8 @@ fn print_table(rows: &[Row], s: &Summary) {
         s.packet,
         s.packet,
         s.simd,
-        s.accel
+        s.accel,
+        s.triangle
     );
     if let Some(kind) = s.auto_choice {
         let tried: Vec<String> = s

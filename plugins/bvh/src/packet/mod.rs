@@ -192,8 +192,16 @@ impl Packet {
         let cols = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.to_array());
         let t = to_from_from.translation.to_array();
         for c in 0..n.div_ceil(LANES) {
-            let o = [*self.o[0].chunk(c), *self.o[1].chunk(c), *self.o[2].chunk(c)];
-            let d = [*self.d[0].chunk(c), *self.d[1].chunk(c), *self.d[2].chunk(c)];
+            let o = [
+                *self.o[0].chunk(c),
+                *self.o[1].chunk(c),
+                *self.o[2].chunk(c),
+            ];
+            let d = [
+                *self.d[0].chunk(c),
+                *self.d[1].chunk(c),
+                *self.d[2].chunk(c),
+            ];
             for a in 0..3 {
                 let (oa, da) = (self.o[a].chunk_mut(c), &mut [0.0f32; LANES]);
                 for l in 0..LANES {
