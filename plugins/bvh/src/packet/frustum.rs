@@ -94,11 +94,10 @@ impl Frustum {
             // Only the axes the test uses matter: their ranges have one sign, so ends that are
             // finite and non-zero bound values that are too.
             finite: (0..3).all(|a| {
-                // Non-short-circuit `&` and `|`: no branch per test.
-                let ok = |x: f32| x.is_finite() & (x != 0.0);
+                let ok = |x: f32| x.is_finite() && x != 0.0;
                 let (l, h) = (lo[3 + a], hi[3 + a]);
-                let used = (l >= 0.0) | (h < 0.0);
-                !used | (ok(l) & ok(h) & ok(l * EXIT_PAD) & ok(h * EXIT_PAD))
+                let used = l >= 0.0 || h < 0.0;
+                !used || (ok(l) && ok(h) && ok(l * EXIT_PAD) && ok(h * EXIT_PAD))
             }),
             tnear: Vec4::splat(lo[6]),
             // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
@@ -140,16 +139,16 @@ fn widen(lo: &mut [f32; LANES], hi: &mut [f32; LANES], x: &[f32; LANES]) {
 }
 
 /// `v` folded by `f` pairwise, halving the lanes each step (vectorises to shuffles).
-///
-/// PERF: four fixed-size steps; a `while` over the step width was compiled as a loop with a
-/// scalar body.
 #[inline(always)]
-pub(crate) fn reduce(v: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
-    const _: () = assert!(LANES == 16, "four halving steps");
-    let h8: [f32; 8] = core::array::from_fn(|l| f(v[l], v[l + 8]));
-    let h4: [f32; 4] = core::array::from_fn(|l| f(h8[l], h8[l + 4]));
-    let h2: [f32; 2] = core::array::from_fn(|l| f(h4[l], h4[l + 2]));
-    f(h2[0], h2[1])
+pub(crate) fn reduce(mut v: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
+    let mut n = LANES / 2;
+    while n > 0 {
+        for l in 0..n {
+            v[l] = f(v[l], v[l + n]);
+        }
+        n /= 2;
+    }
+    v[0]
 }
 
 /// The smallest of the four products of two intervals' ends; `-inf` if one is NaN.
