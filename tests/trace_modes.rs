@@ -66,3 +66,61 @@ fn packets_and_single_rays_give_the_same_frames() {
         }
     }
 }
+
+/// Every pixel of the trace stage's frame holds what its own protocol ray finds when traced
+/// alone through the scene's structure (`Intersector::intersect` / `occluded`): the distance
+/// bit for bit, the triangle and the entity, and the shadow answer. Packets and single rays
+/// share the band's ray making and its copy into the frame, so comparing the two modes with
+/// each other cannot see a pixel written to the wrong place; this can.
+#[test]
+fn every_pixel_holds_its_own_rays_answer() {
+    use bevy_transform::components::GlobalTransform;
+    use kinetrace::trace::{VertexBounds, View, shadow_ray, shadow_tnear};
+    for scene in ["robot.glb", "toys.glb"] {
+        for (trace, packet) in [
+            (TraceMode::Single, 8),
+            (TraceMode::Packet, 4),
+            (TraceMode::Packet, 8),
+            (TraceMode::Packet, 16),
+        ] {
+            let settings = RenderSettings {
+                width: 64,
+                height: 48,
+                tile: 16,
+                trace,
+                packet,
+                ..RenderSettings::default()
+            };
+            let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+            sa.app.world_mut().resource_mut::<FrameClock>().frame = 9;
+            sa.app.update();
+            let world = sa.app.world_mut();
+            let accel = world.resource::<SceneAccel>().0.clone().expect("published");
+            let r = world.resource::<TraceResult>().clone();
+            let light = r.light.expect("a light");
+            let mut cams = world.query::<(&Camera, &GlobalTransform)>();
+            let (cam, g) = cams.iter(world).next().expect("camera");
+            let view = View::new(&g.affine(), cam.yfov, r.width, r.height);
+            let mut vb = world.query::<&VertexBounds>();
+            let bounds = vb.iter(world).fold(Aabb::EMPTY, |b, v| b.union(v.0));
+            let tnear = shadow_tnear(&bounds);
+            let mut s = TraversalStats::default();
+            let mut hits = 0;
+            for y in 0..r.height {
+                for x in 0..r.width {
+                    let i = (y * r.width + x) as usize;
+                    let want = accel.intersect(&view.ray(x, y), &mut s);
+                    let key = |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.entity));
+                    let what = format!("{scene} {trace:?} {packet}: pixel ({x}, {y})");
+                    assert_eq!(key(r.primary[i]), key(want), "{what}");
+                    let occluded = want.is_some_and(|h| {
+                        hits += 1;
+                        accel.occluded(&shadow_ray(&view, x, y, h.t, light, tnear), &mut s)
+                    });
+                    assert_eq!(r.occluded[i], occluded, "{what}: shadow");
+                }
+            }
+            assert!(hits > 100, "{scene}: {hits} pixels hit");
+        }
+    }
+}

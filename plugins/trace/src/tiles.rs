@@ -131,7 +131,15 @@ impl SimdTask for PrimaryBand<'_> {
                 let w = (px1 - px) as usize;
                 for (k, y) in (py..py1).enumerate() {
                     let row = &mut rows[(y - y0) as usize * width..][..width];
-                    row[px as usize..px1 as usize].copy_from_slice(&hits[k * w..][..w]);
+                    let (to, from) = (&mut row[px as usize..px1 as usize], &hits[k * w..][..w]);
+                    // PERF: a whole row of the default 8-pixel edge as one fixed-size copy
+                    // (vector moves, not a `memcpy` call per row).
+                    if w == 8 {
+                        let to: &mut [Option<Hit>; 8] = to.try_into().expect("8 pixels");
+                        *to = from.try_into().expect("8 pixels");
+                    } else {
+                        to.copy_from_slice(from);
+                    }
                 }
             }
         }
