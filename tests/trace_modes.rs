@@ -28,9 +28,13 @@ fn frames(scene: &str, trace: TraceMode, packet: u32, frames: &[u64]) -> Vec<Tra
         .collect()
 }
 
+/// What two frames must agree on for a pixel's primary hit: distance bits, triangle, entity.
+fn key(h: &Option<Hit>) -> Option<(u32, u32, bevy_ecs::entity::Entity)> {
+    h.map(|h| (h.t.to_bits(), h.prim, h.entity))
+}
+
 fn same(scene: &str, a: &TraceResult, b: &TraceResult, what: &str) {
     assert_eq!(a.primary.len(), b.primary.len());
-    let key = |h: &Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.entity));
     for (i, (x, y)) in a.primary.iter().zip(&b.primary).enumerate() {
         assert_eq!(key(x), key(y), "{scene} {what}: pixel {i} primary");
     }
@@ -110,9 +114,8 @@ fn every_pixel_holds_its_own_rays_answer() {
                 for x in 0..r.width {
                     let i = (y * r.width + x) as usize;
                     let want = accel.intersect(&view.ray(x, y), &mut s);
-                    let key = |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.entity));
                     let what = format!("{scene} {trace:?} {packet}: pixel ({x}, {y})");
-                    assert_eq!(key(r.primary[i]), key(want), "{what}");
+                    assert_eq!(key(&r.primary[i]), key(&want), "{what}");
                     let occluded = want.is_some_and(|h| {
                         hits += 1;
                         accel.occluded(&shadow_ray(&view, x, y, h.t, light, tnear), &mut s)

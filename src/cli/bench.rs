@@ -250,15 +250,12 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         simd: kinetrace::bvh::simd_level().name(),
         accel: options.accel.name(),
         // What the BVH plugin used, read back from the app.
-        triangle: match sa
+        triangle: sa
             .app
             .world()
             .get_resource::<kinetrace::bvh::BvhSettings>()
             .map_or(options.triangle, |b| b.triangle_test)
-        {
-            kinetrace::bvh::TriangleTest::Watertight => "watertight",
-            kinetrace::bvh::TriangleTest::MollerTrumbore => "moller-trumbore",
-        },
+            .name(),
         auto_trial: trial
             .medians
             .iter()

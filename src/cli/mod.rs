@@ -207,15 +207,13 @@ impl SceneArgs {
                 )));
             }
         };
-        let triangle = match self.triangle.as_str() {
-            "watertight" => kinetrace::bvh::TriangleTest::Watertight,
-            "moller-trumbore" => kinetrace::bvh::TriangleTest::MollerTrumbore,
-            other => {
-                return Err(Error::Usage(format!(
-                    "--triangle {other}: expected watertight or moller-trumbore"
-                )));
-            }
-        };
+        let triangle =
+            kinetrace::bvh::TriangleTest::from_name(&self.triangle).ok_or_else(|| {
+                Error::Usage(format!(
+                    "--triangle {}: expected watertight or moller-trumbore",
+                    self.triangle
+                ))
+            })?;
         Ok(SceneOptions {
             accel,
             triangle,

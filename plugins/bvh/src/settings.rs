@@ -13,6 +13,23 @@ pub enum TriangleTest {
     MollerTrumbore,
 }
 
+impl TriangleTest {
+    /// The name the CLI takes and the bench rows print.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Watertight => "watertight",
+            Self::MollerTrumbore => "moller-trumbore",
+        }
+    }
+
+    /// The test called `name`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Watertight, Self::MollerTrumbore]
+            .into_iter()
+            .find(|t| t.name() == name)
+    }
+}
+
 /// How a [`crate::Bvh`] is built and traversed. Also the plugin's resource: every BLAS the
 /// [`crate::BvhPlugin`] builds uses the settings current at build time.
 ///

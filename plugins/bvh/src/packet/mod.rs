@@ -203,13 +203,12 @@ impl Packet {
                 *self.d[2].chunk(c),
             ];
             for a in 0..3 {
-                let (oa, da) = (self.o[a].chunk_mut(c), &mut [0.0f32; LANES]);
+                let (oa, da) = (self.o[a].chunk_mut(c), self.d[a].chunk_mut(c));
                 for l in 0..LANES {
                     let v = cols[0][a] * o[0][l] + cols[1][a] * o[1][l] + cols[2][a] * o[2][l];
                     oa[l] = v + t[a];
                     da[l] = cols[0][a] * d[0][l] + cols[1][a] * d[1][l] + cols[2][a] * d[2][l];
                 }
-                *self.d[a].chunk_mut(c) = *da;
             }
         }
     }
