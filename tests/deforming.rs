@@ -99,7 +99,7 @@ fn degradation_is_zero_after_a_build_and_rises_on_explode_until_a_rebuild() {
     for o in &explode {
         match o.action {
             UpdateAction::Build => assert_eq!(o.degradation, 0.0, "{o:?}"),
-            UpdateAction::Rebuild => {
+            UpdateAction::Rebuild | UpdateAction::Restructure => {
                 rebuilds += 1;
                 assert!(
                     o.degradation > auto.rebuild_threshold,

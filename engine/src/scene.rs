@@ -102,6 +102,26 @@ pub enum UpdateAction {
     /// Rebuilt from scratch because its quality degraded past the threshold (or the update
     /// mode says rebuild).
     Rebuild,
+    /// Rebuilt above the subtrees that still fit their build, which were refitted and kept
+    /// (selective restructuring), because its quality degraded past the threshold.
+    Restructure,
+}
+
+impl UpdateAction {
+    /// The name the bench rows print.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Build => "build",
+            Self::Refit => "refit",
+            Self::Rebuild => "rebuild",
+            Self::Restructure => "restructure",
+        }
+    }
+
+    /// True for a build, a rebuild or a restructure: the topology was (partly) made anew.
+    pub fn rebuilt(self) -> bool {
+        self != Self::Refit
+    }
 }
 
 /// One object's update record in [`FrameStats::objects`].

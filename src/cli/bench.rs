@@ -151,11 +151,7 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
             .map(|o| ObjectRow {
                 name: o.name.clone(),
                 structure: o.structure.name(),
-                action: match o.action {
-                    UpdateAction::Build => "build",
-                    UpdateAction::Refit => "refit",
-                    UpdateAction::Rebuild => "rebuild",
-                },
+                action: o.action.name(),
                 degradation: o.degradation,
                 ms: o.ms,
             })

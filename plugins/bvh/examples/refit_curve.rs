@@ -85,6 +85,7 @@ fn main() {
     let update = UpdateSettings {
         mode,
         rebuild_threshold: threshold,
+        ..UpdateSettings::auto()
     };
     let settings = BvhSettings::default();
     let (cam, yfov, _) = camera_and_light(glb);

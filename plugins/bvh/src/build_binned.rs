@@ -239,7 +239,7 @@ fn build_node(
     let aabb = task.bounds.to_aabb();
     let Some(split) = choose_split(ctx, &task) else {
         *node = BvhNode::leaf(aabb, task.first, n as u32);
-        *ratio = 0.0;
+        *ratio = leaf_ratio(aabb.half_area(), task.prims);
         return 0;
     };
     let (left, right) = apply_split(task, split);
@@ -278,6 +278,15 @@ fn build_node(
         (build_left(), build_right())
     };
     1 + a + b
+}
+
+/// A leaf's ratio `SA(leaf) / (sum of SA(primitive))`, the inner nodes' ratio with the
+/// primitives in the place of the children (1 when they have no area): how tightly the
+/// primitives fill their leaf. A restructure compares it with the build's to tell whether
+/// the leaf's primitives drifted apart.
+pub(crate) fn leaf_ratio(leaf_half_area: f32, prims: &[Bounds]) -> f32 {
+    let sum = prims.iter().fold(0.0f32, |s, p| s + p.half_area());
+    sah_ratio(leaf_half_area, sum, 0.0)
 }
 
 /// How a node is split.

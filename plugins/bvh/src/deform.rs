@@ -43,7 +43,9 @@ impl DeformingBlas {
     fn count(&mut self, action: UpdateAction, degradation: f32) {
         match action {
             UpdateAction::Refit => self.refits += 1,
-            UpdateAction::Build | UpdateAction::Rebuild => self.builds += 1,
+            UpdateAction::Build | UpdateAction::Rebuild | UpdateAction::Restructure => {
+                self.builds += 1
+            }
         }
         self.degradation = degradation;
     }
@@ -203,7 +205,9 @@ fn release_top_level(top: &mut TopLevel, accel: &mut SceneAccel) {
 fn record(commands: &mut Commands, stats: &mut FrameStats, job: Job<'_>) {
     match job.action {
         UpdateAction::Refit => stats.blas_refits += 1,
-        UpdateAction::Build | UpdateAction::Rebuild => stats.blas_builds += 1,
+        UpdateAction::Build | UpdateAction::Rebuild | UpdateAction::Restructure => {
+            stats.blas_builds += 1
+        }
     }
     stats.objects.push(ObjectUpdate {
         entity: job.entity,

@@ -39,6 +39,7 @@ mod packet;
 mod plugin;
 mod quality;
 mod refit;
+mod restructure;
 mod settings;
 mod tlas;
 mod traverse;
@@ -61,6 +62,7 @@ pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level,
 pub use node::{BvhNode, NodePair};
 pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
+pub use restructure::{MAX_PIECES, Restructured};
 pub use settings::{BvhSettings, TriangleTest};
 pub use tlas::{Custom, Instance, Tlas};
 pub use tri4::Tri4;
@@ -189,7 +191,8 @@ impl Bvh {
     }
 
     /// Per node, the build-time ratio `SA(node) / (SA(left) + SA(right))` of Lauterbach et
-    /// al. 2006 (0 for leaves and the padding node), for a refit's quality monitor.
+    /// al. 2006, for a refit's quality monitor; for a leaf, `SA(leaf) / (sum of
+    /// SA(triangle))`, for [`Bvh::restructure`]; 0 for the padding node.
     pub fn sah_ratios(&self) -> &[f32] {
         &self.sah_ratios
     }

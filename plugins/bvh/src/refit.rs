@@ -133,6 +133,16 @@ impl Bvh {
     }
 
     fn refit_by(&mut self, tri: impl Fn(usize) -> Triangle + Sync) -> f32 {
+        let degradation = self.refit_binary_by(tri);
+        self.refit_wide();
+        degradation
+    }
+
+    /// The first half of a refit: the leaf-order triangles, the binary nodes and the
+    /// quality measure, leaving the 4-wide copy stale. [`Bvh::refit_wide`] finishes the
+    /// refit; a rebuild or a restructure, which make the 4-wide copy anew, may take its
+    /// place.
+    pub(crate) fn refit_binary_by(&mut self, tri: impl Fn(usize) -> Triangle + Sync) -> f32 {
         self.refits = self.refits.saturating_add(1);
         if self.is_empty() {
             return 0.0;
@@ -141,17 +151,13 @@ impl Bvh {
             Some(plan) => plan,
             None => Box::new(self.plan_refit()),
         };
-        let par = plan.parallel;
-        gather(&mut self.triangles, &self.prim_ids, &tri, par);
+        gather(&mut self.triangles, &self.prim_ids, &tri, plan.parallel);
         refit_nodes(
             bytemuck::cast_slice_mut(&mut self.pairs),
             &self.triangles,
             &plan,
         );
         let nodes: &[BvhNode] = bytemuck::cast_slice(&self.pairs);
-        self.wide.refit_boxes(nodes, &plan.wide_src, par);
-        self.wide
-            .refit_blocks(&self.triangles, &plan.block_first, par);
         self.bounds = nodes[0].aabb();
         let m = quality::measure(nodes, &self.sah_ratios, self.costs);
         self.degradation = m.degradation;
@@ -160,26 +166,52 @@ impl Bvh {
         self.degradation
     }
 
+    /// The second half of a refit: the 4-wide copy's boxes and leaf blocks from the
+    /// refitted binary nodes and triangles.
+    pub(crate) fn refit_wide(&mut self) {
+        let Some(plan) = self.plan.as_deref() else {
+            return;
+        };
+        let par = plan.parallel;
+        let nodes: &[BvhNode] = bytemuck::cast_slice(&self.pairs);
+        self.wide.refit_boxes(nodes, &plan.wide_src, par);
+        self.wide
+            .refit_blocks(&self.triangles, &plan.block_first, par);
+    }
+
     /// Works out the cuts and the 4-wide sources. The 4-wide copy is converted again from
     /// the compacted nodes, to learn which binary node fills each of its slots (it was made
     /// from the build's holey slot array, whose indices are gone). PERF: this costs about
     /// one conversion, once per tree; recording the sources at every build instead would
     /// charge every static mesh for it.
     fn plan_refit(&mut self) -> RefitPlan {
-        let parallel = self.len() >= PARALLEL_REFIT;
         let nodes: &[BvhNode] = bytemuck::cast_slice(&self.pairs);
-        let (chunks, top) = schedule(nodes, parallel);
-        let (wide, wide_src) =
-            Bvh4::from_binary_with_sources(nodes, &self.triangles, &self.prim_ids);
-        let block_first = wide.block_firsts(nodes, &wide_src);
+        let (wide, plan) = RefitPlan::with_wide(nodes, &self.triangles, &self.prim_ids);
         self.wide = wide;
-        RefitPlan {
+        plan
+    }
+}
+
+impl RefitPlan {
+    /// The 4-wide copy of the compacted `nodes` over the leaf-order `tris` (input indices
+    /// `prim_ids`), and the plan to refit both.
+    pub(crate) fn with_wide(
+        nodes: &[BvhNode],
+        tris: &[Triangle],
+        prim_ids: &[u32],
+    ) -> (Bvh4, Self) {
+        let parallel = tris.len() >= PARALLEL_REFIT;
+        let (chunks, top) = schedule(nodes, parallel);
+        let (wide, wide_src) = Bvh4::from_binary_with_sources(nodes, tris, prim_ids);
+        let block_first = wide.block_firsts(nodes, &wide_src);
+        let plan = RefitPlan {
             chunks,
             top,
             wide_src,
             block_first,
             parallel,
-        }
+        };
+        (wide, plan)
     }
 }
 

@@ -13,6 +13,9 @@ use kinetrace_engine::UpdateAction;
 
 use crate::{Bvh, BvhSettings};
 
+/// The default [`UpdateSettings::restructure_tolerance`].
+pub const DEFAULT_RESTRUCTURE_TOLERANCE: f32 = 0.05;
+
 /// What to do with a deforming object's BVH when its vertices moved.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum UpdateMode {
@@ -35,6 +38,10 @@ pub struct UpdateSettings {
     /// this: the area-weighted mean relative change of the nodes' build-time surface-area
     /// ratios.
     pub rebuild_threshold: f32,
+    /// Under [`UpdateMode::Auto`], a rebuild keeps the subtrees every node of which has a
+    /// ratio within this relative change of its build's, and rebuilds only above them
+    /// ([`Bvh::restructure`]); 0 rebuilds from scratch.
+    pub restructure_tolerance: f32,
 }
 
 impl UpdateSettings {
@@ -53,6 +60,7 @@ impl UpdateSettings {
         Self {
             mode: UpdateMode::Auto,
             rebuild_threshold: 0.03,
+            restructure_tolerance: DEFAULT_RESTRUCTURE_TOLERANCE,
         }
     }
 
@@ -70,6 +78,12 @@ impl UpdateSettings {
             mode: UpdateMode::Rebuild,
             ..Self::auto()
         }
+    }
+
+    /// These settings with `tolerance` as the restructure tolerance (0: full rebuilds).
+    pub const fn with_restructure_tolerance(mut self, tolerance: f32) -> Self {
+        self.restructure_tolerance = tolerance;
+        self
     }
 
     /// These settings with `threshold` as the rebuild threshold.
@@ -134,13 +148,29 @@ impl Bvh {
                 degradation: 0.0,
             };
         }
-        let degradation = self.refit_indexed(positions, indices);
-        let action = if update.mode == UpdateMode::Auto && degradation > update.rebuild_threshold {
-            *self = Bvh::build_indexed(positions, indices, build);
-            UpdateAction::Rebuild
-        } else {
-            UpdateAction::Refit
+        assert_eq!(
+            indices.len(),
+            self.len(),
+            "an update needs the same triangles"
+        );
+        let degradation = self.refit_binary_by(|i| indices[i].map(|k| positions[k as usize]));
+        let rebuild = update.mode == UpdateMode::Auto && degradation > update.rebuild_threshold;
+        let kept = (rebuild && update.restructure_tolerance > 0.0)
+            .then(|| self.restructure(update.restructure_tolerance, build))
+            .flatten();
+        let action = match kept {
+            _ if !rebuild => UpdateAction::Refit,
+            Some(r) if r.cut > 1 => UpdateAction::Restructure,
+            // The whole tree still fits its build.
+            Some(_) => UpdateAction::Refit,
+            None => {
+                *self = Bvh::build_indexed(positions, indices, build);
+                UpdateAction::Rebuild
+            }
         };
+        if action == UpdateAction::Refit {
+            self.refit_wide();
+        }
         UpdateOutcome {
             action,
             degradation,

@@ -39,7 +39,7 @@ pub(crate) fn validate_tree(
         }
         if n.is_leaf() {
             check_leaf(i, n, &mut covered, &prim_box)?;
-            if ratios[i] != 0.0 {
+            if !(ratios[i].is_finite() && ratios[i] > 0.0) {
                 return Err(format!("leaf {i} has ratio {}", ratios[i]));
             }
             continue;

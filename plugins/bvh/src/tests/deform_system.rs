@@ -217,7 +217,7 @@ fn auto_rebuilds_past_the_threshold() {
         set_pose(&mut app, e, scatter(&mesh, k));
         app.update();
         let o = app.world().resource::<FrameStats>().objects[0].clone();
-        if o.action == UpdateAction::Rebuild {
+        if matches!(o.action, UpdateAction::Rebuild | UpdateAction::Restructure) {
             assert!(
                 o.degradation > UpdateSettings::auto().rebuild_threshold,
                 "{o:?}"
@@ -225,7 +225,11 @@ fn auto_rebuilds_past_the_threshold() {
         }
         seen.push(o.action);
     }
-    assert!(seen.contains(&UpdateAction::Rebuild), "{seen:?}");
+    assert!(
+        seen.iter()
+            .any(|a| matches!(a, UpdateAction::Rebuild | UpdateAction::Restructure)),
+        "{seen:?}"
+    );
 }
 
 #[test]

@@ -10,6 +10,7 @@ mod deform_system;
 mod edge;
 mod packet;
 mod refit;
+mod restructure;
 mod system;
 mod tlas;
 mod util;

@@ -76,7 +76,7 @@ fn tight_boxes(bvh: &Bvh) -> Vec<Bounds> {
 }
 
 /// `validate_against`, and every box the tight one.
-fn check_refitted(bvh: &Bvh, posed: &[Triangle]) -> Result<(), String> {
+pub(super) fn check_refitted(bvh: &Bvh, posed: &[Triangle]) -> Result<(), String> {
     bvh.validate_against(posed)?;
     for (i, (n, b)) in bvh.nodes().iter().zip(tight_boxes(bvh)).enumerate() {
         if i != 1 && (glam::Vec3A::from(n.min) != b.min || glam::Vec3A::from(n.max) != b.max) {
@@ -87,7 +87,7 @@ fn check_refitted(bvh: &Bvh, posed: &[Triangle]) -> Result<(), String> {
 }
 
 /// Closest and any hits of `bvh` (wide and binary) against brute force over `tris`.
-fn check_rays(bvh: &Bvh, tris: &[Triangle], rays: &[Ray]) -> Result<(), String> {
+pub(super) fn check_rays(bvh: &Bvh, tris: &[Triangle], rays: &[Ray]) -> Result<(), String> {
     let test = bvh.triangle_test();
     let reference = BruteForce::new(tris);
     let mut s = TraversalStats::default();
@@ -120,7 +120,7 @@ fn check_rays(bvh: &Bvh, tris: &[Triangle], rays: &[Ray]) -> Result<(), String> 
 }
 
 /// Random soups, then a few frames of random smooth or incoherent motion.
-fn arb_motion() -> impl Strategy<Value = (Vec<Triangle>, Vec<Vec<Triangle>>, Vec<Ray>)> {
+pub(super) fn arb_motion() -> impl Strategy<Value = (Vec<Triangle>, Vec<Vec<Triangle>>, Vec<Ray>)> {
     arb_triangles(1..300).prop_flat_map(|tris| {
         let n = tris.len();
         let frames = prop::collection::vec(
@@ -380,7 +380,19 @@ fn update_modes_refit_rebuild_or_decide() {
     assert!(done.degradation > refit.rebuild_threshold && bvh.degradation() == done.degradation);
     let mut bvh = Bvh::build_indexed(&v, &f, &build);
     let done = bvh.update_indexed(&far, &f, &UpdateSettings::auto(), &build);
+    assert!(
+        matches!(
+            done.action,
+            UpdateAction::Rebuild | UpdateAction::Restructure
+        ),
+        "{done:?}"
+    );
+    bvh.validate_against(&corners(&far, &f)).unwrap();
+    let from_scratch = UpdateSettings::auto().with_restructure_tolerance(0.0);
+    let mut bvh = Bvh::build_indexed(&v, &f, &build);
+    let done = bvh.update_indexed(&far, &f, &from_scratch, &build);
     assert_eq!(done.action, UpdateAction::Rebuild);
+    assert_eq!(bvh.degradation(), 0.0);
     let lenient = UpdateSettings::auto().with_threshold(f32::INFINITY);
     let mut bvh = Bvh::build_indexed(&v, &f, &build);
     let done = bvh.update_indexed(&far, &f, &lenient, &build);

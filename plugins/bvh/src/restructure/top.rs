@@ -1,0 +1,220 @@
+//! The tree a restructure builds over its cut: a full SAH sweep (every split of the pieces
+//! sorted by centroid, on each axis; MacDonald and Booth 1990), which a cut of a few
+//! hundred pieces affords, with each piece weighed by what it costs a ray that enters it.
+//!
+//! A kept subtree weighs its leaf blocks, as the builder's SAH counts a node's triangles in
+//! blocks of four; loose triangles (of broken leaves) count in blocks of four too, and up to
+//! four of them share a leaf when no split of them pays, as the builder decides. Binning
+//! instead of sweeping, or counting every piece alike, made trees up to 25 % worse (SAH
+//! cost against a fresh build's) on spheres moving apart, where the cut is a dozen pieces.
+
+use super::Piece;
+use crate::build_binned::Bounds;
+use crate::quality::sah_ratio;
+
+/// Most pieces a cut may have for the sweep (about `k log² k` work); larger cuts rebuild.
+pub const MAX_PIECES: usize = 256;
+
+/// A node of the top tree.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct TopNode {
+    pub bounds: Bounds,
+    /// The build ratio: [`sah_ratio`] of an inner node's box and its children's, or a
+    /// leaf's `SA(leaf) / (sum of SA(triangle))`.
+    pub ratio: f32,
+    pub kind: TopKind,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(super) enum TopKind {
+    /// Children's indices in [`Top::nodes`].
+    Inner(u32, u32),
+    /// `count` pieces from `first` in [`Top::order`]: one subtree, or up to four loose
+    /// triangles.
+    Leaf { first: u32, count: u32 },
+}
+
+/// The top tree: node 0 the root.
+pub(super) struct Top {
+    pub nodes: Vec<TopNode>,
+    /// Piece indices in leaf order.
+    pub order: Vec<u32>,
+}
+
+/// What the sweep needs of a piece.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Item {
+    pub bounds: Bounds,
+    /// Leaf blocks of a kept subtree; 0 for a loose triangle.
+    pub blocks: u32,
+    pub loose: bool,
+}
+
+impl Item {
+    pub fn of(piece: &Piece, bounds: Bounds, blocks: u32) -> Self {
+        Self {
+            bounds,
+            blocks,
+            loose: matches!(piece, Piece::Triangle(_)),
+        }
+    }
+}
+
+/// SAH costs (the builder's).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Costs {
+    pub traversal: f32,
+    pub intersection: f32,
+}
+
+/// Builds the top tree over `items` (at least one).
+pub(super) fn build(items: &[Item], costs: Costs) -> Top {
+    let mut top = Top {
+        nodes: Vec::with_capacity(2 * items.len()),
+        order: (0..items.len() as u32).collect(),
+    };
+    let mut order = std::mem::take(&mut top.order);
+    let mut keys = Vec::with_capacity(items.len());
+    node(items, &mut order, 0, costs, &mut top.nodes, &mut keys);
+    top.order = order;
+    top
+}
+
+/// Blocks of a side with `blocks` from subtrees and `loose` triangles.
+#[inline]
+fn weight(blocks: u32, loose: u32) -> f32 {
+    (blocks + loose.div_ceil(4)) as f32
+}
+
+/// Builds the node over `ids` (pieces `first..` of the leaf order) and its subtree into
+/// `nodes`; returns its index.
+fn node(
+    items: &[Item],
+    ids: &mut [u32],
+    first: u32,
+    costs: Costs,
+    nodes: &mut Vec<TopNode>,
+    keys: &mut Vec<(f32, u32)>,
+) -> u32 {
+    let at = nodes.len() as u32;
+    let bounds = ids
+        .iter()
+        .fold(Bounds::EMPTY, |b, &i| b.union(items[i as usize].bounds));
+    let area = bounds.to_aabb().half_area();
+    let all_loose = ids.iter().all(|&i| items[i as usize].loose);
+    let leaf = TopNode {
+        bounds,
+        ratio: leaf_ratio(area, items, ids),
+        kind: TopKind::Leaf {
+            first,
+            count: ids.len() as u32,
+        },
+    };
+    if ids.len() == 1 {
+        nodes.push(leaf);
+        return at;
+    }
+    let best = sweep(items, ids, keys);
+    let may_be_leaf = all_loose && ids.len() <= 4;
+    if let Some((axis, mid, cost)) = best {
+        let split = costs.traversal * area + costs.intersection * cost;
+        if !(may_be_leaf && costs.intersection * area <= split) {
+            sort_on(items, ids, axis, keys);
+            let (l, r) = ids.split_at_mut(mid);
+            nodes.push(leaf); // replaced below, once the children are known
+            let (lb, rb) = (union_of(items, l), union_of(items, r));
+            let left = node(items, l, first, costs, nodes, keys);
+            let right = node(items, r, first + mid as u32, costs, nodes, keys);
+            nodes[at as usize] = TopNode {
+                bounds,
+                ratio: sah_ratio(area, lb.to_aabb().half_area(), rb.to_aabb().half_area()),
+                kind: TopKind::Inner(left, right),
+            };
+            return at;
+        }
+    }
+    if may_be_leaf {
+        nodes.push(leaf);
+        return at;
+    }
+    // No split found (every centroid the same): halves.
+    let mid = ids.len() / 2;
+    let (l, r) = ids.split_at_mut(mid);
+    let (lb, rb) = (union_of(items, l), union_of(items, r));
+    nodes.push(leaf);
+    let left = node(items, l, first, costs, nodes, keys);
+    let right = node(items, r, first + mid as u32, costs, nodes, keys);
+    nodes[at as usize] = TopNode {
+        bounds,
+        ratio: sah_ratio(area, lb.to_aabb().half_area(), rb.to_aabb().half_area()),
+        kind: TopKind::Inner(left, right),
+    };
+    at
+}
+
+fn union_of(items: &[Item], ids: &[u32]) -> Bounds {
+    ids.iter()
+        .fold(Bounds::EMPTY, |b, &i| b.union(items[i as usize].bounds))
+}
+
+/// A leaf's ratio over its loose triangles' boxes (1 for a single piece, whose own ratio
+/// the kept subtree carries).
+fn leaf_ratio(area: f32, items: &[Item], ids: &[u32]) -> f32 {
+    let sum = ids
+        .iter()
+        .fold(0.0f32, |s, &i| s + items[i as usize].bounds.half_area());
+    sah_ratio(area, sum, 0.0)
+}
+
+/// Sorts `ids` by centroid on `axis` (ties by index, so the order is deterministic).
+fn sort_on(items: &[Item], ids: &mut [u32], axis: usize, keys: &mut Vec<(f32, u32)>) {
+    keys.clear();
+    keys.extend(ids.iter().map(|&i| {
+        let b = &items[i as usize].bounds;
+        (b.min[axis] + b.max[axis], i)
+    }));
+    keys.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for (id, &(_, i)) in ids.iter_mut().zip(keys.iter()) {
+        *id = i;
+    }
+}
+
+/// The cheapest split over the three axes: `(axis, left count, A_L W_L + A_R W_R)`.
+fn sweep(
+    items: &[Item],
+    ids: &mut [u32],
+    keys: &mut Vec<(f32, u32)>,
+) -> Option<(usize, usize, f32)> {
+    let n = ids.len();
+    let mut right_area = vec![0.0f32; n];
+    let mut best: Option<(usize, usize, f32)> = None;
+    for axis in 0..3 {
+        sort_on(items, ids, axis, keys);
+        if keys[0].0 == keys[n - 1].0 {
+            continue;
+        }
+        let (mut b, mut blocks, mut loose) = (Bounds::EMPTY, 0u32, 0u32);
+        let mut right_weight = vec![0.0f32; n];
+        for k in (1..n).rev() {
+            let it = &items[ids[k] as usize];
+            b = b.union(it.bounds);
+            blocks += it.blocks;
+            loose += u32::from(it.loose);
+            right_area[k] = b.to_aabb().half_area();
+            right_weight[k] = weight(blocks, loose);
+        }
+        let (mut b, mut blocks, mut loose) = (Bounds::EMPTY, 0u32, 0u32);
+        for k in 1..n {
+            let it = &items[ids[k - 1] as usize];
+            b = b.union(it.bounds);
+            blocks += it.blocks;
+            loose += u32::from(it.loose);
+            let cost =
+                b.to_aabb().half_area() * weight(blocks, loose) + right_area[k] * right_weight[k];
+            if best.is_none_or(|(_, _, c)| cost < c) {
+                best = Some((axis, k, cost));
+            }
+        }
+    }
+    best
+}
