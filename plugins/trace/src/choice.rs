@@ -179,7 +179,7 @@ pub(crate) fn record_rebuilds(
         .iter()
         .filter(|o| o.structure == AccelKind::Bvh)
     {
-        let rebuilt = o.action == UpdateAction::Rebuild;
+        let rebuilt = matches!(o.action, UpdateAction::Rebuild | UpdateAction::Restructure);
         match histories.get_mut(o.entity) {
             Ok(mut h) => h.push(rebuilt),
             Err(_) => {
