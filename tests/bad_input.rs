@@ -145,6 +145,7 @@ fn bad_arguments_are_refused_without_panic() {
         &["tradeoff", "assets/toys.glb", "--thresholds", "-0.1"],
         &["bench", "assets/toys.glb", "--accel", "octree"],
         &["bench", "assets/toys.glb", "--triangle", "pluecker"],
+        &["bench", "assets/toys.glb", "--restructure", "-0.5"],
         &[
             "bench",
             "assets/toys.glb",

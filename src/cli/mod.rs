@@ -43,8 +43,14 @@ pub enum Command {
 /// How deforming objects' acceleration structures are brought up to date.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum UpdateChoice {
-    /// Refit, and rebuild when the quality ratio degrades past this fraction.
-    Auto(f32),
+    /// Refit, and rebuild when the quality ratio degrades past `threshold`, keeping the
+    /// subtrees whose ratios moved less than `restructure` (0: rebuild from scratch).
+    Auto {
+        /// The rebuild threshold, a fraction.
+        threshold: f32,
+        /// The restructure tolerance, a fraction.
+        restructure: f32,
+    },
     /// Always refit, never rebuild.
     Refit,
     /// Rebuild every frame the geometry changed.
@@ -53,7 +59,11 @@ pub enum UpdateChoice {
 
 impl Default for UpdateChoice {
     fn default() -> Self {
-        Self::Auto(kinetrace::bvh::UpdateSettings::auto().rebuild_threshold)
+        let auto = kinetrace::bvh::UpdateSettings::auto();
+        Self::Auto {
+            threshold: auto.rebuild_threshold,
+            restructure: auto.restructure_tolerance,
+        }
     }
 }
 
@@ -61,21 +71,37 @@ impl UpdateChoice {
     /// A short name for tables.
     pub fn label(&self) -> String {
         match self {
-            Self::Auto(t) => format!("auto {:.0}%", 100.0 * t),
+            Self::Auto {
+                threshold,
+                restructure,
+            } if *restructure > 0.0 => format!("auto {:.0}%", 100.0 * threshold),
+            Self::Auto { threshold, .. } => {
+                format!("auto {:.0}%, full rebuilds", 100.0 * threshold)
+            }
             Self::Refit => "refit only".into(),
             Self::Rebuild => "rebuild every frame".into(),
         }
     }
 
-    fn parse(mode: &str, threshold: Option<f32>) -> Result<Self, String> {
-        let t = threshold.unwrap_or(kinetrace::bvh::UpdateSettings::auto().rebuild_threshold);
+    fn parse(mode: &str, threshold: Option<f32>, restructure: Option<f32>) -> Result<Self, String> {
+        let auto = kinetrace::bvh::UpdateSettings::auto();
+        let t = threshold.unwrap_or(auto.rebuild_threshold);
         if !(t > 0.0 && t.is_finite()) {
             return Err(format!(
                 "--threshold {t}: must be a positive fraction (0.1 = 10 %)"
             ));
         }
+        let r = restructure.unwrap_or(auto.restructure_tolerance);
+        if !(r >= 0.0 && r.is_finite()) {
+            return Err(format!(
+                "--restructure {r}: must be a fraction, 0 or more (0 = rebuild from scratch)"
+            ));
+        }
         match mode {
-            "auto" => Ok(Self::Auto(t)),
+            "auto" => Ok(Self::Auto {
+                threshold: t,
+                restructure: r,
+            }),
             "refit" => Ok(Self::Refit),
             "rebuild" => Ok(Self::Rebuild),
             _ => Err(format!(
@@ -89,9 +115,13 @@ impl UpdateChoice {
         use kinetrace::bvh::{UpdateMode, UpdateSettings};
         let mut settings = world.resource_mut::<UpdateSettings>();
         match *self {
-            Self::Auto(t) => {
+            Self::Auto {
+                threshold,
+                restructure,
+            } => {
                 settings.mode = UpdateMode::Auto;
-                settings.rebuild_threshold = t;
+                settings.rebuild_threshold = threshold;
+                settings.restructure_tolerance = restructure;
             }
             Self::Refit => settings.mode = UpdateMode::Refit,
             Self::Rebuild => settings.mode = UpdateMode::Rebuild,
@@ -111,6 +141,11 @@ pub struct SceneArgs {
     /// Degradation past which auto rebuilds, as a fraction (default: the BVH plugin's).
     #[arg(long)]
     pub threshold: Option<f32>,
+    /// When auto rebuilds, keep the subtrees whose nodes' SAH ratios moved less than this
+    /// fraction since their build and rebuild only above them; 0 rebuilds from scratch
+    /// (default: the BVH plugin's).
+    #[arg(long)]
+    pub restructure: Option<f32>,
     /// Ray packets or single rays: auto (packets for coherent rays), single, packet.
     #[arg(long, default_value = "auto")]
     pub trace: String,
@@ -220,7 +255,8 @@ impl SceneArgs {
             grid,
             kd,
             clip: self.clip.clone(),
-            update: UpdateChoice::parse(&self.update, self.threshold).map_err(Error::Usage)?,
+            update: UpdateChoice::parse(&self.update, self.threshold, self.restructure)
+                .map_err(Error::Usage)?,
             trace,
             packet: self.packet,
             simd,

@@ -35,6 +35,9 @@ pub struct TradeoffArgs {
     /// Play only this clip.
     #[arg(long)]
     pub clip: Option<String>,
+    /// Also run each auto threshold with full rebuilds instead of restructures.
+    #[arg(long)]
+    pub full_rebuilds: bool,
     /// Rounds over all configurations; each keeps its fastest sequence.
     #[arg(long, default_value_t = 1)]
     pub repeat: u32,
@@ -113,8 +116,18 @@ pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
             "--thresholds: {t} is not a positive fraction"
         )));
     }
+    let restructure = kinetrace::bvh::UpdateSettings::auto().restructure_tolerance;
     let mut choices = vec![UpdateChoice::Refit, UpdateChoice::Rebuild];
-    choices.extend(args.thresholds.iter().map(|&t| UpdateChoice::Auto(t)));
+    choices.extend(args.thresholds.iter().map(|&threshold| UpdateChoice::Auto {
+        threshold,
+        restructure,
+    }));
+    if args.full_rebuilds {
+        choices.extend(args.thresholds.iter().map(|&threshold| UpdateChoice::Auto {
+            threshold,
+            restructure: 0.0,
+        }));
+    }
     let mut outcomes: Vec<Option<Outcome>> = choices.iter().map(|_| None).collect();
     for round in 1..=args.repeat {
         for (choice, best) in choices.iter().zip(outcomes.iter_mut()) {
