@@ -120,7 +120,8 @@ impl Bvh {
     }
 
     /// How far the tree has drifted from its build, as the quality monitor measured it
-    /// after the last refit (0 after a build): the mean over inner nodes, weighted by their
+    /// after the last refit (0 after a build; after a restructure, what its kept subtrees
+    /// had drifted): the mean over inner nodes, weighted by their
     /// surface area, of the relative change of `SA(node) / (SA(left) + SA(right))` since the
     /// build. See `quality.rs` for the formula and why.
     pub fn degradation(&self) -> f32 {

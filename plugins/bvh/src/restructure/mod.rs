@@ -10,8 +10,8 @@
 //! 1. marks every node whose whole subtree still fits its build: each inner node's ratio
 //!    `SA(n) / (SA(left) + SA(right))` within `tolerance` (relative) of the build's (the
 //!    quality monitor's measure, per node), and each leaf's `SA(leaf) / (sum of
-//!    SA(triangle))` within `tolerance` of its build's (its triangles have not drifted
-//!    apart);
+//!    SA(triangle))` within five times `tolerance` of its build's (its triangles have not
+//!    drifted apart; `cut.rs` says why leaves get more);
 //! 2. takes the cut of the highest such subtrees; a leaf that failed gives up its
 //!    triangles one by one;
 //! 3. builds an SAH tree over the cut (`top.rs`) and hangs the kept subtrees under it, with
@@ -21,6 +21,13 @@
 //! When the cut has more than [`MAX_PIECES`] pieces, too little would be kept for the
 //! restructure to pay (explode.glb: every triangle flies its own way), and the caller
 //! rebuilds from scratch.
+//!
+//! PERF (marbles.glb, 10 k triangles, 2 cores, `kinetrace bench`, alternating with the
+//! binary before): the update of a frame that rebuilds, refit included, 2.43 → 0.80 ms
+//! (median over 60 frames), with the same hits; the cut holds about 30 subtrees, one per
+//! marble, and the restructured tree's SAH cost is 0.95–1.04 times a fresh build's (median
+//! 0.997 over the sequence). Of what is left, the 4-wide conversion and the refit are the
+//! largest parts.
 
 mod cut;
 mod top;
