@@ -1,7 +1,7 @@
 //! System-level tests of deforming scenes: posing runs before the refit of the same frame, a
 //! paused clip or a static scene does no animation or BVH work, and the quality monitor
 //! behaves on the bundled scenes (0 after a build, rising on explode until a rebuild resets
-//! it, low over the fox's walk).
+//! it, low over the fox's walk), and marbles' restructured trees trace as full rebuilds do.
 
 mod common;
 
@@ -151,4 +151,40 @@ fn degradation_stays_low_over_the_fox_walk() {
         explode_worst > 2.0 * worst,
         "explode {explode_worst} vs fox {worst}"
     );
+}
+
+#[test]
+fn marbles_restructure_and_trace_as_full_rebuilds_do() {
+    // 32 marbles bouncing in one mesh: auto's rebuilds keep the marbles' subtrees, and every
+    // frame traces as rebuilding from scratch does.
+    let run = |mode: UpdateSettings| {
+        let mut sa = app("marbles.glb");
+        *sa.app.world_mut().resource_mut::<UpdateSettings>() = mode;
+        (0..24).map(|f| frame(&mut sa, f)).collect::<Vec<_>>()
+    };
+    let (auto, rebuild) = (run(UpdateSettings::auto()), run(UpdateSettings::rebuild()));
+    let restructures = auto
+        .iter()
+        .flat_map(|s| &s.objects)
+        .filter(|o| o.action == UpdateAction::Restructure)
+        .count();
+    assert!(
+        restructures >= 12,
+        "{restructures} restructures in 24 frames"
+    );
+    for (a, r) in auto.iter().zip(&rebuild) {
+        assert_eq!(
+            (a.hits, a.occluded),
+            (r.hits, r.occluded),
+            "frame {}",
+            a.frame
+        );
+        assert!(
+            (a.sum_t - r.sum_t).abs() <= 1e-9 * r.sum_t.abs(),
+            "frame {}: sum_t {} against {}",
+            a.frame,
+            a.sum_t,
+            r.sum_t
+        );
+    }
 }
