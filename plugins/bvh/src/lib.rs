@@ -66,7 +66,7 @@ pub use restructure::{MAX_PIECES, Restructured};
 pub use settings::{BvhSettings, TriangleTest};
 pub use tlas::{Custom, Instance, Tlas};
 pub use tri4::Tri4;
-pub use update::{UpdateMode, UpdateOutcome, UpdateSettings};
+pub use update::{DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome, UpdateSettings};
 pub use wide::{Bvh4, Bvh4Node};
 
 use build_binned::Bounds;

@@ -13,7 +13,9 @@ use kinetrace_engine::UpdateAction;
 
 use crate::{Bvh, BvhSettings};
 
-/// The default [`UpdateSettings::restructure_tolerance`].
+/// The default [`UpdateSettings::restructure_tolerance`]: on marbles.glb (32 spheres in one
+/// mesh) it keeps one subtree per marble and the restructured tree's SAH cost stays within
+/// 0.95–1.04 of a fresh build's; not tuned beyond that (BENCHMARKS.md, seventh session).
 pub const DEFAULT_RESTRUCTURE_TOLERANCE: f32 = 0.05;
 
 /// What to do with a deforming object's BVH when its vertices moved.
