@@ -62,7 +62,7 @@ pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level,
 pub use node::{BvhNode, NodePair};
 pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
-pub use restructure::{MAX_PIECES, Restructured};
+pub use restructure::{MAX_PIECES, MIN_PIECE_TRIANGLES, Restructured};
 pub use settings::{BvhSettings, TriangleTest};
 pub use tlas::{Custom, Instance, Tlas};
 pub use tri4::Tri4;

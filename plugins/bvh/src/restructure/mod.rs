@@ -18,9 +18,10 @@
 //!    their build-time ratios, so that their drift keeps counting until it passes
 //!    `tolerance`.
 //!
-//! When the cut has more than [`MAX_PIECES`] pieces, too little would be kept for the
-//! restructure to pay (explode.glb: every triangle flies its own way), and the caller
-//! rebuilds from scratch.
+//! When the cut has more than [`MAX_PIECES`] pieces, or more than one per
+//! [`MIN_PIECE_TRIANGLES`] triangles, too little would be kept for the restructure to pay
+//! (explode.glb: every triangle flies its own way; fox.glb: 578 triangles, cheaper to build
+//! again), and the caller rebuilds from scratch.
 //!
 //! PERF (marbles.glb, 10 k triangles, 2 cores, `kinetrace bench`, alternating with the
 //! binary before): the update of a frame that rebuilds, refit included, 2.43 → 0.80 ms
@@ -40,6 +41,12 @@ use crate::quality;
 use crate::refit::RefitPlan;
 use crate::{Bvh, BvhSettings};
 pub use top::MAX_PIECES;
+
+/// A restructure needs a cut of at most one piece per this many triangles, or it rebuilds
+/// from scratch: below that, a full build of the few triangles costs less than the
+/// restructure (fox.glb's 578 triangles: a cut of 100–250 pieces took 0.13–0.15 ms a frame,
+/// a full build 0.05–0.06 ms, tracing alike).
+pub const MIN_PIECE_TRIANGLES: usize = 16;
 use top::{Item, Top, TopKind};
 
 /// One element of the cut.
@@ -65,18 +72,31 @@ pub struct Restructured {
 impl Bvh {
     /// Rebuilds the refitted tree above its intact subtrees (see the module documentation);
     /// `None`, with the tree untouched, when the cut would have more than
-    /// [`MAX_PIECES`] pieces or the result would be deeper than
+    /// [`MAX_PIECES`] pieces, or more than one per [`MIN_PIECE_TRIANGLES`] triangles, or
+    /// the result would be deeper than
     /// [`MAX_DEPTH`]: then a full build is the better rebuild.
     ///
     /// The tree's triangles must be the current ones (call it right after a refit).
     pub fn restructure(&mut self, tolerance: f32, settings: &BvhSettings) -> Option<Restructured> {
+        let limit = MAX_PIECES.min(self.len() / MIN_PIECE_TRIANGLES);
+        self.restructure_within(tolerance, settings, limit)
+    }
+
+    /// [`Bvh::restructure`] with a cut of at most `limit` pieces (tests use it to restructure
+    /// trees too small for the policy).
+    pub(crate) fn restructure_within(
+        &mut self,
+        tolerance: f32,
+        settings: &BvhSettings,
+        limit: usize,
+    ) -> Option<Restructured> {
         if self.is_empty() {
             return None;
         }
         let nodes = self.nodes();
         let (intact, leaves) =
             cut::intact_subtrees(nodes, self.sah_ratios(), self.triangles(), tolerance);
-        let cut = cut::cut(nodes, &intact, MAX_PIECES)?;
+        let cut = cut::cut(nodes, &intact, limit)?;
         let loose = cut
             .iter()
             .filter(|p| matches!(p, Piece::Triangle(_)))

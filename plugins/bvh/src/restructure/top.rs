@@ -186,7 +186,7 @@ fn sweep(
     keys: &mut Vec<(f32, u32)>,
 ) -> Option<(usize, usize, f32)> {
     let n = ids.len();
-    let mut right_area = vec![0.0f32; n];
+    let mut right = vec![(0.0f32, 0.0f32); n];
     let mut best: Option<(usize, usize, f32)> = None;
     for axis in 0..3 {
         sort_on(items, ids, axis, keys);
@@ -194,14 +194,12 @@ fn sweep(
             continue;
         }
         let (mut b, mut blocks, mut loose) = (Bounds::EMPTY, 0u32, 0u32);
-        let mut right_weight = vec![0.0f32; n];
         for k in (1..n).rev() {
             let it = &items[ids[k] as usize];
             b = b.union(it.bounds);
             blocks += it.blocks;
             loose += u32::from(it.loose);
-            right_area[k] = b.to_aabb().half_area();
-            right_weight[k] = weight(blocks, loose);
+            right[k] = (b.to_aabb().half_area(), weight(blocks, loose));
         }
         let (mut b, mut blocks, mut loose) = (Bounds::EMPTY, 0u32, 0u32);
         for k in 1..n {
@@ -209,8 +207,7 @@ fn sweep(
             b = b.union(it.bounds);
             blocks += it.blocks;
             loose += u32::from(it.loose);
-            let cost =
-                b.to_aabb().half_area() * weight(blocks, loose) + right_area[k] * right_weight[k];
+            let cost = b.to_aabb().half_area() * weight(blocks, loose) + right[k].0 * right[k].1;
             if best.is_none_or(|(_, _, c)| cost < c) {
                 best = Some((axis, k, cost));
             }

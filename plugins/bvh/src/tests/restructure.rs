@@ -9,7 +9,7 @@ use proptest::prelude::*;
 
 use super::refit::{arb_motion, check_rays, check_refitted};
 use super::util::{Rng, all_settings, corners, icosphere, runner};
-use crate::{Bvh, BvhSettings, UpdateSettings};
+use crate::{Bvh, BvhSettings, MAX_PIECES, MIN_PIECE_TRIANGLES, UpdateSettings};
 
 /// `count` icospheres in one mesh (the marbles scene in small), vertices and faces.
 fn marbles(count: usize) -> (Vec<Vec3>, Vec<[u32; 3]>) {
@@ -154,8 +154,9 @@ fn triangles_flying_apart_give_way_to_a_full_build() {
 
 #[test]
 fn restructures_after_any_motion_match_brute_force() {
-    // Every frame restructures (threshold below any degradation), with tolerances from
-    // keeping almost nothing to keeping almost everything.
+    // Every frame refits and restructures (whatever the size of the cut, so that small
+    // soups restructure too), with tolerances from keeping almost nothing to keeping almost
+    // everything.
     runner(40)
         .run(
             &(
@@ -163,17 +164,11 @@ fn restructures_after_any_motion_match_brute_force() {
                 prop::sample::select(vec![0.001f32, 0.05, 0.5, 10.0]),
             ),
             |((tris, frames, rays), tolerance)| {
-                let update = UpdateSettings::auto()
-                    .with_threshold(-1.0)
-                    .with_restructure_tolerance(tolerance);
                 for build in all_settings() {
-                    let soup_f: Vec<[u32; 3]> = (0..tris.len() as u32)
-                        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-                        .collect();
                     let mut bvh = Bvh::build(&tris, &build);
                     for posed in &frames {
-                        let soup_v: Vec<Vec3> = posed.iter().flatten().copied().collect();
-                        bvh.update_indexed(&soup_v, &soup_f, &update, &build);
+                        bvh.refit(posed);
+                        bvh.restructure_within(tolerance, &build, MAX_PIECES);
                         check_refitted(&bvh, posed).map_err(TestCaseError::fail)?;
                         check_rays(&bvh, posed, &rays).map_err(TestCaseError::fail)?;
                     }
@@ -182,6 +177,29 @@ fn restructures_after_any_motion_match_brute_force() {
             },
         )
         .unwrap();
+}
+
+#[test]
+fn small_trees_and_large_cuts_rebuild_from_scratch() {
+    // Fox-sized: a cut of more than one piece per 16 triangles rebuilds.
+    let (v, f) = icosphere(2, Vec3::ZERO, 1.0);
+    let build = BvhSettings::default();
+    let mut rng = Rng(4);
+    let moved: Vec<Vec3> = v.iter().map(|p| *p + 0.3 * rng.unit()).collect();
+    let mut bvh = Bvh::build_indexed(&v, &f, &build);
+    bvh.refit_indexed(&moved, &f);
+    let mut within = bvh.clone();
+    assert_eq!(
+        bvh.restructure(0.05, &build),
+        None,
+        "320 triangles, jittered"
+    );
+    let done = within.restructure_within(0.05, &build, MAX_PIECES).unwrap();
+    assert!(
+        done.cut as usize > f.len() / MIN_PIECE_TRIANGLES,
+        "{done:?}"
+    );
+    within.validate_against(&corners(&moved, &f)).unwrap();
 }
 
 #[test]
