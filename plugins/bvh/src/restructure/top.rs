@@ -114,34 +114,27 @@ fn node(
         nodes.push(leaf);
         return at;
     }
-    let best = sweep(items, ids, keys);
     let may_be_leaf = all_loose && ids.len() <= 4;
-    if let Some((axis, mid, cost)) = best {
-        let split = costs.traversal * area + costs.intersection * cost;
-        if !(may_be_leaf && costs.intersection * area <= split) {
+    // The best split, unless these are loose triangles a leaf holds for less.
+    let split = sweep(items, ids, keys).filter(|&(_, _, cost)| {
+        !(may_be_leaf
+            && costs.intersection * area <= costs.traversal * area + costs.intersection * cost)
+    });
+    let mid = match split {
+        Some((axis, mid, _)) => {
             sort_on(items, ids, axis, keys);
-            let (l, r) = ids.split_at_mut(mid);
-            nodes.push(leaf); // replaced below, once the children are known
-            let (lb, rb) = (union_of(items, l), union_of(items, r));
-            let left = node(items, l, first, costs, nodes, keys);
-            let right = node(items, r, first + mid as u32, costs, nodes, keys);
-            nodes[at as usize] = TopNode {
-                bounds,
-                ratio: sah_ratio(area, lb.to_aabb().half_area(), rb.to_aabb().half_area()),
-                kind: TopKind::Inner(left, right),
-            };
+            mid
+        }
+        None if may_be_leaf => {
+            nodes.push(leaf);
             return at;
         }
-    }
-    if may_be_leaf {
-        nodes.push(leaf);
-        return at;
-    }
-    // No split found (every centroid the same): halves.
-    let mid = ids.len() / 2;
+        // No split found (every centroid the same): halves.
+        None => ids.len() / 2,
+    };
     let (l, r) = ids.split_at_mut(mid);
     let (lb, rb) = (union_of(items, l), union_of(items, r));
-    nodes.push(leaf);
+    nodes.push(leaf); // replaced below, once the children are known
     let left = node(items, l, first, costs, nodes, keys);
     let right = node(items, r, first + mid as u32, costs, nodes, keys);
     nodes[at as usize] = TopNode {
