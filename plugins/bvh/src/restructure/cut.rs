@@ -23,28 +23,29 @@ pub(super) fn intact_subtrees(
 ) -> (Vec<bool>, Vec<u32>) {
     let mut intact = vec![false; nodes.len()];
     let mut leaves = vec![0u32; nodes.len()];
+    // Each node's half area, worked out once (children come after their parent, so the
+    // reverse sweep has them before it needs them).
+    let mut areas = vec![0.0f32; nodes.len()];
     for i in (0..nodes.len()).rev() {
         if i == 1 {
             continue;
         }
         let n = &nodes[i];
         let r0 = ratios[i];
+        let area = n.aabb().half_area();
+        areas[i] = area;
         if n.is_leaf() {
             let tris = &tris[n.prim_range()];
             leaves[i] = 1;
             intact[i] = tris.len() == 1 || {
-                let r = leaf_ratio_now(n.aabb().half_area(), tris);
+                let r = leaf_ratio_now(area, tris);
                 (r - r0).abs() <= LEAF_TOLERANCE * tolerance * r0
             };
         } else {
             let l = n.left_first as usize;
             leaves[i] = leaves[l] + leaves[l + 1];
             intact[i] = intact[l] && intact[l + 1] && {
-                let r = sah_ratio(
-                    n.aabb().half_area(),
-                    nodes[l].aabb().half_area(),
-                    nodes[l + 1].aabb().half_area(),
-                );
+                let r = sah_ratio(area, areas[l], areas[l + 1]);
                 (r - r0).abs() <= tolerance * r0
             };
         }
