@@ -100,8 +100,8 @@ pub(crate) struct Measure {
 
 /// Degradation against the build ratios `stored`, and the SAH cost, in one pass over
 /// `nodes` (the padding node 1 skipped). PERF: about a fifth of a refit (16 of 77 µs on
-/// explode, 0.36 of 1.85 ms on dragon); fusing it into the refit's sweep would save part of
-/// that at the price of mixing the two.
+/// explode, 0.36 of 1.85 ms on dragon, before the areas were cached); fusing it into the
+/// refit's sweep would save part of that at the price of mixing the two.
 pub(crate) fn measure(nodes: &[BvhNode], stored: &[f32], costs: SahCosts) -> Measure {
     let Some(root) = nodes.first() else {
         return Measure {
@@ -110,17 +110,21 @@ pub(crate) fn measure(nodes: &[BvhNode], stored: &[f32], costs: SahCosts) -> Mea
         };
     };
     let (mut change, mut weight, mut cost) = (0.0f64, 0.0f64, 0.0f64);
+    // PERF: each node's area worked out once (an inner node needs its children's too), not
+    // three times: this pass 11.5 -> 6.1 M instructions over 12 frames of marbles (one
+    // thread, 22 measures), the same values bit for bit.
+    let areas: Vec<f32> = nodes.iter().map(|n| n.aabb().half_area()).collect();
     for (i, n) in nodes.iter().enumerate() {
         if i == 1 {
             continue;
         }
-        let area = n.aabb().half_area();
+        let area = areas[i];
         cost += node_cost(n, area, costs);
         if n.is_leaf() {
             continue;
         }
         let l = n.left_first as usize;
-        let (a, b) = (nodes[l].aabb().half_area(), nodes[l + 1].aabb().half_area());
+        let (a, b) = (areas[l], areas[l + 1]);
         let r0 = stored[i];
         let w = f64::from(area);
         change += w * f64::from((sah_ratio(area, a, b) - r0).abs() / r0);
