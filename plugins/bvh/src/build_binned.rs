@@ -70,6 +70,15 @@ impl Bounds {
         e.x * e.y + e.y * e.z + e.z * e.x
     }
 
+    /// A node's box.
+    #[inline(always)]
+    pub fn of_node(n: &BvhNode) -> Self {
+        Self {
+            min: n.min_a(),
+            max: n.max_a(),
+        }
+    }
+
     pub fn to_aabb(self) -> Aabb {
         Aabb::new(self.min.into(), self.max.into())
     }
@@ -239,7 +248,7 @@ fn build_node(
     let aabb = task.bounds.to_aabb();
     let Some(split) = choose_split(ctx, &task) else {
         *node = BvhNode::leaf(aabb, task.first, n as u32);
-        *ratio = leaf_ratio(aabb.half_area(), task.prims);
+        *ratio = leaf_ratio(aabb.half_area(), task.prims.iter().copied());
         return 0;
     };
     let (left, right) = apply_split(task, split);
@@ -284,8 +293,8 @@ fn build_node(
 /// primitives in the place of the children (1 when they have no area): how tightly the
 /// primitives fill their leaf. A restructure compares it with the build's to tell whether
 /// the leaf's primitives drifted apart.
-pub(crate) fn leaf_ratio(leaf_half_area: f32, prims: &[Bounds]) -> f32 {
-    let sum = prims.iter().fold(0.0f32, |s, p| s + p.half_area());
+pub(crate) fn leaf_ratio(leaf_half_area: f32, prims: impl IntoIterator<Item = Bounds>) -> f32 {
+    let sum = prims.into_iter().fold(0.0f32, |s, p| s + p.half_area());
     sah_ratio(leaf_half_area, sum, 0.0)
 }
 

@@ -76,8 +76,8 @@ pub(crate) fn sah_ratio(parent: f32, left: f32, right: f32) -> f32 {
 /// The SAH's costs a tree was built with, kept to recompute its cost after a refit.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct SahCosts {
-    traversal: f32,
-    intersection: f32,
+    pub traversal: f32,
+    pub intersection: f32,
 }
 
 impl SahCosts {

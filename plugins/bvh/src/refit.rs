@@ -278,18 +278,10 @@ fn refit_node(nodes: &mut [BvhNode], j: usize, base: usize, tris: &[Triangle]) {
             .fold(Bounds::EMPTY, |b, t| b.union(Bounds::of_points(t)))
     } else {
         let c = n.left_first as usize - base;
-        bounds(&nodes[c]).union(bounds(&nodes[c + 1]))
+        Bounds::of_node(&nodes[c]).union(Bounds::of_node(&nodes[c + 1]))
     };
     nodes[j].min = b.min.into();
     nodes[j].max = b.max.into();
-}
-
-#[inline(always)]
-fn bounds(n: &BvhNode) -> Bounds {
-    Bounds {
-        min: n.min_a(),
-        max: n.max_a(),
-    }
 }
 
 /// The cuts: starting from the root, the subtree with the most descendants is replaced by

@@ -4,7 +4,7 @@
 use kinetrace_engine::Triangle;
 
 use super::Piece;
-use crate::build_binned::Bounds;
+use crate::build_binned::{Bounds, leaf_ratio};
 use crate::node::BvhNode;
 use crate::quality::sah_ratio;
 
@@ -38,7 +38,9 @@ pub(super) fn intact_subtrees(
             let tris = &tris[n.prim_range()];
             leaves[i] = 1;
             intact[i] = tris.len() == 1 || {
-                let r = leaf_ratio_now(area, tris);
+                // The builder's primitive boxes, summed in leaf order, as at the build: an
+                // unchanged leaf measures exactly as it was built.
+                let r = leaf_ratio(area, tris.iter().map(|t| Bounds::of_points(t)));
                 (r - r0).abs() <= LEAF_TOLERANCE * tolerance * r0
             };
         } else {
@@ -51,17 +53,6 @@ pub(super) fn intact_subtrees(
         }
     }
     (intact, leaves)
-}
-
-/// `build_binned::leaf_ratio` of a leaf's current triangles, with the same arithmetic (the
-/// builder's primitive boxes, summed in leaf order), so that an unchanged leaf measures
-/// exactly as it was built.
-#[inline]
-fn leaf_ratio_now(leaf_half_area: f32, tris: &[Triangle]) -> f32 {
-    let sum = tris
-        .iter()
-        .fold(0.0f32, |s, t| s + Bounds::of_points(t).half_area());
-    sah_ratio(leaf_half_area, sum, 0.0)
 }
 
 /// The highest intact subtrees, left to right; the triangles of leaves that are not intact.

@@ -37,7 +37,7 @@ use kinetrace_engine::Triangle;
 
 use crate::build_binned::{Bounds, MAX_DEPTH};
 use crate::node::{BvhNode, NodePair, PAD_NODE};
-use crate::quality;
+use crate::quality::{self, SahCosts};
 use crate::refit::RefitPlan;
 use crate::{Bvh, BvhSettings};
 pub use top::MAX_PIECES;
@@ -114,23 +114,14 @@ impl Bvh {
             .iter()
             .map(|p| match *p {
                 Piece::Subtree(i) => {
-                    let n = &nodes[i as usize];
-                    let b = Bounds {
-                        min: n.min_a(),
-                        max: n.max_a(),
-                    };
-                    Item::of(p, b, leaves[i as usize])
+                    Item::of(p, Bounds::of_node(&nodes[i as usize]), leaves[i as usize])
                 }
                 Piece::Triangle(t) => {
                     Item::of(p, Bounds::of_points(&self.triangles()[t as usize]), 0)
                 }
             })
             .collect();
-        let costs = top::Costs {
-            traversal: settings.traversal_cost,
-            intersection: settings.intersection_cost,
-        };
-        let top = top::build(&items, costs);
+        let top = top::build(&items, SahCosts::of(settings));
         let tree = self.assemble(&top, &cut)?;
         self.install(tree);
         Some(stats)

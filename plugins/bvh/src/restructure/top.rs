@@ -10,7 +10,8 @@
 
 use super::Piece;
 use crate::build_binned::Bounds;
-use crate::quality::sah_ratio;
+use crate::build_binned::leaf_ratio;
+use crate::quality::{SahCosts, sah_ratio};
 
 /// Most pieces a cut may have for the sweep (about `k log² k` work); larger cuts rebuild.
 pub const MAX_PIECES: usize = 256;
@@ -60,15 +61,8 @@ impl Item {
     }
 }
 
-/// SAH costs (the builder's).
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Costs {
-    pub traversal: f32,
-    pub intersection: f32,
-}
-
 /// Builds the top tree over `items` (at least one).
-pub(super) fn build(items: &[Item], costs: Costs) -> Top {
+pub(super) fn build(items: &[Item], costs: SahCosts) -> Top {
     let mut top = Top {
         nodes: Vec::with_capacity(2 * items.len()),
         order: (0..items.len() as u32).collect(),
@@ -92,19 +86,17 @@ fn node(
     items: &[Item],
     ids: &mut [u32],
     first: u32,
-    costs: Costs,
+    costs: SahCosts,
     nodes: &mut Vec<TopNode>,
     keys: &mut Vec<(f32, u32)>,
 ) -> u32 {
     let at = nodes.len() as u32;
-    let bounds = ids
-        .iter()
-        .fold(Bounds::EMPTY, |b, &i| b.union(items[i as usize].bounds));
+    let bounds = union_of(items, ids);
     let area = bounds.to_aabb().half_area();
     let all_loose = ids.iter().all(|&i| items[i as usize].loose);
     let leaf = TopNode {
         bounds,
-        ratio: leaf_ratio(area, items, ids),
+        ratio: leaf_ratio(area, ids.iter().map(|&i| items[i as usize].bounds)),
         kind: TopKind::Leaf {
             first,
             count: ids.len() as u32,
@@ -148,15 +140,6 @@ fn node(
 fn union_of(items: &[Item], ids: &[u32]) -> Bounds {
     ids.iter()
         .fold(Bounds::EMPTY, |b, &i| b.union(items[i as usize].bounds))
-}
-
-/// A leaf's ratio over its loose triangles' boxes (1 for a single piece, whose own ratio
-/// the kept subtree carries).
-fn leaf_ratio(area: f32, items: &[Item], ids: &[u32]) -> f32 {
-    let sum = ids
-        .iter()
-        .fold(0.0f32, |s, &i| s + items[i as usize].bounds.half_area());
-    sah_ratio(area, sum, 0.0)
 }
 
 /// Sorts `ids` by centroid on `axis` (ties by index, so the order is deterministic).

@@ -10,7 +10,7 @@ use proptest::prelude::*;
 use super::brute::check_closest;
 use super::util::{
     Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, corners, icosphere,
-    off_triangle, runner,
+    indexed_soup, off_triangle, runner,
 };
 use crate::build_binned::Bounds;
 use crate::{Bvh, BvhSettings, TriangleTest, UpdateSettings};
@@ -338,10 +338,7 @@ fn degradation_grows_under_incoherent_motion_until_auto_rebuilds() {
     let mut rebuilds = 0;
     for frame in 1..=30 {
         let posed = explode(&rest, &dirs, 0.1 * frame as f32);
-        let soup_v: Vec<Vec3> = posed.iter().flatten().copied().collect();
-        let soup_f: Vec<[u32; 3]> = (0..posed.len() as u32)
-            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-            .collect();
+        let (soup_v, soup_f) = indexed_soup(&posed);
         let done = bvh.update_indexed(&soup_v, &soup_f, &auto, &build);
         bvh.validate_against(&posed).unwrap();
         if done.action == UpdateAction::Rebuild {

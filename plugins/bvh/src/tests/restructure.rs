@@ -8,7 +8,7 @@ use kinetrace_engine::{Ray, Triangle, UpdateAction};
 use proptest::prelude::*;
 
 use super::refit::{arb_motion, check_rays, check_refitted};
-use super::util::{Rng, all_settings, corners, icosphere, runner};
+use super::util::{Rng, all_settings, corners, icosphere, indexed_soup, runner};
 use crate::{Bvh, BvhSettings, MAX_PIECES, MIN_PIECE_TRIANGLES, UpdateSettings};
 
 /// `count` icospheres in one mesh (the marbles scene in small), vertices and faces.
@@ -142,10 +142,7 @@ fn triangles_flying_apart_give_way_to_a_full_build() {
     assert_eq!(bvh.restructure(0.05, &build), None);
     assert_eq!(bvh.nodes(), &before[..], "left as it was");
 
-    let soup_v: Vec<Vec3> = posed.iter().flatten().copied().collect();
-    let soup_f: Vec<[u32; 3]> = (0..posed.len() as u32)
-        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-        .collect();
+    let (soup_v, soup_f) = indexed_soup(&posed);
     let mut bvh = Bvh::build(&rest, &build);
     let done = bvh.update_indexed(&soup_v, &soup_f, &UpdateSettings::auto(), &build);
     assert_eq!(done.action, UpdateAction::Rebuild);

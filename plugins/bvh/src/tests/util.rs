@@ -211,6 +211,16 @@ pub fn icosphere(levels: u32, c: Vec3, r: f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     (v.into_iter().map(|p| c + r * p).collect(), f)
 }
 
+/// A soup as indexed vertices and faces (three vertices a triangle, in order), for the
+/// indexed update.
+pub fn indexed_soup(tris: &[Triangle]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let v = tris.iter().flatten().copied().collect();
+    let f = (0..tris.len() as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    (v, f)
+}
+
 /// Corners of indexed faces.
 pub fn corners(v: &[Vec3], f: &[[u32; 3]]) -> Vec<Triangle> {
     f.iter().map(|t| t.map(|i| v[i as usize])).collect()
