@@ -48,11 +48,20 @@ impl Frustum {
     /// max per value and chunk; the masked version was 17 % of primary-ray time on bunny.
     #[inline(always)]
     pub fn of(p: &Packet) -> Self {
+        Self::of_chunks(p, &[u16::MAX; super::CHUNKS])
+    }
+
+    /// [`Frustum::of`] over the chunks in use that hold a ray of `m` only (all their lanes).
+    #[inline(always)]
+    pub fn of_chunks(p: &Packet, m: &super::Mask) -> Self {
         // Per-lane running bounds over the chunks, then reduced across lanes: origins and
         // inverse directions by axis, `tnear`, `tfar`.
         let mut lo = [[f32::INFINITY; LANES]; 8];
         let mut hi = [[f32::NEG_INFINITY; LANES]; 8];
-        for c in 0..p.chunks {
+        for (c, &mc) in m.iter().enumerate().take(p.chunks) {
+            if mc == 0 {
+                continue;
+            }
             let vals = [
                 p.o[0].chunk(c),
                 p.o[1].chunk(c),

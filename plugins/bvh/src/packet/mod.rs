@@ -167,40 +167,41 @@ impl Packet {
         self.tfar.0[i] = tfar;
     }
 
-    /// Copies ray `i` of `from` (origin, direction, interval) to ray `j` (its constants come
-    /// with [`Packet::finish`]).
-    #[inline(always)]
-    pub fn copy_ray(&mut self, j: usize, from: &Packet, i: usize) {
-        for a in 0..3 {
-            self.o[a].0[j] = from.o[a].0[i];
-            self.d[a].0[j] = from.d[a].0[i];
-        }
-        self.tnear.0[j] = from.tnear.0[i];
-        self.tfar.0[j] = from.tfar.0[i];
-    }
-
-    /// Moves the first `n` rays into the space `to_from_from` maps into, each exactly as
-    /// [`Ray::transformed`] moves a ray (glam's operations in its order, lane by lane):
-    /// the origin as a point, the direction as a vector, the interval unchanged. Lanes past
-    /// `n` in the last chunk are moved too (and then overwritten by [`Packet::finish`]).
+    /// Takes the rays of `m` from `from`, moved into the space `to_from_from` maps into, in
+    /// the same lanes (the walk that follows starts with mask `m`): each ray exactly as
+    /// [`Ray::transformed`] moves it (glam's operations in its order, lane by lane), the
+    /// origin as a point, the direction as a vector, the interval unchanged; its constants,
+    /// and no hit yet. In a chunk of `m`, the lanes outside `m` copy the first ray of `m`
+    /// with an empty interval (so they widen no frustum); chunks without a ray of `m` are left
+    /// as they were and must not be read.
     ///
-    /// PERF: sixteen lanes at a time; moved ray by ray through glam, a packet entering a
-    /// rigid instance spent about a tenth of robot's packet instructions there.
+    /// PERF: whole chunks, sixteen lanes at a time, where the rays of `m` used to be gathered
+    /// into the first lanes one by one and their hits scattered back: robot (sixteen rigid
+    /// parts, entered by nearly whole packets) 529 -> 500 M instructions a frame (one
+    /// thread, AVX2), primary 6 % and shadow 9 % faster.
     #[inline(always)]
-    pub fn transform(&mut self, n: usize, to_from_from: &glam::Affine3A) {
-        let m = to_from_from.matrix3;
-        let cols = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.to_array());
+    pub fn enter(&mut self, from: &Packet, m: &Mask, to_from_from: &glam::Affine3A) {
+        self.n = from.n;
+        self.chunks = from.chunks;
+        let Some(first) = first_ray(m, from.chunks) else {
+            return;
+        };
+        let mt = to_from_from.matrix3;
+        let cols = [mt.x_axis, mt.y_axis, mt.z_axis].map(|c| c.to_array());
         let t = to_from_from.translation.to_array();
-        for c in 0..n.div_ceil(LANES) {
+        for (c, &mc) in m.iter().enumerate().take(from.chunks) {
+            if mc == 0 {
+                continue;
+            }
             let o = [
-                *self.o[0].chunk(c),
-                *self.o[1].chunk(c),
-                *self.o[2].chunk(c),
+                walk::blend(mc, from.o[0].chunk(c), &[from.o[0].0[first]; LANES]),
+                walk::blend(mc, from.o[1].chunk(c), &[from.o[1].0[first]; LANES]),
+                walk::blend(mc, from.o[2].chunk(c), &[from.o[2].0[first]; LANES]),
             ];
             let d = [
-                *self.d[0].chunk(c),
-                *self.d[1].chunk(c),
-                *self.d[2].chunk(c),
+                walk::blend(mc, from.d[0].chunk(c), &[from.d[0].0[first]; LANES]),
+                walk::blend(mc, from.d[1].chunk(c), &[from.d[1].0[first]; LANES]),
+                walk::blend(mc, from.d[2].chunk(c), &[from.d[2].0[first]; LANES]),
             ];
             for a in 0..3 {
                 let (oa, da) = (self.o[a].chunk_mut(c), self.d[a].chunk_mut(c));
@@ -210,6 +211,13 @@ impl Packet {
                     da[l] = cols[0][a] * d[0][l] + cols[1][a] * d[1][l] + cols[2][a] * d[2][l];
                 }
             }
+            *self.tnear.chunk_mut(c) =
+                walk::blend(mc, from.tnear.chunk(c), &[from.tnear.0[first]; LANES]);
+            *self.tfar.chunk_mut(c) =
+                walk::blend(mc, from.tfar.chunk(c), &[f32::NEG_INFINITY; LANES]);
+            self.constants(c);
+            self.prim.chunk_mut(c).fill(u32::MAX);
+            self.inst.chunk_mut(c).fill(u32::MAX);
         }
     }
 
@@ -338,6 +346,15 @@ pub(crate) fn reaches_back(rays: &RayPacket) -> bool {
     rays.tnear[..rays.len()]
         .iter()
         .fold(false, |a, &t| a | (t < 0.0))
+}
+
+/// The first ray set in `m`, if any.
+#[inline(always)]
+pub(crate) fn first_ray(m: &Mask, chunks: usize) -> Option<usize> {
+    m[..chunks]
+        .iter()
+        .position(|&b| b != 0)
+        .map(|c| c * LANES + m[c].trailing_zeros() as usize)
 }
 
 /// Rays set in `m`.

@@ -7,7 +7,7 @@ use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 use super::bvh::{CustomScratch, walk_bvh, walk_bvh_masked, with_scratch};
 use super::frustum::Frustum;
 use super::kernels::bits;
-use super::walk::lanes_of;
+use super::walk::blend;
 use super::walk::{Stack, Visitor, walk};
 use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::traverse::SharedSetup;
@@ -45,33 +45,36 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
             return identity_leaf::<ANY>(blas, k as u32, p, m, f, self.inner, c);
         }
         let q = &mut *self.object;
-        let mut src = [0u16; MAX_PACKET];
-        let mut j = 0usize;
-        super::for_each(m, p.chunks, |i| {
-            q.copy_ray(j, p, i);
-            src[j] = i as u16;
-            j += 1;
-        });
-        q.transform(j, &inst.object_from_world);
-        q.finish(j);
-        c.instances_entered += j as u64;
-        walk_bvh::<ANY>(blas, q, self.inner, c);
+        q.enter(p, m, &inst.object_from_world);
+        let frustum = Frustum::of_chunks(q, m);
+        c.instances_entered += u64::from(super::count(m, p.chunks));
+        walk_bvh_masked::<ANY>(blas, q, *m, Some(&frustum), self.inner, c);
         let mut done = 0;
-        for (jj, &i) in src[..j].iter().enumerate() {
-            let i = usize::from(i);
-            if ANY {
-                if q.prim.0[jj] != u32::MAX {
-                    p.tfar.0[i] = f32::NEG_INFINITY;
-                    p.prim.0[i] = q.prim.0[jj];
-                    done += 1;
-                }
-            } else if q.prim.0[jj] != u32::MAX {
-                p.tfar.0[i] = q.tfar.0[jj];
-                p.u.0[i] = q.u.0[jj];
-                p.v.0[i] = q.v.0[jj];
-                p.prim.0[i] = q.prim.0[jj];
-                p.inst.0[i] = k as u32;
+        for (kc, &mk) in m.iter().enumerate().take(p.chunks) {
+            if mk == 0 {
+                continue;
             }
+            let found = q.prim.chunk(kc);
+            let none = [u32::MAX; LANES];
+            let hit = mk & !bits(&core::array::from_fn(|l| found[l] == none[l]));
+            if ANY {
+                let t = p.tfar.chunk_mut(kc);
+                *t = blend(hit, &[f32::NEG_INFINITY; LANES], t);
+                done += hit.count_ones();
+            } else {
+                let (t, u, v, i) = (
+                    p.tfar.chunk_mut(kc),
+                    p.u.chunk_mut(kc),
+                    p.v.chunk_mut(kc),
+                    p.inst.chunk_mut(kc),
+                );
+                *t = blend(hit, q.tfar.chunk(kc), t);
+                *u = blend(hit, q.u.chunk(kc), u);
+                *v = blend(hit, q.v.chunk(kc), v);
+                *i = blend(hit, &[k as u32; LANES], i);
+            }
+            let prim = p.prim.chunk_mut(kc);
+            *prim = blend(hit, found, prim);
         }
         done
     }
@@ -128,21 +131,15 @@ fn identity_leaf<const ANY: bool>(
         if mk == 0 {
             continue;
         }
-        let on = lanes_of(mk);
         if ANY {
             let prim = p.prim.chunk(k);
-            let hit: [bool; LANES] = core::array::from_fn(|l| on[l] && prim[l] != u32::MAX);
-            done += bits(&hit).count_ones();
+            let found = !bits(&core::array::from_fn(|l| prim[l] == u32::MAX));
+            done += (mk & found).count_ones();
         } else {
-            let tfar = *p.tfar.chunk(k);
+            let tfar = p.tfar.chunk(k);
+            let closer = mk & bits(&core::array::from_fn(|l| tfar[l] != before[k][l]));
             let inst = p.inst.chunk_mut(k);
-            for l in 0..LANES {
-                inst[l] = if on[l] && tfar[l] != before[k][l] {
-                    k_inst
-                } else {
-                    inst[l]
-                };
-            }
+            *inst = blend(closer, &[k_inst; LANES], inst);
         }
     }
     done

@@ -227,6 +227,34 @@ pub(crate) fn lanes_of(m: u16) -> [bool; LANES] {
     core::array::from_fn(|l| m & LANE_BIT[l] != 0)
 }
 
+/// Per lane, `yes` where chunk mask `m` has the lane's bit, else `no`.
+///
+/// PERF: as bit operations on lane-wide masks (`m` tested against [`LANE_BIT32`]), which
+/// vectorise to a compare and a blend; a select on the lane's bit stayed scalar.
+#[inline(always)]
+pub(crate) fn blend<T: bytemuck::Pod>(m: u16, yes: &[T; LANES], no: &[T; LANES]) -> [T; LANES] {
+    const { assert!(core::mem::size_of::<T>() == 4) };
+    let (y, n): (&[u32; LANES], &[u32; LANES]) = (bytemuck::cast_ref(yes), bytemuck::cast_ref(no));
+    let m = u32::from(m);
+    let mut out = [0u32; LANES];
+    for l in 0..LANES {
+        let on = 0u32.wrapping_sub(u32::from(m & LANE_BIT32[l] != 0));
+        out[l] = (y[l] & on) | (n[l] & !on);
+    }
+    bytemuck::cast(out)
+}
+
+/// Bit `l` of a chunk mask as a `u32`, by lane.
+const LANE_BIT32: [u32; LANES] = {
+    let mut b = [0u32; LANES];
+    let mut l = 0;
+    while l < LANES {
+        b[l] = 1 << l;
+        l += 1;
+    }
+    b
+};
+
 /// Bit `l` of a chunk mask, by lane.
 pub(crate) const LANE_BIT: [u16; LANES] = {
     let mut b = [0u16; LANES];
