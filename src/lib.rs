@@ -1,7 +1,7 @@
 //! kinetrace: real-time CPU ray tracing of animated scenes, as `bevy_app` plugins.
 //!
 //! A Bevy game adds [`DefaultPlugins`] (or the plugins it wants) like any other plugin; any
-//! other host builds an [`App`](bevy_app::App), spawns a scene with [`load_scene`] and calls
+//! other host builds an [`App`], spawns a scene into it ([`scene_app`] does both from a glTF file) and calls
 //! `app.update()` once a frame. Each frame runs
 //! `animate → propagate transforms → update acceleration structures → trace → shade → output`
 //! (see [`engine::Stage`]).

@@ -146,6 +146,12 @@ pub struct SceneArgs {
     /// (default: the BVH plugin's).
     #[arg(long)]
     pub restructure: Option<f32>,
+    /// Meshes of at most this many triangles that no other entity shares (and deforming
+    /// ones that small) are traced through a BVH over their world-space triangles, refitted
+    /// when they move, instead of moving rays into their object space; 0 keeps every BVH in
+    /// object space (default: the BVH plugin's).
+    #[arg(long, value_name = "TRIANGLES")]
+    pub bake: Option<usize>,
     /// Ray packets or single rays: auto (packets for coherent rays), single, packet.
     #[arg(long, default_value = "auto")]
     pub trace: String,
@@ -257,6 +263,7 @@ impl SceneArgs {
             clip: self.clip.clone(),
             update: UpdateChoice::parse(&self.update, self.threshold, self.restructure)
                 .map_err(Error::Usage)?,
+            bake: self.bake,
             trace,
             packet: self.packet,
             simd,
@@ -271,6 +278,8 @@ pub struct SceneOptions {
     pub clip: Option<String>,
     /// The update strategy for deforming objects.
     pub update: UpdateChoice,
+    /// The most triangles of a baked mesh (`None`: the BVH plugin's default).
+    pub bake: Option<usize>,
     /// Packets or single rays.
     pub trace: kinetrace::engine::TraceMode,
     /// Packet edge in pixels.
@@ -292,6 +301,7 @@ impl Default for SceneOptions {
         Self {
             clip: None,
             update: UpdateChoice::default(),
+            bake: None,
             trace: kinetrace::engine::TraceMode::Auto,
             packet: 8,
             simd: None,
@@ -307,6 +317,12 @@ impl SceneOptions {
     /// Applies the options to a loaded scene.
     pub fn apply(&self, sa: &mut kinetrace::SceneApp, path: &std::path::Path) -> Result<(), Error> {
         self.update.apply(sa.app.world_mut());
+        if let Some(n) = self.bake {
+            sa.app
+                .world_mut()
+                .resource_mut::<kinetrace::bvh::UpdateSettings>()
+                .bake_max_triangles = n;
+        }
         kinetrace::bvh::set_simd_level(self.simd);
         if let Some(mut a) = sa
             .app

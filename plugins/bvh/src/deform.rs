@@ -5,20 +5,24 @@
 //! rebuilds it when the quality monitor says so ([`Bvh::update_indexed`],
 //! [`UpdateSettings`]; Lauterbach et al. 2006, "RT-DEFORM"); several such objects are
 //! updated in parallel. A frame in which they did not move touches nothing.
+//!
+//! A [`Baked`] entity (see `bake.rs`) is kept the same way over its world-space triangles
+//! (`GlobalTransform · positions`, its posed ones if it deforms): its BVH is updated when it
+//! moves too, and the top level places it under the identity.
 
 use std::sync::{Arc, Weak};
 use std::time::Instant;
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use glam::Vec3;
+use glam::{Affine3A, Vec3};
 use kinetrace_engine::{
     FrameStats, Mesh, ObjectAccel, ObjectUpdate, PosedVertices, SceneAccel, Structure,
     TriangleMesh, UpdateAction,
 };
 use rayon::prelude::*;
 
-use crate::{Blas, Bvh, BvhSettings, Tlas, TopLevel, UpdateSettings};
+use crate::{Baked, Blas, Bvh, BvhSettings, Tlas, TopLevel, UpdateSettings};
 
 /// Marks an entity whose [`Blas`] is its own, built over its [`PosedVertices`], and counts
 /// what was done to it.
@@ -32,6 +36,9 @@ pub struct DeformingBlas {
     pub refits: u64,
     /// The degradation of the last update (see [`Bvh::degradation`]).
     pub degradation: f32,
+    /// The BVH is over the entity's world-space triangles ([`Baked`]): the top level places
+    /// it under the identity.
+    pub world_space: bool,
 }
 
 impl DeformingBlas {
@@ -51,13 +58,18 @@ impl DeformingBlas {
     }
 }
 
-/// Entities whose deforming BVH may need work this frame.
+/// Entities whose own BVH may need work this frame: deforming ones whose pose or mesh
+/// changed, baked ones that also moved, either kind without a BVH of its own yet or just
+/// (un)marked as baked.
 type NeedsUpdate = (
     With<GlobalTransform>,
+    Or<(With<PosedVertices>, With<Baked>)>,
     Or<(
         Changed<PosedVertices>,
         Changed<Mesh>,
         Without<DeformingBlas>,
+        Changed<Baked>,
+        (With<Baked>, Changed<GlobalTransform>),
     )>,
 );
 
@@ -65,7 +77,9 @@ type NeedsUpdate = (
 struct Job<'w> {
     entity: Entity,
     mesh: &'w Mesh,
-    posed: &'w PosedVertices,
+    posed: Option<&'w PosedVertices>,
+    /// `Some(world_from_object)` for a baked entity.
+    baked: Option<Affine3A>,
     blas: Option<Mut<'w, Blas>>,
     state: Option<Mut<'w, DeformingBlas>>,
     /// Build from scratch (no BVH of its own yet, or a new mesh), rather than update.
@@ -80,7 +94,16 @@ struct Job<'w> {
 impl Job<'_> {
     fn run(&mut self, build: &BvhSettings, update: &UpdateSettings) {
         let start = Instant::now();
-        let (positions, indices) = (positions(&self.mesh.0, self.posed), &self.mesh.0.indices);
+        let own = positions(&self.mesh.0, self.posed);
+        let world: Vec<Vec3>;
+        let positions = match self.baked {
+            Some(m) if m != Affine3A::IDENTITY => {
+                world = own.iter().map(|&p| m.transform_point3(p)).collect();
+                &world[..]
+            }
+            _ => own,
+        };
+        let indices = &self.mesh.0.indices;
         match (&mut self.blas, self.fresh) {
             (Some(blas), false) => {
                 // Unique once the top level let go of it (`release_top_level`); a clone
@@ -104,13 +127,12 @@ impl Job<'_> {
     }
 }
 
-/// The posed positions, or the mesh's own when the pose does not fit its topology (a new
-/// mesh whose pose was not written yet).
-fn positions<'a>(mesh: &'a TriangleMesh, posed: &'a PosedVertices) -> &'a [Vec3] {
-    if posed.positions.len() == mesh.positions.len() {
-        &posed.positions
-    } else {
-        &mesh.positions
+/// The posed positions, or the mesh's own when there is no pose or it does not fit the
+/// topology (a new mesh whose pose was not written yet).
+fn positions<'a>(mesh: &'a TriangleMesh, posed: Option<&'a PosedVertices>) -> &'a [Vec3] {
+    match posed {
+        Some(p) if p.positions.len() == mesh.positions.len() => &p.positions,
+        _ => &mesh.positions,
     }
 }
 
@@ -132,7 +154,7 @@ pub(crate) fn update_deforming_blas(
     let start = Instant::now();
     let mut jobs: Vec<Job<'_>> = query
         .iter_mut()
-        .filter(|row| crate::plugin::served(row.5, row.6))
+        .filter(|row| crate::plugin::served(row.7, row.8))
         .map(job)
         .collect();
     if jobs.is_empty() {
@@ -154,11 +176,13 @@ pub(crate) fn update_deforming_blas(
     stats.accel_ms += start.elapsed().as_secs_f64() * 1e3;
 }
 
-/// What the system reads and writes of a deforming entity.
+/// What the system reads and writes of a deforming or baked entity.
 type DeformingRow = (
     Entity,
     &'static Mesh,
-    &'static PosedVertices,
+    Option<&'static PosedVertices>,
+    &'static GlobalTransform,
+    Has<Baked>,
     Option<&'static mut Blas>,
     Option<&'static mut DeformingBlas>,
     Option<&'static Structure>,
@@ -169,19 +193,25 @@ type DeformingRow = (
 type Row<'w> = (
     Entity,
     &'w Mesh,
-    &'w PosedVertices,
+    Option<&'w PosedVertices>,
+    &'w GlobalTransform,
+    bool,
     Option<Mut<'w, Blas>>,
     Option<Mut<'w, DeformingBlas>>,
     Option<&'w Structure>,
     bool,
 );
 
-fn job((entity, mesh, posed, blas, state, _, _): Row<'_>) -> Job<'_> {
-    let fresh = blas.is_none() || state.as_ref().is_none_or(|s| !s.built_for(mesh));
+fn job((entity, mesh, posed, placed, baked, blas, state, _, _): Row<'_>) -> Job<'_> {
+    let fresh = blas.is_none()
+        || state
+            .as_ref()
+            .is_none_or(|s| !s.built_for(mesh) || s.world_space != baked);
     Job {
         entity,
         mesh,
         posed,
+        baked: baked.then(|| placed.affine()),
         blas,
         state,
         fresh,
@@ -225,6 +255,7 @@ fn record(commands: &mut Commands, stats: &mut FrameStats, job: Job<'_>) {
         Some(mut state) => {
             if job.fresh {
                 state.mesh = Arc::downgrade(&job.mesh.0);
+                state.world_space = job.baked.is_some();
             }
             state.count(job.action, job.degradation);
         }
@@ -234,6 +265,7 @@ fn record(commands: &mut Commands, stats: &mut FrameStats, job: Job<'_>) {
                 builds: 0,
                 refits: 0,
                 degradation: 0.0,
+                world_space: job.baked.is_some(),
             };
             state.count(job.action, job.degradation);
             entity.insert(state);

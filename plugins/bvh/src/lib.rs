@@ -32,6 +32,7 @@
 //! assert_eq!(hit.map(|h| (h.t, h.prim)), Some((2.0, 0)));
 //! ```
 
+mod bake;
 mod build_binned;
 mod deform;
 mod node;
@@ -56,6 +57,7 @@ use glam::Vec3;
 use kinetrace_engine::{Aabb, Triangle, TriangleMesh};
 use rayon::prelude::*;
 
+pub use bake::Baked;
 pub use build_binned::{MAX_BINS, MAX_DEPTH};
 pub use deform::DeformingBlas;
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
@@ -66,7 +68,10 @@ pub use restructure::{MAX_PIECES, MIN_PIECE_TRIANGLES, Restructured};
 pub use settings::{BvhSettings, TriangleTest};
 pub use tlas::{Custom, Instance, Tlas};
 pub use tri4::Tri4;
-pub use update::{DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome, UpdateSettings};
+pub use update::{
+    DEFAULT_BAKE_MAX_TRIANGLES, DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome,
+    UpdateSettings,
+};
 pub use wide::{Bvh4, Bvh4Node};
 
 use build_binned::Bounds;

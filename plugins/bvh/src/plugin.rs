@@ -11,6 +11,7 @@
 //! | `GlobalTransform` only (rigid motion) | the top level |
 //! | `PosedVertices` (deformation) | refit, or rebuild past the threshold ([`UpdateSettings`]); the top level |
 //! | `Mesh` (a new `Arc`: new topology) | build; the top level |
+//! | `GlobalTransform` of a [`Baked`] entity (a small part) | refit, or rebuild past the threshold; the top level |
 
 use std::collections::HashMap;
 use std::sync::{Arc, Weak};
@@ -25,8 +26,9 @@ use kinetrace_engine::{
 };
 use rayon::prelude::*;
 
+use crate::bake::choose_baked;
 use crate::deform::{DeformingBlas, update_deforming_blas};
-use crate::{Bvh, BvhSettings, Instance, Tlas, UpdateSettings};
+use crate::{Baked, Bvh, BvhSettings, Instance, Tlas, UpdateSettings};
 
 /// An entity's object-space BVH, shared with every other instance of the same mesh, or (on
 /// a deforming entity, one with [`PosedVertices`]) its own.
@@ -129,7 +131,9 @@ impl Plugin for BvhPlugin {
             .add_systems(
                 PostUpdate,
                 (
-                    build_blas.in_set(BvhSystems::BuildBlas),
+                    (choose_baked, build_blas)
+                        .chain()
+                        .in_set(BvhSystems::BuildBlas),
                     update_deforming_blas.in_set(BvhSystems::UpdateDeforming),
                     build_tlas.in_set(BvhSystems::BuildTlas),
                     publish_accel.in_set(BvhSystems::Publish),
@@ -139,11 +143,12 @@ impl Plugin for BvhPlugin {
     }
 }
 
-/// Non-deforming entities that need their shared BVH: new, with a changed mesh, or no
-/// longer deforming (still holding a BVH of their own).
+/// Non-deforming, unbaked entities that need their shared BVH: new, with a changed mesh, or
+/// no longer deforming or baked (still holding a BVH of their own).
 type NeedsBlas = (
     With<GlobalTransform>,
     Without<PosedVertices>,
+    Without<Baked>,
     Or<(Changed<Mesh>, Without<Blas>, With<DeformingBlas>)>,
 );
 
@@ -259,6 +264,7 @@ type InstanceRow = (
     Option<&'static Blas>,
     Option<&'static ObjectAccel>,
     &'static GlobalTransform,
+    Option<&'static DeformingBlas>,
 );
 
 /// Rebuilds the top level when an instance moved, got a new or refitted BVH, or lost its
@@ -285,7 +291,7 @@ fn build_tlas(
     let mut custom_index: HashMap<*const (), u32> = HashMap::new();
     let mut customs: Vec<crate::Custom> = Vec::new();
     let mut list = Vec::with_capacity(instances.iter().len());
-    for (entity, blas, custom, transform) in &instances {
+    for (entity, blas, custom, transform, own) in &instances {
         if let Some(custom) = custom {
             // Instances of one mesh share its structure, as they share a BVH.
             let key = Arc::as_ptr(&custom.accel).cast::<()>();
@@ -302,7 +308,12 @@ fn build_tlas(
             blases.push(blas.0.clone());
             blases.len() as u32 - 1
         });
-        list.push(Instance::new(transform.affine(), &blas.bounds(), k, entity));
+        // A baked entity's BVH is over its world-space triangles.
+        let world_from_object = match own {
+            Some(own) if own.world_space => glam::Affine3A::IDENTITY,
+            _ => transform.affine(),
+        };
+        list.push(Instance::new(world_from_object, &blas.bounds(), k, entity));
     }
     let tlas = Tlas::build_with_customs(&list, blases, customs);
     stats.instances = tlas.instances().len() as u64;

@@ -18,6 +18,12 @@ use crate::{Bvh, BvhSettings};
 /// 0.95–1.04 of a fresh build's; not tuned beyond that (BENCHMARKS.md, seventh session).
 pub const DEFAULT_RESTRUCTURE_TOLERANCE: f32 = 0.05;
 
+/// The default [`UpdateSettings::bake_max_triangles`]: robot.glb's sixteen rigid parts (33 to
+/// 570 triangles, each its own mesh, carried by the skeleton's joints) trace 8 % (primary)
+/// and 12 % (shadow) faster baked than through the top level; a mesh this small costs
+/// microseconds to move and refit.
+pub const DEFAULT_BAKE_MAX_TRIANGLES: usize = 4096;
+
 /// What to do with a deforming object's BVH when its vertices moved.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum UpdateMode {
@@ -44,6 +50,13 @@ pub struct UpdateSettings {
     /// ratio within this relative change of its build's, and rebuilds only above them
     /// ([`Bvh::restructure`]); 0 rebuilds from scratch.
     pub restructure_tolerance: f32,
+    /// Meshes of at most this many triangles that no other entity shares (and every
+    /// deforming mesh this small) get a BVH over their world-space triangles, kept up to
+    /// date as deforming ones are (refit, rebuilt past the threshold) when the entity
+    /// moves, placed in the top level under the identity: rays skip the move into object
+    /// space, which for small parts costs more than moving their vertices. 0 keeps every
+    /// BVH in object space.
+    pub bake_max_triangles: usize,
 }
 
 impl UpdateSettings {
@@ -63,6 +76,7 @@ impl UpdateSettings {
             mode: UpdateMode::Auto,
             rebuild_threshold: 0.03,
             restructure_tolerance: DEFAULT_RESTRUCTURE_TOLERANCE,
+            bake_max_triangles: DEFAULT_BAKE_MAX_TRIANGLES,
         }
     }
 
@@ -85,6 +99,12 @@ impl UpdateSettings {
     /// These settings with `tolerance` as the restructure tolerance (0: full rebuilds).
     pub const fn with_restructure_tolerance(mut self, tolerance: f32) -> Self {
         self.restructure_tolerance = tolerance;
+        self
+    }
+
+    /// These settings with `n` as [`UpdateSettings::bake_max_triangles`] (0: no baking).
+    pub const fn with_bake_max_triangles(mut self, n: usize) -> Self {
+        self.bake_max_triangles = n;
         self
     }
 

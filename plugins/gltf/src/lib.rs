@@ -1,4 +1,4 @@
-//! glTF 2.0 for kinetrace: [`load`] reads a `.gltf`/`.glb` into a [`GltfScene`] (plain data:
+//! glTF 2.0 for kinetrace: [`load()`] reads a `.gltf`/`.glb` into a [`GltfScene`] (plain data:
 //! shared triangle meshes, the node forest, clips and tracks, camera and point light), and
 //! [`GltfScene::spawn`] turns it into entities with bevy_transform hierarchies, engine
 //! components and the animation crate's [`AnimatedNode`](kinetrace_animation::AnimatedNode)s.

@@ -107,7 +107,8 @@ fn posed_vertices_are_traced_in_the_frame_they_are_written() {
 
 #[test]
 fn an_untouched_pose_does_no_work_and_refits_happen_in_place() {
-    let mut app = app(UpdateSettings::auto());
+    // Baking off: this test is about the object-space BVH (`bake.rs` tests baked ones).
+    let mut app = app(UpdateSettings::auto().with_bake_max_triangles(0));
     let mesh = sheet(8);
     let e = app
         .world_mut()

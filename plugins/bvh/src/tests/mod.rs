@@ -5,6 +5,7 @@
 //! monitor against smooth and incoherent motion), and the plugin checked frame by frame in
 //! an `App`, static, rigid and deforming entities alike.
 
+mod bake;
 mod brute;
 mod deform_system;
 mod edge;
