@@ -76,38 +76,49 @@ impl Frustum {
                 widen(lo, hi, x);
             }
         }
-        let lo = lo.map(|v| reduce(v, |a, b| if b < a { b } else { a }));
-        let hi = hi.map(|v| reduce(v, |a, b| if b > a { b } else { a }));
+        // PERF: plain loops and array literals: `map` and `from_fn` over closures stayed
+        // out-of-line calls (fox: 5.7 M of 370 M instructions a frame in the closures alone).
+        let mut lo_r = [0.0f32; 8];
+        let mut hi_r = [0.0f32; 8];
+        for j in 0..8 {
+            lo_r[j] = reduce(lo[j], |a, b| if b < a { b } else { a });
+            hi_r[j] = reduce(hi[j], |a, b| if b > a { b } else { a });
+        }
+        let (lo, hi) = (lo_r, hi_r);
         let splat = |j: usize| [Vec4::splat(lo[j]), Vec4::splat(hi[j])];
+        // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
+        let near = |a: usize| {
+            if lo[3 + a] >= 0.0 {
+                Some(2 * a)
+            } else if hi[3 + a] < 0.0 {
+                Some(2 * a + 1)
+            } else {
+                None
+            }
+        };
+        // `fl(x * EXIT_PAD)` is monotonic in `x`: the padded reciprocals' range is the padded
+        // range.
+        let padded = |a: usize| {
+            [
+                Vec4::splat(lo[3 + a] * EXIT_PAD),
+                Vec4::splat(hi[3 + a] * EXIT_PAD),
+            ]
+        };
+        // Only the axes the test uses matter: their ranges have one sign, so ends that are
+        // finite and non-zero bound values that are too.
+        let ok = |x: f32| x.is_finite() && x != 0.0;
+        let mut finite = true;
+        for a in 0..3 {
+            let (l, h) = (lo[3 + a], hi[3 + a]);
+            let used = l >= 0.0 || h < 0.0;
+            finite &= !used || (ok(l) && ok(h) && ok(l * EXIT_PAD) && ok(h * EXIT_PAD));
+        }
         Self {
-            // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
-            near: core::array::from_fn(|a| {
-                if lo[3 + a] >= 0.0 {
-                    Some(2 * a)
-                } else if hi[3 + a] < 0.0 {
-                    Some(2 * a + 1)
-                } else {
-                    None
-                }
-            }),
-            o: core::array::from_fn(splat),
-            inv: core::array::from_fn(|a| splat(3 + a)),
-            // `fl(x * EXIT_PAD)` is monotonic in `x`: the padded reciprocals' range is the
-            // padded range.
-            inv_far: core::array::from_fn(|a| {
-                [
-                    Vec4::splat(lo[3 + a] * EXIT_PAD),
-                    Vec4::splat(hi[3 + a] * EXIT_PAD),
-                ]
-            }),
-            // Only the axes the test uses matter: their ranges have one sign, so ends that are
-            // finite and non-zero bound values that are too.
-            finite: (0..3).all(|a| {
-                let ok = |x: f32| x.is_finite() && x != 0.0;
-                let (l, h) = (lo[3 + a], hi[3 + a]);
-                let used = l >= 0.0 || h < 0.0;
-                !used || (ok(l) && ok(h) && ok(l * EXIT_PAD) && ok(h * EXIT_PAD))
-            }),
+            near: [near(0), near(1), near(2)],
+            o: [splat(0), splat(1), splat(2)],
+            inv: [splat(3), splat(4), splat(5)],
+            inv_far: [padded(0), padded(1), padded(2)],
+            finite,
             tnear: Vec4::splat(lo[6]),
             // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
             tfar: Vec4::splat(hi[7]),
