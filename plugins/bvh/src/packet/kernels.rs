@@ -236,7 +236,6 @@ fn watertight_lanes<const ANY: bool>(
     }
     // Pass 2: distance and barycentrics, as the single-ray test computes them, recorded
     // where they hit.
-    let on = super::walk::lanes_of(live);
     let tnear = *p.tnear.chunk(c);
     let (tfar, bu, bv, prim) = (
         p.tfar.chunk_mut(c),
@@ -244,7 +243,15 @@ fn watertight_lanes<const ANY: bool>(
         p.v.chunk_mut(c),
         p.prim.chunk_mut(c),
     );
-    let mut hit = [false; LANES];
+    // PERF: each lane's result is blended in by the hit mask (`record_hits`): a select on
+    // the lanes' flags as `[bool; 16]` stayed scalar (fox 368 -> 351 M instructions a frame
+    // with this and the same change in `moller_trumbore_chunk`).
+    let (mut ok, mut t, mut hu, mut hv) = (
+        [false; LANES],
+        [0.0f32; LANES],
+        [0.0f32; LANES],
+        [0.0f32; LANES],
+    );
     for l in 0..LANES {
         let (u, v, w) = (edge[0][l], edge[1][l], edge[2][l]);
         let sz = s[2][l];
@@ -252,18 +259,39 @@ fn watertight_lanes<const ANY: bool>(
         let t_scaled = u * (sz * z[0][l]) + v * (sz * z[1][l]) + w * (sz * z[2][l]);
         let inv_det = 1.0 / det;
         let tl = t_scaled * inv_det;
-        let h = on[l] && det != 0.0 && det.abs() < f32::INFINITY && tl > tnear[l] && tl <= tfar[l];
-        hit[l] = h;
-        if ANY {
-            tfar[l] = if h { f32::NEG_INFINITY } else { tfar[l] };
-        } else {
-            tfar[l] = if h { tl } else { tfar[l] };
-            bu[l] = if h { v * inv_det } else { bu[l] };
-            bv[l] = if h { w * inv_det } else { bv[l] };
-        }
-        prim[l] = if h { id } else { prim[l] };
+        ok[l] = det != 0.0 && det.abs() < f32::INFINITY && tl > tnear[l] && tl <= tfar[l];
+        t[l] = tl;
+        hu[l] = v * inv_det;
+        hv[l] = w * inv_det;
     }
-    (bits(&hit), zero)
+    let hit = live & bits(&ok);
+    record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, id));
+    (hit, zero)
+}
+
+/// Writes the hits `hit` of a chunk: `tfar` becomes the hit distance (`-inf` for `ANY`, so
+/// the ray enters nothing more), `u`, `v` the barycentrics (closest hits only), `prim` the
+/// triangle.
+#[inline(always)]
+fn record_hits<const ANY: bool>(
+    hit: u16,
+    (tfar, bu, bv, prim): (
+        &mut [f32; LANES],
+        &mut [f32; LANES],
+        &mut [f32; LANES],
+        &mut [u32; LANES],
+    ),
+    (t, u, v, id): (&[f32; LANES], &[f32; LANES], &[f32; LANES], u32),
+) {
+    use super::walk::blend;
+    if ANY {
+        *tfar = blend(hit, &[f32::NEG_INFINITY; LANES], tfar);
+    } else {
+        *tfar = blend(hit, t, tfar);
+        *bu = blend(hit, u, bu);
+        *bv = blend(hit, v, bv);
+    }
+    *prim = blend(hit, &[id; LANES], prim);
 }
 
 /// Ray `i` of `p` against the triangle `tri` with the watertight test, one lane's worth,
@@ -317,7 +345,6 @@ pub(crate) fn moller_trumbore_chunk<const ANY: bool>(
     let o = [*p.o[0].chunk(c), *p.o[1].chunk(c), *p.o[2].chunk(c)];
     let d = [*p.d[0].chunk(c), *p.d[1].chunk(c), *p.d[2].chunk(c)];
     let tnear = *p.tnear.chunk(c);
-    let on = super::walk::lanes_of(active);
     let (tfar, bu, bv, prim) = (
         p.tfar.chunk_mut(c),
         p.u.chunk_mut(c),
@@ -328,7 +355,12 @@ pub(crate) fn moller_trumbore_chunk<const ANY: bool>(
     let v0 = [v(0), v(1), v(2)];
     let e1 = [v(3) - v0[0], v(4) - v0[1], v(5) - v0[2]];
     let e2 = [v(6) - v0[0], v(7) - v0[1], v(8) - v0[2]];
-    let mut hit = [false; LANES];
+    let (mut ok, mut t, mut hu, mut hv) = (
+        [false; LANES],
+        [0.0f32; LANES],
+        [0.0f32; LANES],
+        [0.0f32; LANES],
+    );
     for l in 0..LANES {
         let dir = [d[0][l], d[1][l], d[2][l]];
         let cross = |a: [f32; 3], r: [f32; 3]| {
@@ -347,24 +379,19 @@ pub(crate) fn moller_trumbore_chunk<const ANY: bool>(
         let q = cross(s, e1);
         let vv = dot(dir, q) * inv_det;
         let tl = dot(e2, q) * inv_det;
-        let h = on[l]
-            && det != 0.0
+        ok[l] = det != 0.0
             && det.abs() < f32::INFINITY
             && (0.0..=1.0).contains(&u)
             && !(vv < 0.0 || u + vv > 1.0)
             && tl > tnear[l]
             && tl <= tfar[l];
-        hit[l] = h;
-        if ANY {
-            tfar[l] = if h { f32::NEG_INFINITY } else { tfar[l] };
-        } else {
-            tfar[l] = if h { tl } else { tfar[l] };
-            bu[l] = if h { u } else { bu[l] };
-            bv[l] = if h { vv } else { bv[l] };
-        }
-        prim[l] = if h { id } else { prim[l] };
+        t[l] = tl;
+        hu[l] = u;
+        hv[l] = vv;
     }
-    bits(&hit)
+    let hit = active & bits(&ok);
+    record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, id));
+    hit
 }
 
 #[cfg(test)]

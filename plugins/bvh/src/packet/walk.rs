@@ -202,35 +202,29 @@ fn retire(p: &Packet, alive: &mut Mask) {
 
 /// The largest `tfar` among the rays of `m`.
 ///
-/// PERF: a lane's bit is tested against a constant vector of lane bits (`mk & (1 << l)`
-/// with `l` the loop index stayed scalar: 6 % of the packet profile, about 2 % of primary
-/// time once vectorised), the chunks folded lane by lane, then the lanes reduced once.
+/// PERF: the chunks' rays blended over `-inf` ([`blend`]; a select on `[bool; 16]` lane
+/// flags stayed scalar: forest 2067 -> 2026 M instructions a frame), folded lane by lane,
+/// then the lanes reduced once.
 #[inline(always)]
 fn max_tfar(p: &Packet, m: &Mask) -> f32 {
     let mut best = [f32::NEG_INFINITY; LANES];
     for (k, &mk) in m.iter().enumerate().take(p.chunks) {
         if mk != 0 {
-            let tfar = p.tfar.chunk(k);
-            let on = lanes_of(mk);
+            let t = blend(mk, p.tfar.chunk(k), &[f32::NEG_INFINITY; LANES]);
             for l in 0..LANES {
-                let t = if on[l] { tfar[l] } else { f32::NEG_INFINITY };
-                best[l] = if t > best[l] { t } else { best[l] };
+                best[l] = if t[l] > best[l] { t[l] } else { best[l] };
             }
         }
     }
     super::frustum::reduce(best, |a, b| if b > a { b } else { a })
 }
 
-/// The lanes set in chunk mask `m` (vectorises to one test against [`LANE_BIT`]).
-#[inline(always)]
-pub(crate) fn lanes_of(m: u16) -> [bool; LANES] {
-    core::array::from_fn(|l| m & LANE_BIT[l] != 0)
-}
-
 /// Per lane, `yes` where chunk mask `m` has the lane's bit, else `no`.
 ///
 /// PERF: as bit operations on lane-wide masks (`m` tested against [`LANE_BIT32`]), which
-/// vectorise to a compare and a blend; a select on the lane's bit stayed scalar.
+/// vectorise to a compare and a blend. A select `if on[l] { yes[l] } else { no[l] }` over
+/// the lane flags as `[bool; 16]` stayed scalar (LLVM kept the bytes in memory), in the
+/// triangle kernels, the closest-so-far bound and the instance entry alike.
 #[inline(always)]
 pub(crate) fn blend<T: bytemuck::Pod>(m: u16, yes: &[T; LANES], no: &[T; LANES]) -> [T; LANES] {
     const { assert!(core::mem::size_of::<T>() == 4) };
@@ -247,17 +241,6 @@ pub(crate) fn blend<T: bytemuck::Pod>(m: u16, yes: &[T; LANES], no: &[T; LANES])
 /// Bit `l` of a chunk mask as a `u32`, by lane.
 const LANE_BIT32: [u32; LANES] = {
     let mut b = [0u32; LANES];
-    let mut l = 0;
-    while l < LANES {
-        b[l] = 1 << l;
-        l += 1;
-    }
-    b
-};
-
-/// Bit `l` of a chunk mask, by lane.
-pub(crate) const LANE_BIT: [u16; LANES] = {
-    let mut b = [0u16; LANES];
     let mut l = 0;
     while l < LANES {
         b[l] = 1 << l;
