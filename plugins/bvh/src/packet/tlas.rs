@@ -271,11 +271,29 @@ pub(crate) fn closest(
         return super::single::intersect_each(tlas, rays, hits, stats);
     }
     trace::<false>(tlas, rays, stats, |p| {
-        for (i, h) in hits[..rays.len()].iter_mut().enumerate() {
-            *h = (p.prim.0[i] != u32::MAX).then(|| Hit {
-                entity: tlas.instances()[p.inst.0[i] as usize].entity,
-                ..Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i])
-            });
+        // PERF: zipped lanes (no bounds checks), and the entity looked up again only when
+        // the instance changes from one ray to the next (neighbouring pixels mostly hit the
+        // same object).
+        let n = rays.len();
+        let instances = tlas.instances();
+        let mut last = (u32::MAX, bevy_ecs::entity::Entity::PLACEHOLDER);
+        let lanes = p.prim.0[..n]
+            .iter()
+            .zip(&p.inst.0[..n])
+            .zip(&p.tfar.0[..n])
+            .zip(p.u.0[..n].iter().zip(&p.v.0[..n]));
+        for (h, (((&prim, &inst), &t), (&u, &v))) in hits[..n].iter_mut().zip(lanes) {
+            *h = if prim == u32::MAX {
+                None
+            } else {
+                if inst != last.0 {
+                    last = (inst, instances[inst as usize].entity);
+                }
+                Some(Hit {
+                    entity: last.1,
+                    ..Hit::soup(t, u, v, prim)
+                })
+            };
         }
     });
 }
