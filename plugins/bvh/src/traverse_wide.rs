@@ -1,7 +1,7 @@
 //! Single-ray traversal of the 4-wide format ([`Bvh4`]): one SIMD slab test for a node's four
 //! children (glam `Vec4`, SSE on x86-64), the hit children visited nearest first (sorted by
 //! entry distance, as Embree's `BVHNIntersector1` does), a far child skipped when a closer
-//! hit was found since it was pushed, and four triangles tested at once per leaf ([`Tri4`]).
+//! hit was found since it was pushed, and four triangles tested at once per leaf ([`Tri4`](crate::tri4::Tri4)).
 //!
 //! The slab test is [`crate::traverse`]'s, four lanes wide: near and far planes chosen by the
 //! sign of the precomputed inverse direction, NaN (`0 * inf`) dropped by a

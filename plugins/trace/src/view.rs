@@ -71,7 +71,7 @@ impl View {
         d * (1.0 / d.length())
     }
 
-    /// The unit directions of up to [`ROW_LANES`] columns of a row (`us` their [`View::u`],
+    /// The unit directions of up to `ROW_LANES` columns of a row (`us` their [`View::u`],
     /// `v` the row's [`View::v`]), by axis: [`View::dir`]'s exact arithmetic, lane by lane, in
     /// a loop that vectorises (the square root and the division were most of the scalar cost
     /// of making rays).
