@@ -146,10 +146,10 @@ pub struct SceneArgs {
     /// (default: the BVH plugin's).
     #[arg(long)]
     pub restructure: Option<f32>,
-    /// Meshes of at most this many triangles that no other entity shares (and deforming
-    /// ones that small) are traced through a BVH over their world-space triangles, refitted
-    /// when they move, instead of moving rays into their object space; 0 keeps every BVH in
-    /// object space (default: the BVH plugin's).
+    /// Meshes of at most this many triangles that no other entity shares, placed off the
+    /// identity (and deforming ones that small), are traced through a BVH over their
+    /// world-space triangles, refitted when they move, instead of moving rays into their
+    /// object space; 0 keeps every BVH in object space (default: the BVH plugin's, 4096).
     #[arg(long, value_name = "TRIANGLES")]
     pub bake: Option<usize>,
     /// Ray packets or single rays: auto (packets for coherent rays), single, packet.

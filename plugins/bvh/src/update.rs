@@ -50,8 +50,8 @@ pub struct UpdateSettings {
     /// ratio within this relative change of its build's, and rebuilds only above them
     /// ([`Bvh::restructure`]); 0 rebuilds from scratch.
     pub restructure_tolerance: f32,
-    /// Meshes of at most this many triangles that no other entity shares (and every
-    /// deforming mesh this small) get a BVH over their world-space triangles, kept up to
+    /// Meshes of at most this many triangles that no other entity shares, placed off the
+    /// identity (and every such deforming mesh), get a BVH over their world-space triangles, kept up to
     /// date as deforming ones are (refit, rebuilt past the threshold) when the entity
     /// moves, placed in the top level under the identity: rays skip the move into object
     /// space, which for small parts costs more than moving their vertices. 0 keeps every
