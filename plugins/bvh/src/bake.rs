@@ -7,11 +7,13 @@
 //! Embree's users flatten such parts by hand; here [`choose_baked`] marks every entity placed
 //! off the identity whose mesh has at most [`UpdateSettings::bake_max_triangles`] triangles
 //! and is its own (no other entity shares the `Arc`: instances of a shared mesh share one
-//! object-space BVH, and baking would give each a copy), and every deforming one that small
-//! (its BVH is its own anyway). An entity under the identity has nothing to gain; one that
-//! was baked stays baked when it comes back there. A baked entity's BVH is kept by the deforming update ([`crate::DeformingBlas`]):
-//! built over `GlobalTransform · positions`, refitted (and rebuilt past the threshold) when
-//! the entity moves or its pose changes, and placed under the identity.
+//! object-space BVH, and baking would give each a copy; a deforming mesh's BVH is its own
+//! anyway). An entity under the identity has nothing to gain; one that was baked stays baked
+//! when it comes back there.
+//!
+//! A baked entity's BVH is kept by the deforming update ([`crate::DeformingBlas`]): built
+//! over `GlobalTransform · positions`, refitted (and rebuilt past the threshold) when the
+//! entity moves or its pose changes, and placed under the identity.
 
 use std::collections::HashMap;
 

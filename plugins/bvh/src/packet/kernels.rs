@@ -265,15 +265,15 @@ fn watertight_lanes<const ANY: bool>(
         hv[l] = w * inv_det;
     }
     let hit = live & bits(&ok);
-    record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, id));
+    record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, &[id; LANES]));
     (hit, zero)
 }
 
 /// Writes the hits `hit` of a chunk: `tfar` becomes the hit distance (`-inf` for `ANY`, so
 /// the ray enters nothing more), `u`, `v` the barycentrics (closest hits only), `prim` the
-/// triangle.
+/// triangle (`ids`, per lane).
 #[inline(always)]
-fn record_hits<const ANY: bool>(
+pub(crate) fn record_hits<const ANY: bool>(
     hit: u16,
     (tfar, bu, bv, prim): (
         &mut [f32; LANES],
@@ -281,7 +281,7 @@ fn record_hits<const ANY: bool>(
         &mut [f32; LANES],
         &mut [u32; LANES],
     ),
-    (t, u, v, id): (&[f32; LANES], &[f32; LANES], &[f32; LANES], u32),
+    (t, u, v, ids): (&[f32; LANES], &[f32; LANES], &[f32; LANES], &[u32; LANES]),
 ) {
     use super::walk::blend;
     if ANY {
@@ -291,7 +291,7 @@ fn record_hits<const ANY: bool>(
         *bu = blend(hit, u, bu);
         *bv = blend(hit, v, bv);
     }
-    *prim = blend(hit, &[id; LANES], prim);
+    *prim = blend(hit, ids, prim);
 }
 
 /// Ray `i` of `p` against the triangle `tri` with the watertight test, one lane's worth,
@@ -390,7 +390,7 @@ pub(crate) fn moller_trumbore_chunk<const ANY: bool>(
         hv[l] = vv;
     }
     let hit = active & bits(&ok);
-    record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, id));
+    record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, &[id; LANES]));
     hit
 }
 

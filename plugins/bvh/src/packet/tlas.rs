@@ -6,7 +6,7 @@ use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::bvh::{CustomScratch, walk_bvh, walk_bvh_masked, with_scratch};
 use super::frustum::Frustum;
-use super::kernels::bits;
+use super::kernels::{bits, record_hits};
 use super::walk::blend;
 use super::walk::{Stack, Visitor, walk};
 use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
@@ -55,26 +55,21 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
                 continue;
             }
             let found = q.prim.chunk(kc);
-            let none = [u32::MAX; LANES];
-            let hit = mk & !bits(&core::array::from_fn(|l| found[l] == none[l]));
+            let hit = mk & !bits(&core::array::from_fn(|l| found[l] == u32::MAX));
+            let (tfar, u, v, prim, ids) = (
+                p.tfar.chunk_mut(kc),
+                p.u.chunk_mut(kc),
+                p.v.chunk_mut(kc),
+                p.prim.chunk_mut(kc),
+                p.inst.chunk_mut(kc),
+            );
+            let from = (q.tfar.chunk(kc), q.u.chunk(kc), q.v.chunk(kc), found);
+            record_hits::<ANY>(hit, (tfar, u, v, prim), from);
             if ANY {
-                let t = p.tfar.chunk_mut(kc);
-                *t = blend(hit, &[f32::NEG_INFINITY; LANES], t);
                 done += hit.count_ones();
             } else {
-                let (t, u, v, i) = (
-                    p.tfar.chunk_mut(kc),
-                    p.u.chunk_mut(kc),
-                    p.v.chunk_mut(kc),
-                    p.inst.chunk_mut(kc),
-                );
-                *t = blend(hit, q.tfar.chunk(kc), t);
-                *u = blend(hit, q.u.chunk(kc), u);
-                *v = blend(hit, q.v.chunk(kc), v);
-                *i = blend(hit, &[k as u32; LANES], i);
+                *ids = blend(hit, &[k as u32; LANES], ids);
             }
-            let prim = p.prim.chunk_mut(kc);
-            *prim = blend(hit, found, prim);
         }
         done
     }
