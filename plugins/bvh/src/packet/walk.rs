@@ -97,7 +97,15 @@ pub(crate) fn walk<V: Visitor>(
     'walk: loop {
         if count(&m, nc) <= SINGLE_BELOW {
             let mut done = 0;
-            super::for_each(&m, nc, |i| done += v.single(p, cur, i, c));
+            // PERF: `#[inline(always)]`: left to itself LLVM kept the closure (the whole
+            // single-ray walk) out of line, compiled without the dispatched SIMD level's
+            // features (baseline SSE2 on x86-64).
+            super::for_each(
+                &m,
+                nc,
+                #[inline(always)]
+                |i| done += v.single(p, cur, i, c),
+            );
             if V::ANY && done > 0 {
                 remaining -= done;
                 if remaining == 0 {
