@@ -122,6 +122,35 @@ pub struct Avx512;
 #[cfg(target_arch = "x86_64")]
 impl Isa for Avx512 {}
 
+/// Asks the CPU to bring the cache lines of `s` into its nearest cache ahead of writes to
+/// them (x86-64 `prefetch`, with the intent-to-write hint where the build has PRFCHW; a
+/// no-op elsewhere). A prefetch reads or writes nothing and cannot fault.
+#[inline(always)]
+#[cfg_attr(
+    target_arch = "x86_64",
+    expect(unsafe_code, reason = "SSE prefetch, part of the x86-64 baseline")
+)]
+pub fn prefetch_write<T>(s: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::{_MM_HINT_ET0, _mm_prefetch};
+        let (p, bytes) = (s.as_ptr().cast::<i8>(), core::mem::size_of_val(s));
+        let mut off = 0;
+        while off < bytes {
+            // SAFETY: SSE is part of the x86-64 baseline; a prefetch has no effect a program
+            // can observe (any address may be given).
+            unsafe { _mm_prefetch::<_MM_HINT_ET0>(p.wrapping_add(off)) };
+            off += 64;
+        }
+        if bytes > 0 {
+            // SAFETY: as above (the last line, when `s` does not start on a line boundary).
+            unsafe { _mm_prefetch::<_MM_HINT_ET0>(p.wrapping_add(bytes - 1)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = s;
+}
+
 /// A piece of work compiled once per level: `run::<S>` must be `#[inline(always)]`.
 pub trait SimdTask {
     /// What the task returns.

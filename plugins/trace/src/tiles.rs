@@ -121,6 +121,12 @@ impl SimdTask for PrimaryBand<'_> {
                         &mut packet,
                     );
                 }
+                // PERF: the tile's rows of the frame (24 bytes a pixel, in L3 at best) are
+                // fetched while the packet is traced, so that the copy below does not wait.
+                for y in py..py1 {
+                    let row = &rows[(y - y0) as usize * width..][..width];
+                    kinetrace_engine::simd::prefetch_write(&row[px as usize..px1 as usize]);
+                }
                 let hits = &mut hits[..packet.len()];
                 if single {
                     packet.rays_into(&mut rays);
