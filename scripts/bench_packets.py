@@ -24,9 +24,13 @@ STATIC = {"bunny", "dragon"}
 
 # Embree update configurations per scene; the first is the one single/packet throughput is
 # compared with, all of them (with packet16) compete for "Embree's best" total frame time.
+# Without instancing, refit keeps one flattened world BVH and refits only what moved: on
+# forest (a static world around one small moving fox) it is Embree's fastest configuration.
 UPDATE = {
-    "toys": [("rebuild", []), ("instancing+refit", ["--instancing", "on", "--update", "refit"])],
+    "toys": [("rebuild", []), ("instancing+refit", ["--instancing", "on", "--update", "refit"]),
+             ("flat refit", ["--update", "refit"])],
     "forest": [("instancing+refit", ["--instancing", "on", "--update", "refit"]),
+               ("flat refit", ["--update", "refit"]),
                ("rebuild low", ["--update", "rebuild", "--quality", "low"])],
 }
 for _s in ("fox", "robot", "marbles", "explode"):
@@ -61,6 +65,11 @@ def main():
     lines = [head, "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     totals = ["| scene | Embree best (config) | ms | kinetrace packets ms | ratio |",
               "| --- | --- | ---: | ---: | ---: |"]
+    # Throughput against Embree's fastest packet16 configuration per phase (where a scene
+    # has several, the first table compares with the first).
+    rates = ["| scene | Embree packet16 best primary (config) | Mray/s | kinetrace | ratio "
+             "| Embree packet16 best shadow (config) | Mray/s | kinetrace | ratio |",
+             "| --- | --- | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
     for scene in a.scenes.split(","):
         path = os.path.join(SCENES, scene + ".glb")
         frames = ["--frames", str(a.static_frames)] if scene in STATIC else []
@@ -101,10 +110,20 @@ def main():
         (_, trace, label), bs = best
         totals.append(f"| {scene} | {trace} {label} | {bs['total_ms']:.2f} | {kp['total_ms']:.2f} | "
                       f"**{kp['total_ms'] / bs['total_ms']:.2f}x** |")
+        row = f"| {scene} "
+        for phase in ("primary", "shadow"):
+            key = "mrays_" + phase
+            (_, _, label), bp = max(((k, v) for k, v in res.items() if k[:2] == ("embree", "packet16")),
+                                    key=lambda kv: kv[1][key])
+            row += (f"| {label or '-'} | {bp[key]:.2f} | {kp[key]:.2f} | "
+                    f"**{kp[key] / bp[key]:.2f}x** ")
+        rates.append(row + "|")
         print(lines[-1], file=sys.stderr)
     print("\n".join(lines))
     print()
     print("\n".join(totals))
+    print()
+    print("\n".join(rates))
     print(f"\nmachine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; ratios are kinetrace / Embree.")
 
 
