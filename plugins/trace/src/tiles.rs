@@ -123,9 +123,10 @@ impl SimdTask for PrimaryBand<'_> {
                 }
                 // PERF: the tile's rows of the frame (24 bytes a pixel, in L3 at best) are
                 // fetched while the packet is traced, so that the copy below does not wait.
+                let w = (px1 - px) as usize;
                 for y in py..py1 {
-                    let row = &rows[(y - y0) as usize * width..][..width];
-                    kinetrace_engine::simd::prefetch_write(&row[px as usize..px1 as usize]);
+                    let at = (y - y0) as usize * width + px as usize;
+                    kinetrace_engine::simd::prefetch_write(&rows[at..at + w]);
                 }
                 let hits = &mut hits[..packet.len()];
                 if single {
@@ -134,7 +135,6 @@ impl SimdTask for PrimaryBand<'_> {
                 } else {
                     accel.intersect_packet(&packet, hits, &mut stats);
                 }
-                let w = (px1 - px) as usize;
                 for (k, y) in (py..py1).enumerate() {
                     let row = &mut rows[(y - y0) as usize * width..][..width];
                     let (to, from) = (&mut row[px as usize..px1 as usize], &hits[k * w..][..w]);

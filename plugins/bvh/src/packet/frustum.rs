@@ -78,12 +78,16 @@ impl Frustum {
         }
         // PERF: plain loops and array literals: `map` and `from_fn` over closures stayed
         // out-of-line calls (fox: 5.7 M of 370 M instructions a frame in the closures alone).
+        // Only the bounds used are reduced: both ends of the origins and inverse
+        // directions, the smallest `tnear`, the largest `tfar`.
         let mut lo_r = [0.0f32; 8];
         let mut hi_r = [0.0f32; 8];
-        for j in 0..8 {
+        for j in 0..6 {
             lo_r[j] = reduce(lo[j], |a, b| if b < a { b } else { a });
             hi_r[j] = reduce(hi[j], |a, b| if b > a { b } else { a });
         }
+        lo_r[6] = reduce(lo[6], |a, b| if b < a { b } else { a });
+        hi_r[7] = reduce(hi[7], |a, b| if b > a { b } else { a });
         let (lo, hi) = (lo_r, hi_r);
         let splat = |j: usize| [Vec4::splat(lo[j]), Vec4::splat(hi[j])];
         // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.

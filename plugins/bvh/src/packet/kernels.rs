@@ -269,6 +269,12 @@ fn watertight_lanes<const ANY: bool>(
     (hit, zero)
 }
 
+/// The lanes of a chunk whose `prim` holds a triangle (a hit so far, or an occlusion).
+#[inline(always)]
+pub(crate) fn found(prim: &[u32; LANES]) -> u16 {
+    !bits(&core::array::from_fn(|l| prim[l] == u32::MAX))
+}
+
 /// Writes the hits `hit` of a chunk: `tfar` becomes the hit distance (`-inf` for `ANY`, so
 /// the ray enters nothing more), `u`, `v` the barycentrics (closest hits only), `prim` the
 /// triangle (`ids`, per lane).

@@ -6,7 +6,7 @@ use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::bvh::{CustomScratch, walk_bvh, walk_bvh_masked, with_scratch};
 use super::frustum::Frustum;
-use super::kernels::{bits, record_hits};
+use super::kernels::{bits, found, record_hits};
 use super::walk::blend;
 use super::walk::{Stack, Visitor, walk};
 use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
@@ -54,8 +54,8 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
             if mk == 0 {
                 continue;
             }
-            let found = q.prim.chunk(kc);
-            let hit = mk & !bits(&core::array::from_fn(|l| found[l] == u32::MAX));
+            let ids_found = q.prim.chunk(kc);
+            let hit = mk & found(ids_found);
             let (tfar, u, v, prim, ids) = (
                 p.tfar.chunk_mut(kc),
                 p.u.chunk_mut(kc),
@@ -63,7 +63,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
                 p.prim.chunk_mut(kc),
                 p.inst.chunk_mut(kc),
             );
-            let from = (q.tfar.chunk(kc), q.u.chunk(kc), q.v.chunk(kc), found);
+            let from = (q.tfar.chunk(kc), q.u.chunk(kc), q.v.chunk(kc), ids_found);
             record_hits::<ANY>(hit, (tfar, u, v, prim), from);
             if ANY {
                 done += hit.count_ones();
@@ -127,9 +127,7 @@ fn identity_leaf<const ANY: bool>(
             continue;
         }
         if ANY {
-            let prim = p.prim.chunk(k);
-            let found = !bits(&core::array::from_fn(|l| prim[l] == u32::MAX));
-            done += (mk & found).count_ones();
+            done += (mk & found(p.prim.chunk(k))).count_ones();
         } else {
             let tfar = p.tfar.chunk(k);
             let closer = mk & bits(&core::array::from_fn(|l| tfar[l] != before[k][l]));
