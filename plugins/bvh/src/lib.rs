@@ -13,7 +13,7 @@
 //! drifted past a threshold ([`Bvh::update_indexed`], [`UpdateSettings`]).
 //!
 //! One file per operation: `node.rs` (the binary node), `build_binned.rs` (the build),
-//! `wide.rs` (the 4-wide traversal copy) and `tri4.rs` (its four-triangle leaf test),
+//! `wide.rs` (the wide traversal copy) and `tri4.rs` (its four-triangle leaf test),
 //! `traverse.rs` / `traverse_wide.rs` (the single-ray walks), `packet/` (packets of rays,
 //! SIMD over rays, run-time instruction-set dispatch), `refit.rs`, `quality.rs` (the refit's
 //! quality monitor), `update.rs` (the per-object refit-or-rebuild choice), `tlas.rs`,
@@ -72,7 +72,7 @@ pub use update::{
     DEFAULT_BAKE_MAX_TRIANGLES, DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome,
     UpdateSettings,
 };
-pub use wide::{Bvh4, Bvh4Node};
+pub use wide::{WideBvh, WideNode};
 
 use build_binned::Bounds;
 use quality::SahCosts;
@@ -88,7 +88,7 @@ const PARALLEL_PREP: usize = 16 * 1024;
 /// parents, with node 1 as padding so that siblings share a cache line, and the triangles
 /// copied in leaf order so that a leaf's triangles are contiguous; [`Bvh::prim_ids`] maps
 /// each back to its input index, which is what [`kinetrace_engine::Hit::prim`] reports.
-/// Rays are traced through a 4-wide copy ([`Bvh4`], SIMD box tests over four children, four
+/// Rays are traced through a wide copy ([`WideBvh`], SIMD box tests over eight children, four
 /// triangles per leaf block) derived from it; [`Bvh::intersect_binary`] walks the binary
 /// tree itself, as the scalar reference.
 ///
@@ -101,7 +101,7 @@ pub struct Bvh {
     sah_ratios: Vec<f32>,
     triangles: Vec<Triangle>,
     prim_ids: Vec<u32>,
-    wide: Bvh4,
+    wide: WideBvh,
     bounds: Aabb,
     sah_cost: f32,
     costs: SahCosts,
@@ -154,10 +154,10 @@ impl Bvh {
         } else {
             tree.order.iter().map(reorder).collect()
         };
-        // PERF: the 4-wide copy reads the holey slots directly, so it is made while the
+        // PERF: the wide copy reads the holey slots directly, so it is made while the
         // binary nodes are compacted (about 2 ms each on dragon).
         let compact = || tree.compact();
-        let widen = || Bvh4::from_binary(&tree.slots, &leaf_triangles, &tree.order);
+        let widen = || WideBvh::from_binary(&tree.slots, &leaf_triangles, &tree.order);
         let ((pairs, sah_ratios), wide) = if large {
             rayon::join(compact, widen)
         } else {
@@ -202,8 +202,8 @@ impl Bvh {
         &self.sah_ratios
     }
 
-    /// The 4-wide traversal format.
-    pub fn wide(&self) -> &Bvh4 {
+    /// The wide traversal format.
+    pub fn wide(&self) -> &WideBvh {
         &self.wide
     }
 
@@ -268,7 +268,7 @@ impl Bvh {
             + self.sah_ratios.len() * size_of::<f32>()
             + self.triangles.len() * size_of::<Triangle>()
             + self.prim_ids.len() * size_of::<u32>()
-            + self.wide.nodes.len() * size_of::<Bvh4Node>()
+            + self.wide.nodes.len() * size_of::<WideNode>()
             + self.wide.blocks.len() * size_of::<Tri4>()
             + self.plan.as_ref().map_or(0, |p| p.bytes())
     }

@@ -8,11 +8,11 @@
 //! out of one reverse sweep over the node array (tinybvh `BVH::Refit`, obvhs `refit_all`).
 //! The descendants of a node also form one contiguous range of that array, so a large tree
 //! is cut into disjoint subtrees that are swept in parallel (`rayon::join` over
-//! `split_at_mut` halves), and then the few nodes above them are swept in order. The 4-wide
+//! `split_at_mut` halves), and then the few nodes above them are swept in order. The wide
 //! traversal copy keeps its topology too: each of its child slots copies the box of the
 //! binary node it was made from, and each leaf block is refilled from the new positions.
 //!
-//! Where the cuts fall, and which binary node fills which 4-wide slot, is worked out once,
+//! Where the cuts fall, and which binary node fills which wide slot, is worked out once,
 //! on a tree's first refit ([`RefitPlan`]), so that later refits of the same tree allocate
 //! nothing. After every refit the quality monitor ([`crate::quality`]) measures the tree.
 //!
@@ -34,7 +34,7 @@ use crate::Bvh;
 use crate::build_binned::Bounds;
 use crate::node::BvhNode;
 use crate::quality;
-use crate::wide::Bvh4;
+use crate::wide::{WIDTH, WideBvh};
 
 /// Trees over at least this many triangles are refitted in parallel. PERF (2 cores, busy):
 /// dragon's 100 k triangles refit their nodes in 0.36 instead of 0.51 ms and their blocks in
@@ -46,7 +46,7 @@ const PARALLEL_REFIT: usize = 32 * 1024;
 const MIN_CHUNK_NODES: usize = 2048;
 
 /// How a tree is refitted, worked out on its first refit: the disjoint subtrees swept in
-/// parallel, the nodes above them, and the source of every 4-wide child slot.
+/// parallel, the nodes above them, and the source of every wide child slot.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct RefitPlan {
     /// Descendant ranges of the cut nodes, ascending and disjoint.
@@ -54,8 +54,8 @@ pub(crate) struct RefitPlan {
     /// Every node outside the chunks (the cut nodes, their ancestors and the leaves hanging
     /// off those), in descending order so that children come before parents.
     top: Vec<u32>,
-    /// Per 4-wide node, the binary node behind each child slot.
-    wide_src: Vec<[u32; 4]>,
+    /// Per wide node, the binary node behind each child slot.
+    wide_src: Vec<[u32; WIDTH]>,
     /// Per leaf block, the leaf-order slot of its first triangle.
     block_first: Vec<u32>,
     parallel: bool,
@@ -66,7 +66,7 @@ impl RefitPlan {
     pub fn bytes(&self) -> usize {
         self.chunks.len() * size_of::<Range<u32>>()
             + self.top.len() * size_of::<u32>()
-            + self.wide_src.len() * size_of::<[u32; 4]>()
+            + self.wide_src.len() * size_of::<[u32; WIDTH]>()
             + self.block_first.len() * size_of::<u32>()
     }
 }
@@ -140,8 +140,8 @@ impl Bvh {
     }
 
     /// The first half of a refit: the leaf-order triangles, the binary nodes and the
-    /// quality measure, leaving the 4-wide copy stale. [`Bvh::refit_wide`] finishes the
-    /// refit; a rebuild or a restructure, which make the 4-wide copy anew, may take its
+    /// quality measure, leaving the wide copy stale. [`Bvh::refit_wide`] finishes the
+    /// refit; a rebuild or a restructure, which make the wide copy anew, may take its
     /// place.
     pub(crate) fn refit_binary_by(&mut self, tri: impl Fn(usize) -> Triangle + Sync) -> f32 {
         self.refits = self.refits.saturating_add(1);
@@ -167,7 +167,7 @@ impl Bvh {
         self.degradation
     }
 
-    /// The second half of a refit: the 4-wide copy's boxes and leaf blocks from the
+    /// The second half of a refit: the wide copy's boxes and leaf blocks from the
     /// refitted binary nodes and triangles.
     pub(crate) fn refit_wide(&mut self) {
         let Some(plan) = self.plan.as_deref() else {
@@ -180,7 +180,7 @@ impl Bvh {
             .refit_blocks(&self.triangles, &plan.block_first, par);
     }
 
-    /// Works out the cuts and the 4-wide sources. The 4-wide copy is converted again from
+    /// Works out the cuts and the wide sources. The wide copy is converted again from
     /// the compacted nodes, to learn which binary node fills each of its slots (it was made
     /// from the build's holey slot array, whose indices are gone). PERF: this costs about
     /// one conversion, once per tree; recording the sources at every build instead would
@@ -194,16 +194,16 @@ impl Bvh {
 }
 
 impl RefitPlan {
-    /// The 4-wide copy of the compacted `nodes` over the leaf-order `tris` (input indices
+    /// The wide copy of the compacted `nodes` over the leaf-order `tris` (input indices
     /// `prim_ids`), and the plan to refit both.
     pub(crate) fn with_wide(
         nodes: &[BvhNode],
         tris: &[Triangle],
         prim_ids: &[u32],
-    ) -> (Bvh4, Self) {
+    ) -> (WideBvh, Self) {
         let parallel = tris.len() >= PARALLEL_REFIT;
         let (chunks, top) = schedule(nodes, parallel);
-        let (wide, wide_src) = Bvh4::from_binary_with_sources(nodes, tris, prim_ids);
+        let (wide, wide_src) = WideBvh::from_binary_with_sources(nodes, tris, prim_ids);
         let block_first = wide.block_firsts(nodes, &wide_src);
         let plan = RefitPlan {
             chunks,

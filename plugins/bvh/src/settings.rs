@@ -71,8 +71,9 @@ impl BvhSettings {
     /// leaf block, subtrees of 4096 primitives or more built in parallel, parallel binning
     /// from 64 Ki primitives.
     ///
-    /// The binary tree is traced as a 4-wide collapse of it, where one node test takes the
-    /// place of about two binary ones, hence `C_t = C_i / 2`. The ratio only decides which
+    /// The binary tree is traced as a wide collapse of it, where one node test takes the
+    /// place of about two binary ones, hence `C_t = C_i / 2` (tuned for the 4-wide collapse
+    /// of the time; the 8-wide one keeps it). The ratio only decides which
     /// nodes of at most four triangles stay leaves (larger nodes are always split, and where
     /// does not depend on it): dense meshes keep nearly the same trees (bunny, dragon,
     /// marbles: the same tests per ray; robot 2.41 → 2.37), while the sparse fragments of

@@ -1,7 +1,7 @@
 //! The top level of the two-level structure of Wald, Benthin and Slusallek 2003
 //! ("Distributed interactive ray tracing of dynamic scenes"): a small binned-SAH BVH over
 //! instance boxes (one instance per leaf), rebuilt whenever an instance moves, above
-//! object-space BVHs that are kept. Rays walk its 4-wide copy, as they do a [`Bvh`]'s (PERF:
+//! object-space BVHs that are kept. Rays walk its wide copy, as they do a [`Bvh`]'s (PERF:
 //! on toys, 30 instances, that gave 45 % more primary and 29 % more shadow rays per second
 //! than walking the binary tree).
 //!
@@ -24,9 +24,9 @@ pub type Custom = Arc<dyn Intersector>;
 use crate::build_binned::{self, Bounds};
 use crate::node::{BvhNode, NodePair};
 use crate::traverse::SharedSetup;
-use crate::traverse_wide::{walk_any4_slab, walk_closest4_slab};
+use crate::traverse_wide::{walk_any_wide, walk_closest_wide};
 use crate::validate::{validate_permutation, validate_tree};
-use crate::wide::{Bvh4Node, EMPTY_CHILD, LEAF_BIT, collapse, leaf_ref};
+use crate::wide::{EMPTY_CHILD, LEAF_BIT, WideNode, collapse, leaf_ref};
 use crate::{Bvh, BvhSettings};
 
 /// One placed copy of an object-space BVH: 192 bytes, aligned to cache lines (tinybvh's
@@ -106,8 +106,8 @@ impl Instance {
 pub struct Tlas {
     pairs: Vec<NodePair>,
     ratios: Vec<f32>,
-    /// The 4-wide copy rays walk; a leaf reference names one instance.
-    wide: Vec<Bvh4Node>,
+    /// The wide copy rays walk; a leaf reference names one instance.
+    wide: Vec<WideNode>,
     instances: Vec<Instance>,
     blases: Vec<Arc<Bvh>>,
     customs: Vec<Custom>,
@@ -221,8 +221,8 @@ impl Tlas {
         &self.instances
     }
 
-    /// The 4-wide copy rays walk (a leaf reference names an instance in leaf order).
-    pub(crate) fn wide_nodes(&self) -> &[Bvh4Node] {
+    /// The wide copy rays walk (a leaf reference names an instance in leaf order).
+    pub(crate) fn wide_nodes(&self) -> &[WideNode] {
         &self.wide
     }
 
@@ -262,15 +262,13 @@ impl Tlas {
         validate_tree(self.nodes(), &self.ratios, inst.len(), |i| {
             Some(inst[i].world_bounds)
         })?;
-        // The 4-wide copy names every instance once, inside the box of its slot.
+        // The wide copy names every instance once, inside the box of its slot.
         let mut named = Vec::new();
         for (i, node) in self.wide.iter().enumerate() {
             for (lane, &r) in node.child.iter().enumerate() {
                 if r == EMPTY_CHILD || r & LEAF_BIT == 0 {
                     if r != EMPTY_CHILD && r as usize <= i {
-                        return Err(format!(
-                            "4-wide node {i} lane {lane}: child {r} out of order"
-                        ));
+                        return Err(format!("wide node {i} lane {lane}: child {r} out of order"));
                     }
                     continue;
                 }
@@ -278,17 +276,17 @@ impl Tlas {
                 let (min, max) = node.child_box(lane);
                 let b = inst
                     .get(k)
-                    .ok_or(format!("4-wide leaf names instance {k}"))?
+                    .ok_or(format!("wide leaf names instance {k}"))?
                     .world_bounds;
                 if !(b.min.cmpge(min).all() && b.max.cmple(max).all()) {
-                    return Err(format!("instance {k} outside its 4-wide slot"));
+                    return Err(format!("instance {k} outside its wide slot"));
                 }
                 named.push(k as u32);
             }
         }
         if named.len() != inst.len() {
             return Err(format!(
-                "4-wide copy names {} of {} instances",
+                "wide copy names {} of {} instances",
                 named.len(),
                 inst.len()
             ));
@@ -334,7 +332,7 @@ impl Tlas {
         let mut best: Option<(Hit, u32)> = None;
         let mut inner = TraversalStats::default();
         let top = shared.slab;
-        walk_closest4_slab(
+        walk_closest_wide(
             &self.wide,
             start,
             &top,
@@ -391,7 +389,7 @@ impl Tlas {
     ) -> bool {
         let mut inner = TraversalStats::default();
         let top = shared.slab;
-        let found = walk_any4_slab(
+        let found = walk_any_wide(
             &self.wide,
             start,
             &top,
@@ -493,7 +491,7 @@ impl Intersector for Tlas {
             nodes: self.nodes().len() + blas_nodes,
             primitives: self.instances.len(),
             bytes: self.pairs.len() * size_of::<NodePair>()
-                + self.wide.len() * size_of::<Bvh4Node>()
+                + self.wide.len() * size_of::<WideNode>()
                 + self.ratios.len() * 4
                 + self.instances.len() * size_of::<Instance>()
                 + blas_bytes,

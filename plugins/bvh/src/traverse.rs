@@ -20,7 +20,7 @@ use kinetrace_engine::{
 
 use crate::build_binned::MAX_DEPTH;
 use crate::node::BvhNode;
-use crate::traverse_wide::SlabRay4;
+use crate::traverse_wide::WideSlab;
 use crate::tri4::{BlockTest, MollerTrumbore4, WatertightRay4};
 use crate::{Bvh, TriangleTest};
 
@@ -153,7 +153,7 @@ pub(crate) type LocalHit = (f32, f32, f32, u32);
 /// two triangle-test setups (nine divisions) per single ray.
 pub(crate) struct SharedSetup {
     /// The slab test's constants.
-    pub slab: SlabRay4,
+    pub slab: WideSlab,
     wt: Option<WatertightRay4>,
     mt: Option<MollerTrumbore4>,
 }
@@ -163,18 +163,18 @@ impl SharedSetup {
     #[inline(always)]
     pub fn new(ray: &Ray) -> Self {
         Self {
-            slab: SlabRay4::new(ray),
+            slab: WideSlab::new(ray),
             wt: None,
             mt: None,
         }
     }
 
     /// The constants of ray `i` of a packet, all from the packet's lanes (see
-    /// [`SlabRay4::from_lane`]; the triangle tests' too, which cost no division there).
+    /// [`WideSlab::from_lane`]; the triangle tests' too, which cost no division there).
     #[inline(always)]
     pub fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
         Self {
-            slab: SlabRay4::from_lane(p, i),
+            slab: WideSlab::from_lane(p, i),
             wt: Some(WatertightRay4::from_lane(p, i)),
             mt: Some(MollerTrumbore4::from_lane(p, i)),
         }
@@ -224,21 +224,21 @@ impl Bvh {
         }
     }
 
-    /// Closest hit of `ray` (in this BVH's space) through the 4-wide format, counting into
+    /// Closest hit of `ray` (in this BVH's space) through the wide format, counting into
     /// `c`.
     #[inline(always)]
     pub(crate) fn closest_hit(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
         self.closest_hit_shared(ray, &mut SharedSetup::new(ray), c)
     }
 
-    /// Whether anything lies on `ray` (in this BVH's space), through the 4-wide format.
+    /// Whether anything lies on `ray` (in this BVH's space), through the wide format.
     #[inline(always)]
     pub(crate) fn any_hit(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
         self.any_hit_shared(ray, &mut SharedSetup::new(ray), c)
     }
 
     /// Closest hit walking the binary tree with one scalar triangle test at a time: the
-    /// reference the 4-wide traversal is tested against (it reports the same hits).
+    /// reference the wide traversal is tested against (it reports the same hits).
     pub fn intersect_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         stats.count_ray(|c| self.closest_hit_binary(ray, c))
     }

@@ -1,24 +1,24 @@
-//! Single-ray traversal of the 4-wide format ([`Bvh4`]): one SIMD slab test for a node's four
-//! children (glam `Vec4`, SSE on x86-64), the hit children visited nearest first (sorted by
-//! entry distance, as Embree's `BVHNIntersector1` does), a far child skipped when a closer
-//! hit was found since it was pushed, and four triangles tested at once per leaf ([`Tri4`](crate::tri4::Tri4)).
+//! Single-ray traversal of the wide format ([`WideBvh`]): one SIMD slab test for a node's
+//! [`WIDTH`] children (a lane loop LLVM vectorises), the hit children visited nearest first
+//! (sorted by entry distance, as Embree's `BVHNIntersector1` does), a far child skipped when
+//! a closer hit was found since it was pushed, and four triangles tested at once per leaf
+//! ([`Tri4`](crate::tri4::Tri4)).
 //!
-//! The slab test is [`crate::traverse`]'s, four lanes wide: near and far planes chosen by the
-//! sign of the precomputed inverse direction, NaN (`0 * inf`) dropped by a
+//! The slab test is [`crate::traverse`]'s, [`WIDTH`] lanes wide: near and far planes chosen
+//! by the sign of the precomputed inverse direction, NaN (`0 * inf`) dropped by a
 //! `select(x > acc, x, acc)` maximum, the exit padded by `1 + 2 gamma(3)` (Ize 2013).
 
 use core::mem::MaybeUninit;
 
-use glam::{BVec4A, Vec4};
 use kinetrace_engine::{Ray, TraversalStats};
 
 use crate::build_binned::MAX_DEPTH;
 use crate::traverse::{EXIT_PAD, back_slack};
 use crate::tri4::BlockTest;
-use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
+use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, child_bits, leaf_ref};
 
-/// Entries a traversal stack may need: each level pushes at most three.
-const STACK: usize = 3 * MAX_DEPTH;
+/// Entries a traversal stack may need: each level pushes at most `WIDTH - 1`.
+const STACK: usize = (WIDTH - 1) * MAX_DEPTH;
 
 /// A traversal stack that is not initialised: one walk per ray, so zeroing 1.5 KB of stack
 /// per walk cost 11 % of single-ray time (a `memset` per ray and level).
@@ -55,37 +55,37 @@ impl<T: Copy> Stack<T> {
     }
 }
 
-/// The slab test's per-ray constants for four boxes at once.
+/// The slab test's per-ray constants for a node's [`WIDTH`] boxes at once.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct SlabRay4 {
-    origin: [Vec4; 3],
-    inv_dir: [Vec4; 3],
+pub(crate) struct WideSlab {
+    origin: [f32; 3],
+    inv_dir: [f32; 3],
     /// `inv_dir * (1 + 2 gamma(3))`: the exit distances' padding folded into the reciprocal,
     /// which bounds the rounding of `(b - o) * inv` just as well (four roundings, Ize 2013).
-    inv_dir_far: [Vec4; 3],
-    /// For each axis, the index in `Bvh4Node::bounds` of the entry plane, then the exit.
+    inv_dir_far: [f32; 3],
+    /// For each axis, the index in `WideNode::bounds` of the entry plane, then the exit.
     near: [usize; 3],
     far: [usize; 3],
-    tnear: Vec4,
+    tnear: f32,
 }
 
-impl SlabRay4 {
+impl WideSlab {
     #[inline]
     pub fn new(ray: &Ray) -> Self {
         let inv = ray.dir.recip();
         let near: [usize; 3] = core::array::from_fn(|a| 2 * a + usize::from(inv[a] < 0.0));
         Self {
-            origin: core::array::from_fn(|a| Vec4::splat(ray.origin[a])),
-            inv_dir: core::array::from_fn(|a| Vec4::splat(inv[a])),
-            inv_dir_far: core::array::from_fn(|a| Vec4::splat(inv[a] * EXIT_PAD)),
+            origin: ray.origin.to_array(),
+            inv_dir: inv.to_array(),
+            inv_dir_far: core::array::from_fn(|a| inv[a] * EXIT_PAD),
             near,
             far: near.map(|n| n ^ 1),
-            tnear: Vec4::splat(ray.tnear),
+            tnear: ray.tnear,
         }
     }
 
     /// The constants of ray `i` of a packet, from the packet's own (the same values as
-    /// [`SlabRay4::new`] of that ray).
+    /// [`WideSlab::new`] of that ray).
     ///
     /// PERF: a packet's lone ray was rebuilt as a [`Ray`] on the stack and read back by
     /// wider loads than the stores that made it (a store-forwarding stall per ray).
@@ -94,88 +94,57 @@ impl SlabRay4 {
         let inv: [f32; 3] = core::array::from_fn(|a| p.inv[a].0[i]);
         let near: [usize; 3] = core::array::from_fn(|a| 2 * a + usize::from(inv[a] < 0.0));
         Self {
-            origin: core::array::from_fn(|a| Vec4::splat(p.o[a].0[i])),
-            inv_dir: core::array::from_fn(|a| Vec4::splat(inv[a])),
-            inv_dir_far: core::array::from_fn(|a| Vec4::splat(p.inv_far[a].0[i])),
+            origin: core::array::from_fn(|a| p.o[a].0[i]),
+            inv_dir: inv,
+            inv_dir_far: core::array::from_fn(|a| p.inv_far[a].0[i]),
             near,
             far: near.map(|n| n ^ 1),
-            tnear: Vec4::splat(p.tnear.0[i]),
+            tnear: p.tnear.0[i],
         }
     }
 
     /// Whether the ray's range reaches back behind its origin (its exit slack is not 0).
     #[inline(always)]
     pub fn reaches_back(&self) -> bool {
-        self.tnear.x < 0.0
+        self.tnear < 0.0
     }
 
-    /// Entry distances of the four children and the mask of those entered within `tfar`.
+    /// Entry distances of the node's children and the bits of those entered within `tfar`.
     /// `BACK` adds the exit slack of a ray that reaches back behind its origin: a walk picks
-    /// it once per ray ([`SlabRay4::reaches_back`]), so rays with `tnear >= 0` pay nothing.
+    /// it once per ray ([`WideSlab::reaches_back`]), so rays with `tnear >= 0` pay nothing.
+    ///
+    /// The lanes are plain loops LLVM vectorises (one 256-bit operation per step at
+    /// [`WIDTH`] 8 with AVX2 or AVX-512, two 128-bit ones with SSE2 or NEON). A maximum
+    /// written `if x > acc { x } else { acc }` keeps `acc` where `x` is NaN (`0 * inf`, an
+    /// axis-parallel ray on a box plane) and is one `maxps` on x86;
+    /// `tests::edge::axis_parallel_rays_in_box_planes_and_edges_are_not_lost` pins the NaN
+    /// case.
     #[inline(always)]
-    pub fn enter<const BACK: bool>(&self, n: &Bvh4Node, tfar: f32) -> (Vec4, BVec4A) {
+    pub fn enter<const BACK: bool>(&self, n: &WideNode, tfar: f32) -> ([f32; WIDTH], u32) {
         let b = &n.bounds;
-        let mut tmin = self.tnear;
-        let mut tmax = Vec4::splat(tfar);
+        let mut tmin = [self.tnear; WIDTH];
+        let mut tmax = [tfar; WIDTH];
         for a in 0..3 {
-            let tn = (b[self.near[a]] - self.origin[a]) * self.inv_dir[a];
-            let tf = (b[self.far[a]] - self.origin[a]) * self.inv_dir_far[a];
-            tmin = max_keep(tn, tmin);
-            tmax = min_keep(tf, tmax);
+            let (near, far) = (&b[self.near[a]], &b[self.far[a]]);
+            let (o, inv, invf) = (self.origin[a], self.inv_dir[a], self.inv_dir_far[a]);
+            for l in 0..WIDTH {
+                let tn = (near[l] - o) * inv;
+                let tf = (far[l] - o) * invf;
+                tmin[l] = if tn > tmin[l] { tn } else { tmin[l] };
+                tmax[l] = if tf < tmax[l] { tf } else { tmax[l] };
+            }
         }
-        let tmax = if BACK {
-            tmax + Vec4::splat(back_slack(self.tnear.x))
-        } else {
-            tmax
-        };
-        (tmin, tmin.cmple(tmax))
+        let slack = if BACK { back_slack(self.tnear) } else { 0.0 };
+        let mut inside = [false; WIDTH];
+        for l in 0..WIDTH {
+            let hi = if BACK { tmax[l] + slack } else { tmax[l] };
+            inside[l] = tmin[l] <= hi;
+        }
+        (tmin, child_bits(&inside))
     }
 }
 
-/// `max(x, acc)` lane by lane, keeping `acc` where `x` is NaN.
-///
-/// PERF: on x86 this is one `maxps`, which returns its second operand when either is NaN
-/// (glam's `Vec4::max(self, rhs)` is `_mm_max_ps(self, rhs)`); the portable `select` costs a
-/// compare and a blend (three instructions on SSE2), about 8 % of shadow-ray throughput.
-/// `tests::edge::axis_parallel_rays_in_box_planes_and_edges_are_not_lost` pins the NaN case.
-#[inline(always)]
-fn max_keep(x: Vec4, acc: Vec4) -> Vec4 {
-    #[cfg(all(
-        any(target_arch = "x86", target_arch = "x86_64"),
-        target_feature = "sse2"
-    ))]
-    {
-        x.max(acc)
-    }
-    #[cfg(not(all(
-        any(target_arch = "x86", target_arch = "x86_64"),
-        target_feature = "sse2"
-    )))]
-    {
-        Vec4::select(x.cmpgt(acc), x, acc)
-    }
-}
-
-/// `min(x, acc)` lane by lane, keeping `acc` where `x` is NaN (see [`max_keep`]).
-#[inline(always)]
-fn min_keep(x: Vec4, acc: Vec4) -> Vec4 {
-    #[cfg(all(
-        any(target_arch = "x86", target_arch = "x86_64"),
-        target_feature = "sse2"
-    ))]
-    {
-        x.min(acc)
-    }
-    #[cfg(not(all(
-        any(target_arch = "x86", target_arch = "x86_64"),
-        target_feature = "sse2"
-    )))]
-    {
-        Vec4::select(x.cmplt(acc), x, acc)
-    }
-}
-
-/// A closest hit in a [`Bvh4`]: `(t, u, v, input triangle index)`.
+/// A closest hit in a [`WideBvh`]: `(t, u, v, input triangle index)`.
 pub(crate) type WideHit = (f32, f32, f32, u32);
 
 /// The children a ray entered at one node, nearest first.
@@ -186,18 +155,17 @@ pub(crate) type WideHit = (f32, f32, f32, u32);
 /// pairwise `swap` of adjacent `f32`s (LLVM merges it into one 8-byte load): fixing both gave
 /// 13 % more primary rays per second. Returning the entries by value cost 30 %.
 struct Entered {
-    dist: [f32; 4],
-    child: [u32; 4],
+    dist: [f32; WIDTH],
+    child: [u32; WIDTH],
     n: usize,
 }
 
 impl Entered {
     /// The children of `node` whose bit is set in `bits` (at least one), sorted.
     #[inline(always)]
-    fn gather(&mut self, node: &Bvh4Node, tmin: Vec4, bits: u32) {
-        let t = tmin.to_array();
+    fn gather(&mut self, node: &WideNode, tmin: &[f32; WIDTH], bits: u32) {
         self.n = 0;
-        for (i, (&ti, &ci)) in t.iter().zip(&node.child).enumerate() {
+        for (i, (&ti, &ci)) in tmin.iter().zip(&node.child).enumerate() {
             if bits & (1 << i) != 0 {
                 self.dist[self.n] = ti;
                 self.child[self.n] = ci;
@@ -220,7 +188,7 @@ impl Entered {
     }
 }
 
-impl Bvh4 {
+impl WideBvh {
     /// The closest hit of `ray` in the subtree of the child reference `start`, with the
     /// ray's constants already made (`slab` and `test` of `ray`, whose `tfar` may have
     /// changed since), counting into `c`.
@@ -229,13 +197,13 @@ impl Bvh4 {
         &self,
         start: u32,
         ray: &Ray,
-        slab: &SlabRay4,
+        slab: &WideSlab,
         test: &T,
         c: &mut TraversalStats,
     ) -> Option<WideHit> {
         let mut best: Option<WideHit> = None;
         let mut tris = 0u64;
-        walk_closest4_slab(
+        walk_closest_wide(
             &self.nodes,
             start,
             slab,
@@ -263,12 +231,12 @@ impl Bvh4 {
         &self,
         start: u32,
         ray: &Ray,
-        slab: &SlabRay4,
+        slab: &WideSlab,
         test: &T,
         c: &mut TraversalStats,
     ) -> bool {
         let mut tris = 0u64;
-        let found = walk_any4_slab(
+        let found = walk_any_wide(
             &self.nodes,
             start,
             slab,
@@ -286,33 +254,33 @@ impl Bvh4 {
     }
 }
 
-/// Walks 4-wide `nodes` front to back for the closest hit, from the child reference `start`
+/// Walks wide `nodes` front to back for the closest hit, from the child reference `start`
 /// (a node index or a leaf reference; 0 is the root: a packet hands a subtree to the one ray
 /// that entered it), with `slab` the constants of `ray`: `leaf(reference, tfar)` tests a
 /// leaf and lowers `tfar` when it finds a closer hit. Nodes visited and box tests are
 /// counted into `c` once at the end.
 #[inline(always)]
-pub(crate) fn walk_closest4_slab(
-    nodes: &[Bvh4Node],
+pub(crate) fn walk_closest_wide(
+    nodes: &[WideNode],
     start: u32,
-    slab: &SlabRay4,
+    slab: &WideSlab,
     ray: &Ray,
     c: &mut TraversalStats,
     leaf: impl FnMut(u32, &mut f32),
 ) {
     if slab.reaches_back() {
-        walk_closest4::<true>(nodes, start, slab, ray, c, leaf);
+        walk_closest_n::<true>(nodes, start, slab, ray, c, leaf);
     } else {
-        walk_closest4::<false>(nodes, start, slab, ray, c, leaf);
+        walk_closest_n::<false>(nodes, start, slab, ray, c, leaf);
     }
 }
 
-/// [`walk_closest4_slab`] with the slab test's `BACK` chosen.
+/// [`walk_closest_wide`] with the slab test's `BACK` chosen.
 #[inline(always)]
-fn walk_closest4<const BACK: bool>(
-    nodes: &[Bvh4Node],
+fn walk_closest_n<const BACK: bool>(
+    nodes: &[WideNode],
     start: u32,
-    slab: &SlabRay4,
+    slab: &WideSlab,
     ray: &Ray,
     c: &mut TraversalStats,
     mut leaf: impl FnMut(u32, &mut f32),
@@ -324,8 +292,8 @@ fn walk_closest4<const BACK: bool>(
     let mut tfar = ray.tfar;
     let mut stack = Stack::<(u32, f32)>::new();
     let mut entered = Entered {
-        dist: [0.0; 4],
-        child: [0; 4],
+        dist: [0.0; WIDTH],
+        child: [0; WIDTH],
         n: 0,
     };
     let mut sp = 0usize;
@@ -334,11 +302,10 @@ fn walk_closest4<const BACK: bool>(
         visited += 1;
         if cur & LEAF_BIT == 0 {
             let node = &nodes[cur as usize];
-            let (tmin, mask) = slab.enter::<BACK>(node, tfar);
-            boxes += 4;
-            let bits = mask.bitmask();
+            let (tmin, bits) = slab.enter::<BACK>(node, tfar);
+            boxes += WIDTH as u64;
             if bits != 0 {
-                entered.gather(node, tmin, bits);
+                entered.gather(node, &tmin, bits);
                 for k in (1..entered.n).rev() {
                     stack.push(&mut sp, (entered.child[k], entered.dist[k]));
                 }
@@ -364,30 +331,30 @@ fn walk_closest4<const BACK: bool>(
     }
 }
 
-/// Walks 4-wide `nodes` from the child reference `start` (with `slab` the constants of `ray`)
+/// Walks wide `nodes` from the child reference `start` (with `slab` the constants of `ray`)
 /// until `leaf(reference)` reports a hit; returns whether one did.
 #[inline(always)]
-pub(crate) fn walk_any4_slab(
-    nodes: &[Bvh4Node],
+pub(crate) fn walk_any_wide(
+    nodes: &[WideNode],
     start: u32,
-    slab: &SlabRay4,
+    slab: &WideSlab,
     ray: &Ray,
     c: &mut TraversalStats,
     leaf: impl FnMut(u32) -> bool,
 ) -> bool {
     if slab.reaches_back() {
-        walk_any4::<true>(nodes, start, slab, ray, c, leaf)
+        walk_any_n::<true>(nodes, start, slab, ray, c, leaf)
     } else {
-        walk_any4::<false>(nodes, start, slab, ray, c, leaf)
+        walk_any_n::<false>(nodes, start, slab, ray, c, leaf)
     }
 }
 
-/// [`walk_any4_slab`] with the slab test's `BACK` chosen.
+/// [`walk_any_wide`] with the slab test's `BACK` chosen.
 #[inline(always)]
-fn walk_any4<const BACK: bool>(
-    nodes: &[Bvh4Node],
+fn walk_any_n<const BACK: bool>(
+    nodes: &[WideNode],
     start: u32,
-    slab: &SlabRay4,
+    slab: &WideSlab,
     ray: &Ray,
     c: &mut TraversalStats,
     mut leaf: impl FnMut(u32) -> bool,
@@ -398,8 +365,8 @@ fn walk_any4<const BACK: bool>(
     let (mut visited, mut boxes) = (0u64, 0u64);
     let mut stack = Stack::<u32>::new();
     let mut entered = Entered {
-        dist: [0.0; 4],
-        child: [0; 4],
+        dist: [0.0; WIDTH],
+        child: [0; WIDTH],
         n: 0,
     };
     let mut sp = 0usize;
@@ -408,13 +375,12 @@ fn walk_any4<const BACK: bool>(
         visited += 1;
         if cur & LEAF_BIT == 0 {
             let node = &nodes[cur as usize];
-            let (tmin, mask) = slab.enter::<BACK>(node, ray.tfar);
-            boxes += 4;
+            let (tmin, bits) = slab.enter::<BACK>(node, ray.tfar);
+            boxes += WIDTH as u64;
             // PERF: nearest first for any-hit too: 20 % more shadow rays per second on
             // dragon than visiting the children in lane order.
-            let bits = mask.bitmask();
             if bits != 0 {
-                entered.gather(node, tmin, bits);
+                entered.gather(node, &tmin, bits);
                 for k in (1..entered.n).rev() {
                     stack.push(&mut sp, entered.child[k]);
                 }

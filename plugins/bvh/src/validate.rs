@@ -7,7 +7,7 @@ use kinetrace_engine::{Aabb, Triangle};
 use crate::Bvh;
 use crate::build_binned::MAX_DEPTH;
 use crate::node::{BvhNode, PAD_NODE};
-use crate::wide::{Bvh4, EMPTY_CHILD, LEAF_BIT, leaf_ref};
+use crate::wide::{EMPTY_CHILD, LEAF_BIT, WIDTH, WideBvh, leaf_ref};
 
 /// Checks a node array over `prim_count` primitives whose boxes `prim_box` gives (`None`
 /// for a primitive with a non-finite corner, which is exempt from containment).
@@ -224,14 +224,14 @@ impl Bvh {
     }
 }
 
-/// Checks the 4-wide copy: children after parents, every child's contents inside the
+/// Checks the wide copy: children after parents, every child's contents inside the
 /// child's box, and every triangle in exactly one block lane, equal to its leaf-order copy.
-fn validate_wide(w: &Bvh4, tris: &[Triangle], ids: &[u32]) -> Result<(), String> {
+fn validate_wide(w: &WideBvh, tris: &[Triangle], ids: &[u32]) -> Result<(), String> {
     if w.nodes.is_empty() {
         return if tris.is_empty() && w.blocks.is_empty() {
             Ok(())
         } else {
-            Err("4-wide copy empty for a non-empty BVH".into())
+            Err("wide copy empty for a non-empty BVH".into())
         };
     }
     let mut slot_of = vec![u32::MAX; ids.len()];
@@ -240,7 +240,7 @@ fn validate_wide(w: &Bvh4, tris: &[Triangle], ids: &[u32]) -> Result<(), String>
     }
     let mut seen = vec![false; tris.len()];
     for (i, node) in w.nodes.iter().enumerate() {
-        for lane in 0..4 {
+        for lane in 0..WIDTH {
             let r = node.child[lane];
             if r == EMPTY_CHILD {
                 continue;
@@ -250,16 +250,14 @@ fn validate_wide(w: &Bvh4, tris: &[Triangle], ids: &[u32]) -> Result<(), String>
             if r & LEAF_BIT == 0 {
                 let c = r as usize;
                 if c <= i || c >= w.nodes.len() {
-                    return Err(format!(
-                        "4-wide node {i} lane {lane}: child {c} out of order"
-                    ));
+                    return Err(format!("wide node {i} lane {lane}: child {c} out of order"));
                 }
-                for k in 0..4 {
+                for k in 0..WIDTH {
                     let (cmin, cmax) = w.nodes[c].child_box(k);
                     if w.nodes[c].child[k] != EMPTY_CHILD
                         && !contains(&outer, &Aabb::new(cmin, cmax))
                     {
-                        return Err(format!("4-wide node {c} lane {k} outside its parent's box"));
+                        return Err(format!("wide node {c} lane {k} outside its parent's box"));
                     }
                 }
                 continue;
@@ -268,7 +266,7 @@ fn validate_wide(w: &Bvh4, tris: &[Triangle], ids: &[u32]) -> Result<(), String>
             let b = w
                 .blocks
                 .get(block)
-                .ok_or(format!("4-wide node {i}: block {block} missing"))?;
+                .ok_or(format!("wide node {i}: block {block} missing"))?;
             for l in 0..count as usize {
                 let id = b.ids[l] as usize;
                 let slot = *slot_of
@@ -284,7 +282,7 @@ fn validate_wide(w: &Bvh4, tris: &[Triangle], ids: &[u32]) -> Result<(), String>
                 if let Some(tb) = triangle_box(&tris[slot])
                     && !contains(&outer, &tb)
                 {
-                    return Err(format!("triangle {id} outside its 4-wide leaf box"));
+                    return Err(format!("triangle {id} outside its wide leaf box"));
                 }
             }
         }

@@ -1,14 +1,17 @@
-//! The traversal format: the binary BVH collapsed into a 4-wide BVH whose nodes hold their
-//! children's boxes in SoA form (Embree `kernels/bvh/bvh_node_aabb.h`; tinybvh
+//! The traversal format: the binary BVH collapsed into a [`WIDTH`]-wide BVH whose nodes hold
+//! their children's boxes in SoA form (Embree `kernels/bvh/bvh_node_aabb.h`; tinybvh
 //! `BVH4_CPU::ConvertFrom`; Wald, Benthin and Boulos 2008, "Getting rid of packets"; Dammertz
 //! et al. 2008, "Shallow bounding volume hierarchies for fast SIMD ray tracing of incoherent
 //! rays"), and every binary leaf turned into one [`Tri4`] block. The binary tree stays the
 //! format that is built (and later refitted); this one is derived from it in one linear pass.
 //!
 //! Collapsing follows the usual greedy rule: a node adopts the children of its largest-area
-//! inner child until it has four children or only leaves.
+//! inner child until it has [`WIDTH`] children or only leaves.
+//!
+//! PERF: eight children a node (Embree's BVH8 on AVX2 and AVX-512 machines): one slab test
+//! over eight boxes is one 256-bit operation per plane, and the tree is half as deep as the
+//! 4-wide one it replaced (see [`WIDTH`]).
 
-use glam::Vec4;
 use kinetrace_engine::Triangle;
 use rayon::prelude::*;
 
@@ -21,42 +24,46 @@ pub const LEAF_BIT: u32 = 1 << 31;
 /// A child slot that holds nothing (its box is empty, so no ray enters it).
 pub const EMPTY_CHILD: u32 = u32::MAX;
 
+/// Children per node of the traversal format. Every walk (single rays, packets, the top
+/// level) is written for this width; 4 builds the previous 4-wide format.
+pub const WIDTH: usize = 8;
+
 /// Bits of a leaf reference that hold the block index (the two above hold `count - 1`).
 const BLOCK_MASK: u32 = (1 << 29) - 1;
 
-/// A node of the 4-wide traversal BVH: 128 bytes, two cache lines.
+/// A node of the wide traversal BVH: 256 bytes (four cache lines) at [`WIDTH`] 8.
 ///
 /// # Memory layout
 ///
 /// ```text
-/// byte   0..96   bounds: [Vec4; 6]  min x, max x, min y, max y, min z, max z; lane = child
-/// byte  96..112  child: [u32; 4]    node index, LEAF_BIT | (count - 1) << 29 | block, or EMPTY_CHILD
-/// byte 112..128  padding
+/// byte   0..192  bounds: [[f32; 8]; 6]  min x, max x, min y, max y, min z, max z; lane = child
+/// byte 192..224  child: [u32; 8]        node index, LEAF_BIT | (count - 1) << 29 | block, or EMPTY_CHILD
+/// byte 224..256  padding
 /// ```
 ///
 /// Nodes are stored depth-first, children after parents; node 0 is the root.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
-pub struct Bvh4Node {
+pub struct WideNode {
     /// Children's box planes by axis, `[min_x, max_x, min_y, max_y, min_z, max_z]`.
-    pub bounds: [Vec4; 6],
+    pub bounds: [[f32; WIDTH]; 6],
     /// Children's references.
-    pub child: [u32; 4],
+    pub child: [u32; WIDTH],
 }
 
-const _: () = assert!(core::mem::size_of::<Bvh4Node>() == 128);
+const _: () = assert!(core::mem::size_of::<WideNode>() == 32 * WIDTH);
 
-impl Bvh4Node {
+impl WideNode {
     const EMPTY: Self = Self {
         bounds: [
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
         ],
-        child: [EMPTY_CHILD; 4],
+        child: [EMPTY_CHILD; WIDTH],
     };
 
     /// Child `i`'s box as `(min, max)`.
@@ -69,35 +76,44 @@ impl Bvh4Node {
     }
 }
 
+/// The lanes of a node set in `m` as bits (child `i` is bit `i`).
+#[inline(always)]
+pub(crate) fn child_bits(m: &[bool; WIDTH]) -> u32 {
+    const { assert!(WIDTH <= crate::packet::LANES) };
+    let mut wide = [false; crate::packet::LANES];
+    wide[..WIDTH].copy_from_slice(m);
+    u32::from(crate::packet::kernels::bits(&wide))
+}
+
 /// Decodes a leaf reference into `(block, count)`.
 #[inline(always)]
 pub fn leaf_ref(r: u32) -> (usize, u32) {
     ((r & BLOCK_MASK) as usize, ((r >> 29) & 3) + 1)
 }
 
-/// A 4-wide BVH over [`Tri4`] blocks, converted from a binary [`crate::Bvh`].
+/// A wide BVH over [`Tri4`] blocks, converted from a binary [`crate::Bvh`].
 #[derive(Clone, Debug, Default)]
-pub struct Bvh4 {
+pub struct WideBvh {
     /// Nodes, root first.
-    pub nodes: Vec<Bvh4Node>,
+    pub nodes: Vec<WideNode>,
     /// Leaf blocks in leaf order.
     pub blocks: Vec<Tri4>,
 }
 
-impl Bvh4 {
+impl WideBvh {
     /// Collapses the binary tree `nodes` over the leaf-order `tris` (input indices
-    /// `prim_ids`). An empty tree gives an empty `Bvh4`.
+    /// `prim_ids`). An empty tree gives an empty `WideBvh`.
     pub fn from_binary(nodes: &[BvhNode], tris: &[Triangle], prim_ids: &[u32]) -> Self {
         Self::convert(nodes, tris, prim_ids, None)
     }
 
-    /// [`Bvh4::from_binary`], also returning for each 4-wide node the binary node behind
-    /// each child slot ([`EMPTY_CHILD`] for an empty slot): what [`Bvh4::refit_boxes`] reads.
+    /// [`WideBvh::from_binary`], also returning for each wide node the binary node behind
+    /// each child slot ([`EMPTY_CHILD`] for an empty slot): what [`WideBvh::refit_boxes`] reads.
     pub(crate) fn from_binary_with_sources(
         nodes: &[BvhNode],
         tris: &[Triangle],
         prim_ids: &[u32],
-    ) -> (Self, Vec<[u32; 4]>) {
+    ) -> (Self, Vec<[u32; WIDTH]>) {
         let mut src = Vec::with_capacity(nodes.len() / 3 + 1);
         let wide = Self::convert(nodes, tris, prim_ids, Some(&mut src));
         (wide, src)
@@ -107,11 +123,11 @@ impl Bvh4 {
         nodes: &[BvhNode],
         tris: &[Triangle],
         prim_ids: &[u32],
-        src: Option<&mut Vec<[u32; 4]>>,
+        src: Option<&mut Vec<[u32; WIDTH]>>,
     ) -> Self {
         assert!(
             tris.len() < BLOCK_MASK as usize,
-            "too many triangles for 4-wide leaf references"
+            "too many triangles for wide leaf references"
         );
         let mut blocks = Vec::with_capacity(nodes.len() / 2 + 1);
         let nodes = collapse_recording(nodes, src, |leaf| {
@@ -125,9 +141,9 @@ impl Bvh4 {
     }
 
     /// Copies the refitted boxes of the binary `nodes` into the child slots they fill
-    /// (`src` from [`Bvh4::from_binary_with_sources`]), in parallel when `parallel`.
-    pub(crate) fn refit_boxes(&mut self, nodes: &[BvhNode], src: &[[u32; 4]], parallel: bool) {
-        let copy = |(node, lanes): (&mut Bvh4Node, &[u32; 4])| {
+    /// (`src` from [`WideBvh::from_binary_with_sources`]), in parallel when `parallel`.
+    pub(crate) fn refit_boxes(&mut self, nodes: &[BvhNode], src: &[[u32; WIDTH]], parallel: bool) {
+        let copy = |(node, lanes): (&mut WideNode, &[u32; WIDTH])| {
             for (slot, &k) in lanes.iter().enumerate() {
                 if k != EMPTY_CHILD {
                     set_slot_box(node, slot, &nodes[k as usize]);
@@ -169,8 +185,8 @@ impl Bvh4 {
     }
 
     /// For each leaf block, the first leaf-order slot of its triangles, from the binary
-    /// `nodes` and the slot sources `src` ([`Bvh4::from_binary_with_sources`]).
-    pub(crate) fn block_firsts(&self, nodes: &[BvhNode], src: &[[u32; 4]]) -> Vec<u32> {
+    /// `nodes` and the slot sources `src` ([`WideBvh::from_binary_with_sources`]).
+    pub(crate) fn block_firsts(&self, nodes: &[BvhNode], src: &[[u32; WIDTH]]) -> Vec<u32> {
         let mut first = vec![0u32; self.blocks.len()];
         for (node, lanes) in self.nodes.iter().zip(src) {
             for (&r, &k) in node.child.iter().zip(lanes) {
@@ -185,25 +201,25 @@ impl Bvh4 {
 
 /// Writes binary node `b`'s box into child slot `slot` of `node`.
 #[inline]
-fn set_slot_box(node: &mut Bvh4Node, slot: usize, b: &BvhNode) {
+fn set_slot_box(node: &mut WideNode, slot: usize, b: &BvhNode) {
     for axis in 0..3 {
         node.bounds[2 * axis][slot] = b.min[axis];
         node.bounds[2 * axis + 1][slot] = b.max[axis];
     }
 }
 
-/// Collapses a binary tree into 4-wide nodes (root first, children after parents);
+/// Collapses a binary tree into wide nodes (root first, children after parents);
 /// `leaf(node)` gives the reference stored for each binary leaf.
-pub(crate) fn collapse(bin: &[BvhNode], leaf: impl FnMut(&BvhNode) -> u32) -> Vec<Bvh4Node> {
+pub(crate) fn collapse(bin: &[BvhNode], leaf: impl FnMut(&BvhNode) -> u32) -> Vec<WideNode> {
     collapse_recording(bin, None, leaf)
 }
 
-/// [`collapse`], pushing each 4-wide node's binary sources into `src` when given.
+/// [`collapse`], pushing each wide node's binary sources into `src` when given.
 fn collapse_recording(
     bin: &[BvhNode],
-    src: Option<&mut Vec<[u32; 4]>>,
+    src: Option<&mut Vec<[u32; WIDTH]>>,
     leaf: impl FnMut(&BvhNode) -> u32,
-) -> Vec<Bvh4Node> {
+) -> Vec<WideNode> {
     let mut conv = Converter {
         bin,
         out: Vec::with_capacity(bin.len() / 3 + 1),
@@ -214,7 +230,7 @@ fn collapse_recording(
         return conv.out;
     }
     if bin[0].is_leaf() {
-        let mut root = Bvh4Node::EMPTY;
+        let mut root = WideNode::EMPTY;
         conv.push_node();
         conv.place(&mut root, 0, 0, 0);
         conv.out[0] = root;
@@ -226,31 +242,31 @@ fn collapse_recording(
 
 struct Converter<'a, 'b, F> {
     bin: &'a [BvhNode],
-    out: Vec<Bvh4Node>,
-    src: Option<&'b mut Vec<[u32; 4]>>,
+    out: Vec<WideNode>,
+    src: Option<&'b mut Vec<[u32; WIDTH]>>,
     leaf: F,
 }
 
 impl<F: FnMut(&BvhNode) -> u32> Converter<'_, '_, F> {
     /// Appends an empty node (and its empty sources); returns its index.
     fn push_node(&mut self) -> usize {
-        self.out.push(Bvh4Node::EMPTY);
+        self.out.push(WideNode::EMPTY);
         if let Some(src) = self.src.as_deref_mut() {
-            src.push([EMPTY_CHILD; 4]);
+            src.push([EMPTY_CHILD; WIDTH]);
         }
         self.out.len() - 1
     }
 
-    /// Converts the binary inner node `b` and its subtree; returns its 4-wide index.
+    /// Converts the binary inner node `b` and its subtree; returns its wide index.
     fn convert(&mut self, b: usize) -> u32 {
-        let mut kids = [0usize; 4];
+        let mut kids = [0usize; WIDTH];
         let mut n = 0;
         let root = &self.bin[b];
         for c in [root.left_first as usize, root.left_first as usize + 1] {
             kids[n] = c;
             n += 1;
         }
-        while n < 4 {
+        while n < WIDTH {
             // The largest inner child gives up its place to its two children.
             let widest = (0..n)
                 .filter(|&i| !self.bin[kids[i]].is_leaf())
@@ -268,7 +284,7 @@ impl<F: FnMut(&BvhNode) -> u32> Converter<'_, '_, F> {
             n += 1;
         }
         let index = self.push_node();
-        let mut node = Bvh4Node::EMPTY;
+        let mut node = WideNode::EMPTY;
         for (slot, &k) in kids[..n].iter().enumerate() {
             self.place(&mut node, index, slot, k);
         }
@@ -276,9 +292,9 @@ impl<F: FnMut(&BvhNode) -> u32> Converter<'_, '_, F> {
         index as u32
     }
 
-    /// Puts binary node `k` (leaf or inner) into child slot `slot` of `node`, the 4-wide
+    /// Puts binary node `k` (leaf or inner) into child slot `slot` of `node`, the wide
     /// node at `index`.
-    fn place(&mut self, node: &mut Bvh4Node, index: usize, slot: usize, k: usize) {
+    fn place(&mut self, node: &mut WideNode, index: usize, slot: usize, k: usize) {
         let b = self.bin[k];
         set_slot_box(node, slot, &b);
         if let Some(src) = self.src.as_deref_mut() {

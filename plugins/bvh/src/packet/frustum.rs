@@ -1,7 +1,7 @@
 //! The packet's frustum as interval bounds (Wald, Boulos and Shirley 2007, section 4.2;
 //! Boulos et al. 2006, "Geometric and arithmetic culling methods for entire ray packets"):
 //! per axis, the range of the rays' origins and of their (padded) inverse directions. With
-//! interval arithmetic, one SIMD pass over a node's four children gives, for each child, a
+//! interval arithmetic, one SIMD pass over a node's children gives, for each child, a
 //! lower bound of every ray's entry distance and an upper bound of every ray's exit
 //! distance; where the first exceeds the second, no ray of the packet enters the child.
 //!
@@ -12,27 +12,30 @@
 //! on which the rays' directions have both signs gives no bound. So the frustum never culls
 //! a child that a ray of the packet would enter.
 
-use glam::Vec4;
-
 use super::{LANES, Packet};
 use crate::traverse::EXIT_PAD;
-use crate::wide::Bvh4Node;
+use crate::wide::{WIDTH, WideNode, child_bits};
 
 /// Interval bounds of a packet's rays (the rays of a mask).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Frustum {
-    /// Per axis: index in `Bvh4Node::bounds` of the entry plane, or `None` when the rays'
+    /// Per axis: index in `WideNode::bounds` of the entry plane, or `None` when the rays'
     /// directions have both signs on that axis.
     near: [Option<usize>; 3],
     /// Per axis: origins `[lo, hi]`.
-    o: [[Vec4; 2]; 3],
+    o: [[f32; 2]; 3],
     /// Per axis: inverse directions `[lo, hi]`.
-    inv: [[Vec4; 2]; 3],
+    inv: [[f32; 2]; 3],
     /// Per axis: padded inverse directions `[lo, hi]`.
-    inv_far: [[Vec4; 2]; 3],
+    inv_far: [[f32; 2]; 3],
+    /// Per axis: the origin end that bounds the distance to the entry plane from below
+    /// (`hi` where the rays' directions are positive, `lo` where negative), then the one that
+    /// bounds the distance to the exit plane from above.
+    o_near: [f32; 3],
+    o_far: [f32; 3],
     /// The smallest `tnear` and the largest `tfar` of the rays.
-    tnear: Vec4,
-    tfar: Vec4,
+    tnear: f32,
+    tfar: f32,
     /// Whether every inverse direction (plain and padded) is finite and non-zero, so that no
     /// product of a distance and an inverse direction is NaN (`0 * inf` needs an infinite
     /// or zero factor; a box plane may be infinite, an empty child's): [`Frustum::test`]
@@ -89,7 +92,7 @@ impl Frustum {
         lo_r[6] = reduce(lo[6], |a, b| if b < a { b } else { a });
         hi_r[7] = reduce(hi[7], |a, b| if b > a { b } else { a });
         let (lo, hi) = (lo_r, hi_r);
-        let splat = |j: usize| [Vec4::splat(lo[j]), Vec4::splat(hi[j])];
+        let splat = |j: usize| [lo[j], hi[j]];
         // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
         let near = |a: usize| {
             if lo[3 + a] >= 0.0 {
@@ -102,12 +105,7 @@ impl Frustum {
         };
         // `fl(x * EXIT_PAD)` is monotonic in `x`: the padded reciprocals' range is the padded
         // range.
-        let padded = |a: usize| {
-            [
-                Vec4::splat(lo[3 + a] * EXIT_PAD),
-                Vec4::splat(hi[3 + a] * EXIT_PAD),
-            ]
-        };
+        let padded = |a: usize| [lo[3 + a] * EXIT_PAD, hi[3 + a] * EXIT_PAD];
         // Only the axes the test uses matter: their ranges have one sign, so ends that are
         // finite and non-zero bound values that are too.
         let ok = |x: f32| x.is_finite() && x != 0.0;
@@ -117,39 +115,65 @@ impl Frustum {
             let used = l >= 0.0 || h < 0.0;
             finite &= !used || (ok(l) && ok(h) && ok(l * EXIT_PAD) && ok(h * EXIT_PAD));
         }
+        let pos = |a: usize| lo[3 + a] >= 0.0;
+        let o_near = |a: usize| if pos(a) { hi[a] } else { lo[a] };
+        let o_far = |a: usize| if pos(a) { lo[a] } else { hi[a] };
         Self {
             near: [near(0), near(1), near(2)],
+            o_near: [o_near(0), o_near(1), o_near(2)],
+            o_far: [o_far(0), o_far(1), o_far(2)],
             o: [splat(0), splat(1), splat(2)],
             inv: [splat(3), splat(4), splat(5)],
             inv_far: [padded(0), padded(1), padded(2)],
             finite,
-            tnear: Vec4::splat(lo[6]),
+            tnear: lo[6],
             // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
-            tfar: Vec4::splat(hi[7]),
+            tfar: hi[7],
         }
     }
 
-    /// For each of `node`'s four children, a lower bound of the rays' entry distances, and
-    /// the bits of the children some ray may enter.
+    /// For each of `node`'s children, a lower bound of the rays' entry distances, and the
+    /// bits of the children some ray may enter (lane loops, one vector operation per step
+    /// at [`WIDTH`] 8 with AVX2 or AVX-512).
+    ///
+    /// PERF: where no product can be NaN ([`Frustum::finite`]) each bound takes two
+    /// products, not four: on an axis the test uses, the directions share a sign, so the
+    /// rounded distance `fl(b - o)` is bounded by one end of the origins' range and the
+    /// rounded product by that distance times one of the inverse directions' two ends
+    /// (`fl(d * i)` is monotonic in each factor).
     #[inline(always)]
-    pub fn test(&self, node: &Bvh4Node) -> (Vec4, u32) {
-        let mut tmin = self.tnear;
-        let mut tmax = self.tfar;
+    pub fn test(&self, node: &WideNode) -> ([f32; WIDTH], u32) {
+        let mut tmin = [self.tnear; WIDTH];
+        let mut tmax = [self.tfar; WIDTH];
         for a in 0..3 {
             let Some(near) = self.near[a] else { continue };
-            let [olo, ohi] = self.o[a];
-            // Distances to the plane: `b - o` over the origins' range.
-            let dn = [node.bounds[near] - ohi, node.bounds[near] - olo];
-            let df = [node.bounds[near ^ 1] - ohi, node.bounds[near ^ 1] - olo];
+            let (bn, bf) = (&node.bounds[near], &node.bounds[near ^ 1]);
+            let [i0, i1] = self.inv[a];
+            let [f0, f1] = self.inv_far[a];
             if self.finite {
-                tmin = tmin.max(lower_finite(dn, self.inv[a]));
-                tmax = tmax.min(upper_finite(df, self.inv_far[a]));
+                let (on, of) = (self.o_near[a], self.o_far[a]);
+                for l in 0..WIDTH {
+                    let (dn, df) = (bn[l] - on, bf[l] - of);
+                    let (p0, p1) = (dn * i0, dn * i1);
+                    let (q0, q1) = (df * f0, df * f1);
+                    let lo = if p1 < p0 { p1 } else { p0 };
+                    let hi = if q1 > q0 { q1 } else { q0 };
+                    tmin[l] = if lo > tmin[l] { lo } else { tmin[l] };
+                    tmax[l] = if hi < tmax[l] { hi } else { tmax[l] };
+                }
             } else {
-                tmin = tmin.max(lower(dn, self.inv[a]));
-                tmax = tmax.min(upper(df, self.inv_far[a]));
+                let [olo, ohi] = self.o[a];
+                for l in 0..WIDTH {
+                    // Distances to the plane: `b - o` over the origins' range.
+                    let lo = lower([bn[l] - ohi, bn[l] - olo], [i0, i1]);
+                    let hi = upper([bf[l] - ohi, bf[l] - olo], [f0, f1]);
+                    tmin[l] = if lo > tmin[l] { lo } else { tmin[l] };
+                    tmax[l] = if hi < tmax[l] { hi } else { tmax[l] };
+                }
             }
         }
-        (tmin, tmin.cmple(tmax).bitmask())
+        let enter: [bool; WIDTH] = core::array::from_fn(|l| tmin[l] <= tmax[l]);
+        (tmin, child_bits(&enter))
     }
 }
 
@@ -177,34 +201,22 @@ pub(crate) fn reduce(mut v: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
 
 /// The smallest of the four products of two intervals' ends; `-inf` if one is NaN.
 #[inline(always)]
-fn lower([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
-    let p = [d0 * i0, d0 * i1, d1 * i0, d1 * i1];
-    let mut m = Vec4::INFINITY;
-    for x in p {
-        m = m.min(Vec4::select(x.cmpeq(x), x, Vec4::NEG_INFINITY));
+fn lower([d0, d1]: [f32; 2], [i0, i1]: [f32; 2]) -> f32 {
+    let mut m = f32::INFINITY;
+    for x in [d0 * i0, d0 * i1, d1 * i0, d1 * i1] {
+        let x = if x.is_nan() { f32::NEG_INFINITY } else { x };
+        m = if x < m { x } else { m };
     }
     m
 }
 
 /// The largest of the four products of two intervals' ends; `+inf` if one is NaN.
 #[inline(always)]
-fn upper([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
-    let p = [d0 * i0, d0 * i1, d1 * i0, d1 * i1];
-    let mut m = Vec4::NEG_INFINITY;
-    for x in p {
-        m = m.max(Vec4::select(x.cmpeq(x), x, Vec4::INFINITY));
+fn upper([d0, d1]: [f32; 2], [i0, i1]: [f32; 2]) -> f32 {
+    let mut m = f32::NEG_INFINITY;
+    for x in [d0 * i0, d0 * i1, d1 * i0, d1 * i1] {
+        let x = if x.is_nan() { f32::INFINITY } else { x };
+        m = if x > m { x } else { m };
     }
     m
-}
-
-/// [`lower`] where no product can be NaN.
-#[inline(always)]
-fn lower_finite([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
-    (d0 * i0).min(d0 * i1).min((d1 * i0).min(d1 * i1))
-}
-
-/// [`upper`] where no product can be NaN.
-#[inline(always)]
-fn upper_finite([d0, d1]: [Vec4; 2], [i0, i1]: [Vec4; 2]) -> Vec4 {
-    (d0 * i0).max(d0 * i1).max((d1 * i0).max(d1 * i1))
 }

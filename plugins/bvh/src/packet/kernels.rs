@@ -1,7 +1,7 @@
 //! The per-chunk kernels: one box or one triangle against sixteen rays, written as loops over
 //! the lanes that LLVM vectorises (AVX-512: one register per value; AVX2: two; SSE2 or
 //! NEON: four). Each lane performs exactly the operations, in the same order, of the
-//! single-ray tests ([`crate::traverse_wide::SlabRay4`], [`crate::tri4`]), so packet and
+//! single-ray tests ([`crate::traverse_wide::WideSlab`], [`crate::tri4`]), so packet and
 //! single-ray traversal agree bit for bit on every box and triangle they test. (Rust never
 //! fuses a multiply and an add on its own, so enabling FMA changes no result.)
 
@@ -10,7 +10,7 @@ use crate::tri4::Tri4;
 
 /// The rays of chunk `c` set in `active` that enter the box `b` (`[min x, max x, min y,
 /// max y, min z, max z]`) within their `(tnear, tfar]`: the slab test of
-/// [`crate::traverse_wide::SlabRay4::enter`], NaN (`0 * inf`) dropped.
+/// [`crate::traverse_wide::WideSlab::enter`], NaN (`0 * inf`) dropped.
 #[inline(always)]
 pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 {
     let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];

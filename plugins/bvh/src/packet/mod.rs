@@ -1,10 +1,10 @@
 //! Packet traversal: up to [`MAX_PACKET`] coherent rays (a screen tile's primary rays, or its
-//! shadow rays toward a point light) walk the 4-wide BVH together, as Wald, Boulos and
+//! shadow rays toward a point light) walk the wide BVH together, as Wald, Boulos and
 //! Shirley 2007 ("Ray tracing deformable scenes using dynamic bounding volume hierarchies")
 //! and Embree's `BVHNIntersectorKHybrid` do:
 //!
 //! - the packet carries interval bounds of its origins and inverse directions (its frustum,
-//!   [`frustum::Frustum`]); one test of those intervals against a node's four children culls
+//!   [`frustum::Frustum`]); one test of those intervals against a node's children culls
 //!   every child no ray of the packet can enter ([`frustum`]);
 //! - a child that survives is tested against the packet's active rays, sixteen lanes at a
 //!   time ([`kernels::box_chunk`]): the rays that enter it form its mask, so a packet that

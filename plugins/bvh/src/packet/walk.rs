@@ -1,7 +1,7 @@
-//! The packet walk over a 4-wide BVH (shared by object-space BVHs and the top level), and
+//! The packet walk over a wide BVH (shared by object-space BVHs and the top level), and
 //! the leaf work of both.
 //!
-//! Per node: one frustum test of the four children ([`Frustum::test`]), then each surviving
+//! Per node: one frustum test of the node's children ([`Frustum::test`]), then each surviving
 //! child against the active rays ([`box_chunk`]); children are visited nearest first by the
 //! frustum's entry bound, a popped entry is skipped when its entry bound lies beyond every
 //! one of its rays' closest hit so far, and an entry holding one ray is finished by the
@@ -13,9 +13,9 @@ use super::frustum::Frustum;
 use super::kernels::{bits, box_chunk, moller_trumbore_chunk, watertight_chunk};
 use super::{CHUNKS, LANES, Mask, Packet, count};
 use crate::build_binned::MAX_DEPTH;
-use crate::traverse_wide::SlabRay4;
+use crate::traverse_wide::WideSlab;
 use crate::tri4::{BlockTest, MollerTrumbore4, Tri4, WatertightRay4};
-use crate::wide::{Bvh4, Bvh4Node, LEAF_BIT, leaf_ref};
+use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, leaf_ref};
 
 /// A traversal stack entry: child reference, the frustum's entry bound, the rays.
 pub(crate) type Entry = (u32, f32, Mask);
@@ -28,8 +28,8 @@ pub(crate) const SINGLE_BELOW: u32 = 4;
 /// about as much for one ray as for sixteen, and a block test covers four triangles.
 pub(crate) const SPARSE_LEAF: u32 = 4;
 
-/// Entries a walk may need: each level pushes at most three.
-pub(crate) const STACK: usize = 3 * MAX_DEPTH + 1;
+/// Entries a walk may need: each level pushes at most `WIDTH - 1`.
+pub(crate) const STACK: usize = (WIDTH - 1) * MAX_DEPTH + 1;
 
 /// A walk's stack, kept between walks so it is allocated once per thread.
 pub(crate) type Stack = Vec<Entry>;
@@ -73,7 +73,7 @@ pub(crate) trait Visitor {
 /// packet.
 #[inline(always)]
 pub(crate) fn walk<V: Visitor>(
-    nodes: &[Bvh4Node],
+    nodes: &[WideNode],
     p: &mut Packet,
     start: Mask,
     outer: Option<&Frustum>,
@@ -117,7 +117,7 @@ pub(crate) fn walk<V: Visitor>(
             visited += 1;
             let node = &nodes[cur as usize];
             let (tmin, fbits) = frustum.test(node);
-            let mut kids: [(f32, u32, Mask); 4] = [(0.0, 0, [0; CHUNKS]); 4];
+            let mut kids: [(f32, u32, Mask); WIDTH] = [(0.0, 0, [0; CHUNKS]); WIDTH];
             let mut n = 0;
             let mut b = fbits;
             while b != 0 {
@@ -302,8 +302,8 @@ impl PacketTest for MollerTrumbore4 {
 
 /// The leaf work of an object-space BVH: each triangle of the block against the rays.
 pub(crate) struct TriangleLeaves<'a, T, const ANY: bool> {
-    /// The 4-wide BVH.
-    pub wide: &'a Bvh4,
+    /// The wide BVH.
+    pub wide: &'a WideBvh,
     /// The triangle test (only its type is used).
     pub test: core::marker::PhantomData<T>,
 }
@@ -372,7 +372,7 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
         // The constants come from the packet's lanes; the ray itself only gives `tfar`.
         let ray = p.ray(i);
-        let (slab, test) = (SlabRay4::from_lane(p, i), T::from_lane(p, i));
+        let (slab, test) = (WideSlab::from_lane(p, i), T::from_lane(p, i));
         if ANY {
             if self.wide.occluded_with(start, &ray, &slab, &test, c) {
                 p.tfar.0[i] = f32::NEG_INFINITY;

@@ -27,7 +27,7 @@
 //! binary before): the update of a frame that rebuilds, refit included, 2.43 → 0.80 ms
 //! (median over 60 frames), with the same hits; the cut holds about 30 subtrees, one per
 //! marble, and the restructured tree's SAH cost is 0.95–1.04 times a fresh build's (median
-//! 0.997 over the sequence). Of what is left, the 4-wide conversion and the refit are the
+//! 0.997 over the sequence). Of what is left, the wide conversion and the refit are the
 //! largest parts.
 
 mod cut;
@@ -218,11 +218,11 @@ impl Bvh {
         Some(out)
     }
 
-    /// Takes `tree` as this BVH's nodes, triangles and 4-wide copy.
+    /// Takes `tree` as this BVH's nodes, triangles and wide copy.
     fn install(&mut self, tree: Assembled) {
         let pairs = tree.pairs;
         let nodes: &[BvhNode] = bytemuck::cast_slice(&pairs);
-        // The refit that follows every restructure needs the 4-wide sources, so the plan
+        // The refit that follows every restructure needs the wide sources, so the plan
         // is made with the conversion rather than by converting again on that refit.
         let (wide, plan) = RefitPlan::with_wide(nodes, &tree.triangles, &tree.prim_ids);
         self.wide = wide;

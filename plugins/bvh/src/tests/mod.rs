@@ -9,6 +9,7 @@ mod bake;
 mod brute;
 mod deform_system;
 mod edge;
+mod frustum;
 mod packet;
 mod refit;
 mod restructure;
