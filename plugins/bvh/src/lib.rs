@@ -72,7 +72,7 @@ pub use update::{
     DEFAULT_BAKE_MAX_TRIANGLES, DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome,
     UpdateSettings,
 };
-pub use wide::{WideBvh, WideNode};
+pub use wide::{WIDTH, WideBvh, WideNode};
 
 use build_binned::Bounds;
 use quality::SahCosts;
