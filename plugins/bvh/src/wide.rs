@@ -9,8 +9,10 @@
 //! inner child until it has [`WIDTH`] children or only leaves.
 //!
 //! PERF: eight children a node (Embree's BVH8 on AVX2 and AVX-512 machines): one slab test
-//! over eight boxes is one 256-bit operation per plane, and the tree is half as deep as the
-//! 4-wide one it replaced (see [`WIDTH`]).
+//! over eight boxes is one 256-bit operation per plane, and the tree is about two thirds as
+//! deep as the 4-wide one it replaced. Packets gained (primary rays 4 % on dragon, 6 % on
+//! forest against the 4-wide tree with the same frustum test); single rays, which test twice
+//! the boxes for a fifth fewer nodes, lost 5–13 % (see [`WIDTH`]).
 
 use kinetrace_engine::Triangle;
 use rayon::prelude::*;

@@ -92,7 +92,7 @@ impl Frustum {
         lo_r[6] = reduce(lo[6], |a, b| if b < a { b } else { a });
         hi_r[7] = reduce(hi[7], |a, b| if b > a { b } else { a });
         let (lo, hi) = (lo_r, hi_r);
-        let splat = |j: usize| [lo[j], hi[j]];
+        let range = |j: usize| [lo[j], hi[j]];
         // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
         let near = |a: usize| {
             if lo[3 + a] >= 0.0 {
@@ -122,8 +122,8 @@ impl Frustum {
             near: [near(0), near(1), near(2)],
             o_near: [o_near(0), o_near(1), o_near(2)],
             o_far: [o_far(0), o_far(1), o_far(2)],
-            o: [splat(0), splat(1), splat(2)],
-            inv: [splat(3), splat(4), splat(5)],
+            o: [range(0), range(1), range(2)],
+            inv: [range(3), range(4), range(5)],
             inv_far: [padded(0), padded(1), padded(2)],
             finite,
             tnear: lo[6],
