@@ -59,6 +59,9 @@ struct Row {
     primary_tri_tests_per_ray: f64,
     /// Nodes (or grid cells) visited per primary ray.
     primary_nodes_per_ray: f64,
+    /// Instances of the top level each primary ray entered (a ray counts once per instance
+    /// visit, whether alone or in a packet).
+    primary_instances_per_ray: f64,
     blas_builds: u64,
     tlas_builds: u64,
     objects: Vec<ObjectRow>,
@@ -143,6 +146,8 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
         nodes_per_ray: (s.primary.nodes_visited + s.shadow.nodes_visited) as f64 / rays,
         primary_tri_tests_per_ray: s.primary.ray_tri_tests as f64 / s.primary.rays.max(1) as f64,
         primary_nodes_per_ray: s.primary.nodes_visited as f64 / s.primary.rays.max(1) as f64,
+        primary_instances_per_ray: s.primary.instances_entered as f64
+            / s.primary.rays.max(1) as f64,
         blas_builds: s.blas_builds,
         tlas_builds: s.tlas_builds,
         objects: s

@@ -182,11 +182,13 @@ impl SharedSetup {
 }
 
 impl Bvh {
-    /// [`Bvh::closest_hit`] of a ray whose constants are in `shared` (the ray itself may
-    /// have a lower `tfar` than when they were made).
+    /// [`Bvh::closest_hit`] in the subtree of child reference `root` (0: the whole BVH) of a
+    /// ray whose constants are in `shared` (the ray itself may have a lower `tfar` than when
+    /// they were made).
     #[inline(always)]
     pub(crate) fn closest_hit_shared(
         &self,
+        root: u32,
         ray: &Ray,
         shared: &mut SharedSetup,
         c: &mut TraversalStats,
@@ -194,20 +196,22 @@ impl Bvh {
         let hit = match self.triangle_test() {
             TriangleTest::Watertight => {
                 let t = *shared.wt.get_or_insert_with(|| WatertightRay4::new(ray));
-                self.wide().closest_with(0, ray, &shared.slab, &t, c)
+                self.wide().closest_with(root, ray, &shared.slab, &t, c)
             }
             TriangleTest::MollerTrumbore => {
                 let t = *shared.mt.get_or_insert_with(|| MollerTrumbore4::new(ray));
-                self.wide().closest_with(0, ray, &shared.slab, &t, c)
+                self.wide().closest_with(root, ray, &shared.slab, &t, c)
             }
         };
         hit.map(|(t, u, v, prim)| Hit::soup(t, u, v, prim))
     }
 
-    /// [`Bvh::any_hit`] of a ray whose constants are in `shared`.
+    /// [`Bvh::any_hit`] in the subtree of child reference `root` of a ray whose constants are
+    /// in `shared`.
     #[inline(always)]
     pub(crate) fn any_hit_shared(
         &self,
+        root: u32,
         ray: &Ray,
         shared: &mut SharedSetup,
         c: &mut TraversalStats,
@@ -215,11 +219,11 @@ impl Bvh {
         match self.triangle_test() {
             TriangleTest::Watertight => {
                 let t = *shared.wt.get_or_insert_with(|| WatertightRay4::new(ray));
-                self.wide().occluded_with(0, ray, &shared.slab, &t, c)
+                self.wide().occluded_with(root, ray, &shared.slab, &t, c)
             }
             TriangleTest::MollerTrumbore => {
                 let t = *shared.mt.get_or_insert_with(|| MollerTrumbore4::new(ray));
-                self.wide().occluded_with(0, ray, &shared.slab, &t, c)
+                self.wide().occluded_with(root, ray, &shared.slab, &t, c)
             }
         }
     }
@@ -228,13 +232,13 @@ impl Bvh {
     /// `c`.
     #[inline(always)]
     pub(crate) fn closest_hit(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
-        self.closest_hit_shared(ray, &mut SharedSetup::new(ray), c)
+        self.closest_hit_shared(0, ray, &mut SharedSetup::new(ray), c)
     }
 
     /// Whether anything lies on `ray` (in this BVH's space), through the wide format.
     #[inline(always)]
     pub(crate) fn any_hit(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
-        self.any_hit_shared(ray, &mut SharedSetup::new(ray), c)
+        self.any_hit_shared(0, ray, &mut SharedSetup::new(ray), c)
     }
 
     /// Closest hit walking the binary tree with one scalar triangle test at a time: the

@@ -142,6 +142,22 @@ impl WideBvh {
         Self { nodes, blocks }
     }
 
+    /// Triangles in the subtree of child reference `r` (0: the whole tree).
+    pub fn triangles_under(&self, r: u32) -> usize {
+        if self.nodes.is_empty() {
+            return 0;
+        }
+        if r & LEAF_BIT != 0 {
+            return leaf_ref(r).1 as usize;
+        }
+        self.nodes[r as usize]
+            .child
+            .iter()
+            .filter(|&&c| c != EMPTY_CHILD)
+            .map(|&c| self.triangles_under(c))
+            .sum()
+    }
+
     /// Copies the refitted boxes of the binary `nodes` into the child slots they fill
     /// (`src` from [`WideBvh::from_binary_with_sources`]), in parallel when `parallel`.
     pub(crate) fn refit_boxes(&mut self, nodes: &[BvhNode], src: &[[u32; WIDTH]], parallel: bool) {

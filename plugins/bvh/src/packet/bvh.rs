@@ -77,14 +77,15 @@ pub(crate) fn walk_bvh<const ANY: bool>(
     c: &mut TraversalStats,
 ) {
     let start = p.all();
-    walk_bvh_masked::<ANY>(bvh, p, start, None, stack, c);
+    walk_bvh_masked::<ANY>(bvh, 0, p, start, None, stack, c);
 }
 
-/// [`walk_bvh`] with the rays of `start` only, within frustum `outer` if given (see
-/// [`walk`]).
+/// [`walk_bvh`] in the subtree of child reference `root` (0: the whole BVH) with the rays of
+/// `start` only, within frustum `outer` if given (see [`walk`]).
 #[inline(always)]
 pub(crate) fn walk_bvh_masked<const ANY: bool>(
     bvh: &Bvh,
+    root: u32,
     p: &mut Packet,
     start: Mask,
     outer: Option<&Frustum>,
@@ -98,14 +99,14 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
                 wide,
                 test: core::marker::PhantomData,
             };
-            walk(&wide.nodes, p, start, outer, stack, &mut v, c);
+            walk(&wide.nodes, root, p, start, outer, stack, &mut v, c);
         }
         TriangleTest::MollerTrumbore => {
             let mut v = TriangleLeaves::<MollerTrumbore4, ANY> {
                 wide,
                 test: core::marker::PhantomData,
             };
-            walk(&wide.nodes, p, start, outer, stack, &mut v, c);
+            walk(&wide.nodes, root, p, start, outer, stack, &mut v, c);
         }
     }
 }
@@ -176,5 +177,50 @@ pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mu
         for (i, o) in out[..rays.len()].iter_mut().enumerate() {
             *o = p.prim.0[i] != u32::MAX;
         }
+    });
+}
+
+/// [`walk_bvh_masked`] compiled as a function of its own (through [`dispatch`]), for the
+/// walks the top level starts inside its own.
+///
+/// PERF: inlined into the top level's walk, the instance walk ran slower than the same walk
+/// alone (forest's terrain with the fox beside it, two identity instances: primary 15.24–15.41
+/// ms against 13.3 for the terrain alone, 3 % more instructions); apart, 14.71–14.73 ms
+/// (alternating runs with the inlined build and Embree, two rounds).
+pub(crate) fn walk_bvh_apart<const ANY: bool>(
+    bvh: &Bvh,
+    root: u32,
+    p: &mut Packet,
+    start: Mask,
+    outer: Option<&Frustum>,
+    stack: &mut Stack,
+    c: &mut TraversalStats,
+) {
+    struct Apart<'a, const ANY: bool> {
+        bvh: &'a Bvh,
+        root: u32,
+        p: &'a mut Packet,
+        start: Mask,
+        outer: Option<&'a Frustum>,
+        stack: &'a mut Stack,
+        c: &'a mut TraversalStats,
+    }
+    impl<const ANY: bool> SimdTask for Apart<'_, ANY> {
+        type Out = ();
+        #[inline(always)]
+        fn run<S: Isa>(self) {
+            walk_bvh_masked::<ANY>(
+                self.bvh, self.root, self.p, self.start, self.outer, self.stack, self.c,
+            );
+        }
+    }
+    dispatch(Apart::<ANY> {
+        bvh,
+        root,
+        p,
+        start,
+        outer,
+        stack,
+        c,
     });
 }

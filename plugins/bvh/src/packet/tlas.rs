@@ -4,7 +4,7 @@
 
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
-use super::bvh::{CustomScratch, walk_bvh, walk_bvh_masked, with_scratch};
+use super::bvh::{CustomScratch, walk_bvh, walk_bvh_apart, with_scratch};
 use super::frustum::Frustum;
 use super::kernels::{bits, found, record_hits};
 use super::walk::blend;
@@ -35,20 +35,21 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         f: &Frustum,
         c: &mut TraversalStats,
     ) -> u32 {
-        let k = leaf_ref(leaf).0;
+        let r = self.tlas.refs()[leaf_ref(leaf).0];
+        let k = r.inst as usize;
         let inst = &self.tlas.instances()[k];
         if inst.custom {
             return custom_leaf::<ANY>(self.tlas, inst, k as u32, p, m, self.custom, c);
         }
         let blas = &self.tlas.blases()[inst.blas as usize];
         if inst.identity {
-            return identity_leaf::<ANY>(blas, k as u32, p, m, f, self.inner, c);
+            return identity_leaf::<ANY>(blas, r.root, k as u32, p, m, f, self.inner, c);
         }
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
         let frustum = Frustum::of_chunks(q, m);
         c.instances_entered += u64::from(super::count(m, p.chunks));
-        walk_bvh_masked::<ANY>(blas, q, *m, Some(&frustum), self.inner, c);
+        walk_bvh_apart::<ANY>(blas, r.root, q, *m, Some(&frustum), self.inner, c);
         let mut done = 0;
         for (kc, &mk) in m.iter().enumerate().take(p.chunks) {
             if mk == 0 {
@@ -100,12 +101,14 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
     }
 }
 
-/// An instance under the identity: the rays of `m` walk its BVH as they are (within the top
-/// level's frustum `f`); those that found their closest hit (or were occluded) there are
-/// marked with instance `k_inst`.
+/// An instance under the identity: the rays of `m` walk its BVH's subtree `root` as they are
+/// (within the top level's frustum `f`); those that found their closest hit (or were
+/// occluded) there are marked with instance `k_inst`.
 #[inline(always)]
+#[expect(clippy::too_many_arguments, reason = "the walk's state, passed apart")]
 fn identity_leaf<const ANY: bool>(
     blas: &crate::Bvh,
+    root: u32,
     k_inst: u32,
     p: &mut Packet,
     m: &Mask,
@@ -120,7 +123,7 @@ fn identity_leaf<const ANY: bool>(
         *b = *p.tfar.chunk(k);
     }
     c.instances_entered += u64::from(super::count(m, p.chunks));
-    walk_bvh_masked::<ANY>(blas, p, *m, Some(f), stack, c);
+    walk_bvh_apart::<ANY>(blas, root, p, *m, Some(f), stack, c);
     let mut done = 0;
     for (k, &mk) in m.iter().enumerate().take(p.chunks) {
         if mk == 0 {
@@ -218,6 +221,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
         };
         walk(
             self.tlas.wide_nodes(),
+            0,
             self.world,
             start,
             None,

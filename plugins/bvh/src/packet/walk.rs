@@ -63,7 +63,8 @@ pub(crate) trait Visitor {
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32;
 }
 
-/// Walks `nodes` (root first) with the rays of `p` set in `start`. `outer` is the frustum of
+/// Walks `nodes` (root first) from child reference `root` (0: the root) with the rays of `p`
+/// set in `start`. `outer` is the frustum of
 /// a walk already under way with the same rays (an identity instance's walk inside the top
 /// level's), which bounds them still; without it the walk computes its own, of all of `p`'s
 /// lanes.
@@ -72,8 +73,10 @@ pub(crate) trait Visitor {
 /// was 10 % of bunny's packet instructions (callgrind), its two meshes making three walks a
 /// packet.
 #[inline(always)]
+#[expect(clippy::too_many_arguments, reason = "the walk's state, passed apart")]
 pub(crate) fn walk<V: Visitor>(
     nodes: &[WideNode],
+    root: u32,
     p: &mut Packet,
     start: Mask,
     outer: Option<&Frustum>,
@@ -92,7 +95,7 @@ pub(crate) fn walk<V: Visitor>(
     };
     let mut alive = start;
     let mut sp = 0usize;
-    let (mut cur, mut m) = (0u32, start);
+    let (mut cur, mut m) = (root, start);
     let (mut visited, mut boxes) = (0u64, 0u64);
     'walk: loop {
         if count(&m, nc) <= SINGLE_BELOW {

@@ -305,3 +305,116 @@ fn a_flat_instance_behind_the_origin_is_found_with_negative_tnear() {
         assert!(occ[i], "packet occluded {ray:?}");
     }
 }
+
+/// A terrain-like height field and a sphere under the identity that overlap each other and
+/// ten instances off it: the top level opened into subtrees of the identity instances
+/// (several budgets, none opened with budget 0) answers as brute force over the world-space
+/// triangles, single rays and packets, closest and any hit.
+#[test]
+fn opened_identity_instances_answer_as_the_flattened_scene() {
+    let mut rng = Rng(21);
+    let mut meshes = meshes(&mut rng);
+    let n = 40;
+    let height = |i: usize, j: usize| ((i * 7 + j * 13) % 11) as f32 * 0.05 - 0.5;
+    let at = |i: usize, j: usize| {
+        Vec3::new(
+            i as f32 * 20.0 / n as f32 - 2.0,
+            j as f32 * 15.0 / n as f32 - 2.0,
+            height(i, j),
+        )
+    };
+    let terrain: Vec<Triangle> = (0..n)
+        .flat_map(|i| {
+            (0..n).flat_map(move |j| {
+                [
+                    [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                    [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+                ]
+            })
+        })
+        .collect();
+    let (v, f) = icosphere(3, Vec3::new(7.5, 5.0, 0.5), 3.0);
+    meshes.push(terrain);
+    meshes.push(corners(&v, &f));
+    let blases: Vec<Arc<Bvh>> = meshes
+        .iter()
+        .map(|m| Arc::new(Bvh::build(m, &BvhSettings::default())))
+        .collect();
+    let mut instances = Vec::new();
+    let mut reference = BruteForce::default();
+    let mut owner = Vec::new();
+    for k in 0..12u32 {
+        let m = if k < 2 {
+            3 + k as usize
+        } else {
+            (k % 3) as usize
+        };
+        let world_from_object = if k < 2 {
+            Affine3A::IDENTITY
+        } else {
+            let rotation = Quat::from_axis_angle(rng.unit(), rng.f32() * 6.0);
+            let translation = Vec3::new((k % 4) as f32 * 5.0, (k / 4) as f32 * 5.0, 1.0);
+            Affine3A::from_scale_rotation_translation(Vec3::splat(0.8), rotation, translation)
+        };
+        let entity = Entity::from_raw_u32(200 + k).unwrap();
+        instances.push(Instance::new(
+            world_from_object,
+            &blases[m].bounds(),
+            m as u32,
+            entity,
+        ));
+        reference.push_transformed(&meshes[m], &world_from_object);
+        owner.extend((0..meshes[m].len() as u32).map(|i| (entity, i)));
+    }
+    let rays = lattice_rays(&mut rng, 4096);
+    let mut stats = TraversalStats::default();
+    let want: Vec<Option<Hit>> = rays
+        .iter()
+        .map(|r| reference.intersect(r, &mut stats))
+        .collect();
+    for budget in [0, 40, 256] {
+        let tlas = Tlas::build_opening(&instances, blases.clone(), Vec::new(), budget);
+        tlas.validate().unwrap();
+        let refs = tlas.refs().len();
+        if budget == 0 {
+            assert_eq!(refs, instances.len());
+        } else {
+            assert!(refs > instances.len() && refs <= budget, "{refs} leaves");
+            // Only the identity instances are opened.
+            for r in tlas.refs() {
+                assert!(r.root == 0 || tlas.instances()[r.inst as usize].identity);
+            }
+        }
+        let (mut packed, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
+        tlas.intersect_many(&rays, &mut packed, &mut stats);
+        tlas.occluded_many(&rays, &mut occ, &mut stats);
+        let mut hits = 0;
+        for (i, ray) in rays.iter().enumerate() {
+            let single = tlas.intersect(ray, &mut stats);
+            assert_eq!(
+                single, packed[i],
+                "budget {budget}: packet vs single {ray:?}"
+            );
+            assert_eq!(
+                occ[i],
+                want[i].is_some(),
+                "budget {budget}: occluded {ray:?}"
+            );
+            assert_eq!(
+                tlas.occluded(ray, &mut stats),
+                occ[i],
+                "single occluded {ray:?}"
+            );
+            match (single, want[i]) {
+                (None, None) => {}
+                (Some(g), Some(w)) => {
+                    hits += 1;
+                    assert_eq!((g.entity, g.prim), owner[w.prim as usize], "{ray:?}");
+                    assert!(close(g.t, w.t, 1e-4), "{ray:?}: t {} vs {}", g.t, w.t);
+                }
+                (g, w) => panic!("budget {budget}: {ray:?}: {g:?} vs {w:?}"),
+            }
+        }
+        assert!(hits > rays.len() / 2, "{hits} hits");
+    }
+}

@@ -1,7 +1,8 @@
 //! The top level of the two-level structure of Wald, Benthin and Slusallek 2003
 //! ("Distributed interactive ray tracing of dynamic scenes"): a small binned-SAH BVH over
-//! instance boxes (one instance per leaf), rebuilt whenever an instance moves, above
-//! object-space BVHs that are kept. Rays walk its wide copy, as they do a [`Bvh`]'s (PERF:
+//! instance boxes (one instance per leaf, or for an instance under the identity, one subtree
+//! of its BVH per leaf: `open.rs`), rebuilt whenever an instance moves, above object-space
+//! BVHs that are kept. Rays walk its wide copy, as they do a [`Bvh`]'s (PERF:
 //! on toys, 30 instances, that gave 45 % more primary and 29 % more shadow rays per second
 //! than walking the binary tree).
 //!
@@ -10,6 +11,8 @@
 //! the same in both spaces and the closest hit so far bounds the object-space search; the
 //! world-space ray is untouched (Embree `instance_intersector.cpp`, pbrt-v4
 //! `TransformedPrimitive::Intersect`).
+
+mod open;
 
 use std::sync::Arc;
 
@@ -100,14 +103,29 @@ impl Instance {
     }
 }
 
+/// A top-level leaf: the subtree of one instance's BVH under `root`, a child reference of
+/// that BVH's wide format (0: the whole BVH), with its world-space box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TopRef {
+    /// The instance, an index into [`Tlas::instances`].
+    pub inst: u32,
+    /// Where in the instance's BVH rays start.
+    pub root: u32,
+    /// The subtree's box in world space.
+    pub bounds: Aabb,
+}
+
 /// The top-level structure: a BVH whose leaves are instances of shared object-space BVHs
-/// (and of any other object-space [`Intersector`], see [`Tlas::build_with_customs`]).
+/// (and of any other object-space [`Intersector`], see [`Tlas::build_with_customs`]), or
+/// subtrees of them ([`TopRef`], `tlas/open.rs`).
 #[derive(Clone, Default)]
 pub struct Tlas {
     pairs: Vec<NodePair>,
     ratios: Vec<f32>,
-    /// The wide copy rays walk; a leaf reference names one instance.
+    /// The wide copy rays walk; a leaf reference names one of `refs`.
     wide: Vec<WideNode>,
+    /// The leaves, in leaf order.
+    refs: Vec<TopRef>,
     instances: Vec<Instance>,
     blases: Vec<Arc<Bvh>>,
     customs: Vec<Custom>,
@@ -162,6 +180,17 @@ impl Tlas {
         blases: Vec<Arc<Bvh>>,
         customs: Vec<Custom>,
     ) -> Self {
+        Self::build_opening(instances, blases, customs, open::BUDGET)
+    }
+
+    /// [`Tlas::build_with_customs`] with at most `budget` top-level leaves made by opening
+    /// instances under the identity (`tlas/open.rs`; fewer leaves than instances: none opened).
+    pub(crate) fn build_opening(
+        instances: &[Instance],
+        blases: Vec<Arc<Bvh>>,
+        customs: Vec<Custom>,
+        budget: usize,
+    ) -> Self {
         let kept: Vec<Instance> = instances
             .iter()
             .filter(|i| {
@@ -177,25 +206,27 @@ impl Tlas {
             })
             .copied()
             .collect();
-        let prims = kept
+        let refs = open::open(&kept, &blases, budget);
+        let prims = refs
             .iter()
-            .map(|i| Bounds {
-                min: i.world_bounds.min.into(),
-                max: i.world_bounds.max.into(),
+            .map(|r| Bounds {
+                min: r.bounds.min.into(),
+                max: r.bounds.max.into(),
             })
             .collect();
         let tree = build_binned::build(prims, &TLAS_SETTINGS, build_binned::LeafCost::Each);
         let (pairs, ratios) = tree.compact();
         let wide = collapse(&tree.slots, |leaf| {
-            debug_assert_eq!(leaf.prim_count, 1, "one instance per top-level leaf");
+            debug_assert_eq!(leaf.prim_count, 1, "one subtree per top-level leaf");
             LEAF_BIT | leaf.left_first
         });
-        let ordered: Vec<Instance> = tree.order.iter().map(|&i| kept[i as usize]).collect();
+        let refs = tree.order.iter().map(|&i| refs[i as usize]).collect();
         let mut tlas = Self {
             pairs,
             ratios,
             wide,
-            instances: ordered,
+            refs,
+            instances: kept,
             blases,
             customs,
             bounds: Aabb::EMPTY,
@@ -216,12 +247,17 @@ impl Tlas {
         bytemuck::cast_slice(&self.pairs)
     }
 
-    /// The instances in leaf order.
+    /// The instances.
     pub fn instances(&self) -> &[Instance] {
         &self.instances
     }
 
-    /// The wide copy rays walk (a leaf reference names an instance in leaf order).
+    /// The leaves in leaf order: subtrees of the instances' BVHs.
+    pub fn refs(&self) -> &[TopRef] {
+        &self.refs
+    }
+
+    /// The wide copy rays walk (a leaf reference names one of [`Tlas::refs`]).
     pub(crate) fn wide_nodes(&self) -> &[WideNode] {
         &self.wide
     }
@@ -259,10 +295,20 @@ impl Tlas {
                 len(i)
             ));
         }
-        validate_tree(self.nodes(), &self.ratios, inst.len(), |i| {
-            Some(inst[i].world_bounds)
+        let refs = &self.refs;
+        if let Some((j, r)) = refs.iter().enumerate().find(|(_, r)| {
+            r.inst as usize >= inst.len()
+                || (r.root != 0 && (inst[r.inst as usize].custom || !self.names_subtree(r)))
+        }) {
+            return Err(format!(
+                "leaf {j} names subtree {:#x} of instance {}",
+                r.root, r.inst
+            ));
+        }
+        validate_tree(self.nodes(), &self.ratios, refs.len(), |j| {
+            Some(refs[j].bounds)
         })?;
-        // The wide copy names every instance once, inside the box of its slot.
+        // The wide copy names every leaf once, inside the box of its slot.
         let mut named = Vec::new();
         for (i, node) in self.wide.iter().enumerate() {
             for (lane, &r) in node.child.iter().enumerate() {
@@ -272,26 +318,62 @@ impl Tlas {
                     }
                     continue;
                 }
-                let k = leaf_ref(r).0;
+                let j = leaf_ref(r).0;
                 let (min, max) = node.child_box(lane);
-                let b = inst
-                    .get(k)
-                    .ok_or(format!("wide leaf names instance {k}"))?
-                    .world_bounds;
+                let b = refs
+                    .get(j)
+                    .ok_or(format!("wide leaf names leaf {j}"))?
+                    .bounds;
                 if !(b.min.cmpge(min).all() && b.max.cmple(max).all()) {
-                    return Err(format!("instance {k} outside its wide slot"));
+                    return Err(format!("leaf {j} outside its wide slot"));
                 }
-                named.push(k as u32);
+                named.push(j as u32);
             }
         }
-        if named.len() != inst.len() {
+        if named.len() != refs.len() {
             return Err(format!(
-                "wide copy names {} of {} instances",
+                "wide copy names {} of {} leaves",
                 named.len(),
-                inst.len()
+                refs.len()
             ));
         }
-        validate_permutation(&named)
+        validate_permutation(&named)?;
+        // The leaves of each instance cover its BVH once: their triangle counts add up.
+        let mut covered = vec![0usize; inst.len()];
+        for r in refs {
+            let i = &inst[r.inst as usize];
+            covered[r.inst as usize] += if i.custom {
+                1
+            } else {
+                self.blases[i.blas as usize].wide().triangles_under(r.root)
+            };
+        }
+        for (k, i) in inst.iter().enumerate() {
+            let whole = if i.custom {
+                1
+            } else {
+                self.blases[i.blas as usize].wide().triangles_under(0)
+            };
+            if covered[k] != whole {
+                return Err(format!(
+                    "the leaves of instance {k} hold {} of its {whole} triangles",
+                    covered[k]
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether `r.root` is a child reference in its instance's BVH (a node index in range, or
+    /// a leaf reference whose block exists).
+    fn names_subtree(&self, r: &TopRef) -> bool {
+        let i = &self.instances[r.inst as usize];
+        let wide = self.blases[i.blas as usize].wide();
+        if r.root & LEAF_BIT == 0 {
+            (r.root as usize) < wide.nodes.len()
+        } else {
+            leaf_ref(r.root).0 < wide.blocks.len()
+        }
     }
 
     /// The instance whose object space is world space, when it is the only one: rays skip
@@ -340,7 +422,8 @@ impl Tlas {
             c,
             #[inline(always)]
             |leaf, tfar| {
-                let k = leaf_ref(leaf).0;
+                let r = self.refs[leaf_ref(leaf).0];
+                let k = r.inst as usize;
                 let inst = &self.instances[k];
                 inner.instances_entered += 1;
                 let found = if inst.custom {
@@ -353,11 +436,13 @@ impl Tlas {
                         tfar: *tfar,
                         ..*ray
                     };
-                    blas.closest_hit_shared(&local, &mut shared, &mut inner)
+                    blas.closest_hit_shared(r.root, &local, &mut shared, &mut inner)
                 } else {
                     let mut local = inst.to_object(ray);
                     local.tfar = *tfar;
-                    self.blases[inst.blas as usize].closest_hit(&local, &mut inner)
+                    let mut own = SharedSetup::new(&local);
+                    self.blases[inst.blas as usize]
+                        .closest_hit_shared(r.root, &local, &mut own, &mut inner)
                 };
                 if let Some(mut hit) = found {
                     *tfar = hit.t;
@@ -397,14 +482,18 @@ impl Tlas {
             c,
             #[inline(always)]
             |leaf| {
-                let inst = &self.instances[leaf_ref(leaf).0];
+                let r = self.refs[leaf_ref(leaf).0];
+                let inst = &self.instances[r.inst as usize];
                 inner.instances_entered += 1;
                 if inst.custom {
-                    self.custom_any(inst, &inst.to_object(ray), &mut inner)
-                } else if inst.identity {
-                    self.blases[inst.blas as usize].any_hit_shared(ray, &mut shared, &mut inner)
+                    return self.custom_any(inst, &inst.to_object(ray), &mut inner);
+                }
+                let blas = &self.blases[inst.blas as usize];
+                if inst.identity {
+                    blas.any_hit_shared(r.root, ray, &mut shared, &mut inner)
                 } else {
-                    self.blases[inst.blas as usize].any_hit(&inst.to_object(ray), &mut inner)
+                    let local = inst.to_object(ray);
+                    blas.any_hit_shared(r.root, &local, &mut SharedSetup::new(&local), &mut inner)
                 }
             },
         );

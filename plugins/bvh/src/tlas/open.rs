@@ -1,0 +1,92 @@
+//! Opening instances into the top level: a top-level leaf may hold a subtree of an
+//! instance's BVH instead of the whole of it, so that the top level is built over boxes that
+//! fit the geometry more closely and interleave with other instances' (Benthin, Woop, Wald
+//! and Áfra 2017, "Improved two-level BVHs using partial re-braiding"; Embree's two-level
+//! builder opens its meshes' BVHs the same way before building the top over them).
+//!
+//! Each instance starts as one reference to its whole BVH; the reference with the largest
+//! world-space area is then replaced by its wide node's children, again and again, until
+//! the budget of references is spent. Only instances under the identity are opened: a ray
+//! enters an opened instance once per subtree it reaches, which for an instance off the
+//! identity means moving it into object space each time.
+
+use std::collections::BinaryHeap;
+use std::sync::Arc;
+
+use kinetrace_engine::Aabb;
+
+use super::{Instance, TopRef};
+use crate::Bvh;
+use crate::wide::{EMPTY_CHILD, LEAF_BIT};
+
+/// Top-level leaves the opening may make.
+///
+/// PERF (forest: a 131 K-triangle terrain and a baked fox under the identity beside 24
+/// statues off it; alternating with the unopened top level and Embree, three rounds): 256
+/// leaves, primary 24.98–25.81 → 24.36–24.61 ms, shadow 19.85–20.58 → 19.55–20.17 ms, the
+/// top-level build (every frame: the fox moves) 0.1 ms longer; toys primary 13.60–14.15 →
+/// 13.48–13.87 ms. 64 and 1024 leaves gave the same box tests per ray as 256 (13.1 against
+/// 13.7 unopened); 1024 costs 0.4 ms a frame to build.
+pub(crate) const BUDGET: usize = 256;
+
+/// The top-level leaves over `instances` (of `blases`): one per instance, then opened
+/// largest first while the count stays within `budget`. A lone instance is not opened
+/// (nothing would interleave with it).
+pub(crate) fn open(instances: &[Instance], blases: &[Arc<Bvh>], budget: usize) -> Vec<TopRef> {
+    let mut refs: Vec<TopRef> = instances
+        .iter()
+        .enumerate()
+        .map(|(k, i)| TopRef {
+            inst: k as u32,
+            root: 0,
+            bounds: i.world_bounds,
+        })
+        .collect();
+    if refs.len() < 2 {
+        return refs;
+    }
+    let openable = |r: &TopRef| {
+        let i = &instances[r.inst as usize];
+        i.identity && !i.custom && r.root & LEAF_BIT == 0
+    };
+    // Non-negative areas order as their bits do.
+    let key = |r: &TopRef| r.bounds.half_area().max(0.0).to_bits();
+    let mut heap: BinaryHeap<(u32, u32)> = refs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| openable(r))
+        .map(|(j, r)| (key(r), j as u32))
+        .collect();
+    while let Some((_, j)) = heap.pop() {
+        let r = refs[j as usize];
+        let inst = &instances[r.inst as usize];
+        let node = &blases[inst.blas as usize].wide().nodes[r.root as usize];
+        let kids: Vec<TopRef> = (0..node.child.len())
+            .filter(|&lane| node.child[lane] != EMPTY_CHILD)
+            .map(|lane| {
+                let (min, max) = node.child_box(lane);
+                TopRef {
+                    inst: r.inst,
+                    root: node.child[lane],
+                    bounds: Aabb::new(min, max).transformed(&inst.world_from_object),
+                }
+            })
+            .collect();
+        if kids.is_empty() || refs.len() - 1 + kids.len() > budget {
+            break;
+        }
+        for (n, kid) in kids.into_iter().enumerate() {
+            let at = if n == 0 {
+                refs[j as usize] = kid;
+                j as usize
+            } else {
+                refs.push(kid);
+                refs.len() - 1
+            };
+            if openable(&kid) {
+                heap.push((key(&kid), at as u32));
+            }
+        }
+    }
+    refs
+}
