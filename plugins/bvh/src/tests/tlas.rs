@@ -308,8 +308,10 @@ fn a_flat_instance_behind_the_origin_is_found_with_negative_tnear() {
 
 /// A terrain-like height field and a sphere under the identity that overlap each other and
 /// ten instances off it: the top level opened into subtrees of the identity instances
-/// (several budgets, none opened with budget 0) answers as brute force over the world-space
-/// triangles, single rays and packets, closest and any hit.
+/// (several budgets, none opened with budget 0; subtrees down to a few triangles, so that
+/// these small meshes open) answers as brute force over the world-space triangles, single
+/// rays and packets, closest and any hit. With the product's floor of triangles per subtree
+/// they stay whole.
 #[test]
 fn opened_identity_instances_answer_as_the_flattened_scene() {
     let mut rng = Rng(21);
@@ -373,7 +375,7 @@ fn opened_identity_instances_answer_as_the_flattened_scene() {
         .map(|r| reference.intersect(r, &mut stats))
         .collect();
     for budget in [0, 40, 256] {
-        let tlas = Tlas::build_opening(&instances, blases.clone(), Vec::new(), budget);
+        let tlas = Tlas::build_opening(&instances, blases.clone(), Vec::new(), budget, 8.0);
         tlas.validate().unwrap();
         let refs = tlas.refs().len();
         if budget == 0 {
@@ -417,4 +419,7 @@ fn opened_identity_instances_answer_as_the_flattened_scene() {
         }
         assert!(hits > rays.len() / 2, "{hits} hits");
     }
+    let product = Tlas::build(&instances, blases);
+    product.validate().unwrap();
+    assert_eq!(product.refs().len(), instances.len());
 }

@@ -180,16 +180,24 @@ impl Tlas {
         blases: Vec<Arc<Bvh>>,
         customs: Vec<Custom>,
     ) -> Self {
-        Self::build_opening(instances, blases, customs, open::BUDGET)
+        Self::build_opening(
+            instances,
+            blases,
+            customs,
+            open::BUDGET,
+            open::MIN_TRIANGLES,
+        )
     }
 
     /// [`Tlas::build_with_customs`] with at most `budget` top-level leaves made by opening
-    /// instances under the identity (`tlas/open.rs`; fewer leaves than instances: none opened).
+    /// instances under the identity into subtrees of about `min_triangles` or more
+    /// (`tlas/open.rs`; fewer leaves than instances: none opened).
     pub(crate) fn build_opening(
         instances: &[Instance],
         blases: Vec<Arc<Bvh>>,
         customs: Vec<Custom>,
         budget: usize,
+        min_triangles: f32,
     ) -> Self {
         let kept: Vec<Instance> = instances
             .iter()
@@ -206,7 +214,7 @@ impl Tlas {
             })
             .copied()
             .collect();
-        let refs = open::open(&kept, &blases, budget);
+        let refs = open::open(&kept, &blases, budget, min_triangles);
         let prims = refs
             .iter()
             .map(|r| Bounds {

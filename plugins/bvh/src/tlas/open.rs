@@ -22,17 +22,33 @@ use crate::wide::{EMPTY_CHILD, LEAF_BIT};
 /// Top-level leaves the opening may make.
 ///
 /// PERF (forest: a 131 K-triangle terrain and a baked fox under the identity beside 24
-/// statues off it; alternating with the unopened top level and Embree, three rounds): 256
-/// leaves, primary 24.98–25.81 → 24.36–24.61 ms, shadow 19.85–20.58 → 19.55–20.17 ms, the
-/// top-level build (every frame: the fox moves) 0.1 ms longer; toys primary 13.60–14.15 →
-/// 13.48–13.87 ms. 64 and 1024 leaves gave the same box tests per ray as 256 (13.1 against
-/// 13.7 unopened); 1024 costs 0.4 ms a frame to build.
+/// statues off it; alternating with the unopened top level and Embree): primary 25.00–25.36
+/// → 24.24–24.84 ms, shadow the same (19.8–20.1 ms), the top-level build (every frame: the
+/// fox moves) unchanged within 0.05 ms; toys, explode and robot the same; bunny and dragon
+/// (a mesh on a ground) primary 1 % slower, dragon shadow 1.5 % faster. 64 and 1024 leaves
+/// without the floor below gave forest the same box tests per ray as 256 (13.1 against
+/// 13.7 unopened); 1024 cost 0.4 ms a frame to build.
 pub(crate) const BUDGET: usize = 256;
 
+/// A subtree is opened only when its children hold about this many triangles each or more
+/// (estimated as the instance's count divided by the fan-out on the way down): entering a
+/// leaf of the top level costs a walk's start, which a small subtree does not repay.
+///
+/// PERF: explode (two morphing identity instances of 2.9 K triangles) opened into 256
+/// leaves made 3.5 leaf entries per primary ray: primary 12.6 → 14.1 ms; with this floor it
+/// is not opened, while forest's 131 K-triangle terrain opens to subtrees of about 2 K.
+pub(crate) const MIN_TRIANGLES: f32 = 1024.0;
+
 /// The top-level leaves over `instances` (of `blases`): one per instance, then opened
-/// largest first while the count stays within `budget`. A lone instance is not opened
+/// largest first while the count stays within `budget` and the children hold about
+/// `min_triangles` each ([`MIN_TRIANGLES`] in the product). A lone instance is not opened
 /// (nothing would interleave with it).
-pub(crate) fn open(instances: &[Instance], blases: &[Arc<Bvh>], budget: usize) -> Vec<TopRef> {
+pub(crate) fn open(
+    instances: &[Instance],
+    blases: &[Arc<Bvh>],
+    budget: usize,
+    min_triangles: f32,
+) -> Vec<TopRef> {
     let mut refs: Vec<TopRef> = instances
         .iter()
         .enumerate()
@@ -51,13 +67,17 @@ pub(crate) fn open(instances: &[Instance], blases: &[Arc<Bvh>], budget: usize) -
     };
     // Non-negative areas order as their bits do.
     let key = |r: &TopRef| r.bounds.half_area().max(0.0).to_bits();
-    let mut heap: BinaryHeap<(u32, u32)> = refs
+    // With each leaf, the estimated triangles under it.
+    let mut heap: BinaryHeap<(u32, u32, u32)> = refs
         .iter()
         .enumerate()
         .filter(|(_, r)| openable(r))
-        .map(|(j, r)| (key(r), j as u32))
+        .map(|(j, r)| {
+            let tris = blases[instances[r.inst as usize].blas as usize].len();
+            (key(r), j as u32, tris as u32)
+        })
         .collect();
-    while let Some((_, j)) = heap.pop() {
+    while let Some((_, j, tris)) = heap.pop() {
         let r = refs[j as usize];
         let inst = &instances[r.inst as usize];
         let node = &blases[inst.blas as usize].wide().nodes[r.root as usize];
@@ -75,6 +95,10 @@ pub(crate) fn open(instances: &[Instance], blases: &[Arc<Bvh>], budget: usize) -
         if kids.is_empty() || refs.len() - 1 + kids.len() > budget {
             break;
         }
+        let each = tris as f32 / kids.len() as f32;
+        if each < min_triangles {
+            continue;
+        }
         for (n, kid) in kids.into_iter().enumerate() {
             let at = if n == 0 {
                 refs[j as usize] = kid;
@@ -84,7 +108,7 @@ pub(crate) fn open(instances: &[Instance], blases: &[Arc<Bvh>], budget: usize) -
                 refs.len() - 1
             };
             if openable(&kid) {
-                heap.push((key(&kid), at as u32));
+                heap.push((key(&kid), at as u32, each as u32));
             }
         }
     }
