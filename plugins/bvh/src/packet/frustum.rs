@@ -57,40 +57,32 @@ impl Frustum {
     /// [`Frustum::of`] over the chunks in use that hold a ray of `m` only (all their lanes).
     #[inline(always)]
     pub fn of_chunks(p: &Packet, m: &super::Mask) -> Self {
-        // Per-lane running bounds over the chunks, then reduced across lanes: origins and
-        // inverse directions by axis, `tnear`, `tfar`.
-        let mut lo = [[f32::INFINITY; LANES]; 8];
-        let mut hi = [[f32::NEG_INFINITY; LANES]; 8];
-        for (c, &mc) in m.iter().enumerate().take(p.chunks) {
-            if mc == 0 {
-                continue;
-            }
-            let vals = [
-                p.o[0].chunk(c),
-                p.o[1].chunk(c),
-                p.o[2].chunk(c),
-                p.inv[0].chunk(c),
-                p.inv[1].chunk(c),
-                p.inv[2].chunk(c),
-                p.tnear.chunk(c),
-                p.tfar.chunk(c),
-            ];
-            for ((lo, hi), x) in lo.iter_mut().zip(hi.iter_mut()).zip(vals) {
-                widen(lo, hi, x);
-            }
-        }
-        // PERF: plain loops and array literals: `map` and `from_fn` over closures stayed
-        // out-of-line calls (fox: 5.7 M of 370 M instructions a frame in the closures alone).
-        // Only the bounds used are reduced: both ends of the origins and inverse
-        // directions, the smallest `tnear`, the largest `tfar`.
+        // Per value, per-lane running bounds over the chunks, then reduced across lanes:
+        // origins and inverse directions by axis, `tnear`, `tfar`.
+        //
+        // PERF: value by value, so that one value's bounds stay in registers; all eight
+        // values' bounds at once (sixteen arrays of sixteen lanes) spilled to the stack with
+        // AVX2: the widening was 35 M of toys' 1278 M instructions over two frames.
+        let min = |a: f32, b: f32| if b < a { b } else { a };
+        let max = |a: f32, b: f32| if b > a { b } else { a };
+        let r = [
+            range(p, m, &p.o[0]),
+            range(p, m, &p.o[1]),
+            range(p, m, &p.o[2]),
+            range(p, m, &p.inv[0]),
+            range(p, m, &p.inv[1]),
+            range(p, m, &p.inv[2]),
+        ];
+        // Only the bounds used are reduced: both ends of the origins and inverse directions,
+        // the smallest `tnear`, the largest `tfar`.
         let mut lo_r = [0.0f32; 8];
         let mut hi_r = [0.0f32; 8];
         for j in 0..6 {
-            lo_r[j] = reduce(lo[j], |a, b| if b < a { b } else { a });
-            hi_r[j] = reduce(hi[j], |a, b| if b > a { b } else { a });
+            lo_r[j] = reduce(r[j].0, min);
+            hi_r[j] = reduce(r[j].1, max);
         }
-        lo_r[6] = reduce(lo[6], |a, b| if b < a { b } else { a });
-        hi_r[7] = reduce(hi[7], |a, b| if b > a { b } else { a });
+        lo_r[6] = reduce(range(p, m, &p.tnear).0, min);
+        hi_r[7] = reduce(range(p, m, &p.tfar).1, max);
         let (lo, hi) = (lo_r, hi_r);
         let range = |j: usize| [lo[j], hi[j]];
         // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
@@ -108,12 +100,13 @@ impl Frustum {
         let padded = |a: usize| [lo[3 + a] * EXIT_PAD, hi[3 + a] * EXIT_PAD];
         // Only the axes the test uses matter: their ranges have one sign, so ends that are
         // finite and non-zero bound values that are too.
-        let ok = |x: f32| x.is_finite() && x != 0.0;
+        // (Non-short-circuit `&` and `|`: branch-free, where `&&` made a branch per value.)
+        let ok = |x: f32| (x.abs() < f32::INFINITY) & (x != 0.0);
         let mut finite = true;
         for a in 0..3 {
             let (l, h) = (lo[3 + a], hi[3 + a]);
-            let used = l >= 0.0 || h < 0.0;
-            finite &= !used || (ok(l) && ok(h) && ok(l * EXIT_PAD) && ok(h * EXIT_PAD));
+            let used = (l >= 0.0) | (h < 0.0);
+            finite &= !used | (ok(l) & ok(h) & ok(l * EXIT_PAD) & ok(h * EXIT_PAD));
         }
         let pos = |a: usize| lo[3 + a] >= 0.0;
         let o_near = |a: usize| if pos(a) { hi[a] } else { lo[a] };
@@ -175,6 +168,19 @@ impl Frustum {
         let enter: [bool; WIDTH] = core::array::from_fn(|l| tmin[l] <= tmax[l]);
         (tmin, child_bits(&enter))
     }
+}
+
+/// Per lane, the smallest and the largest of `v` over the chunks in use that hold a ray of `m`.
+#[inline(always)]
+fn range(p: &Packet, m: &super::Mask, v: &super::Lanes<f32>) -> ([f32; LANES], [f32; LANES]) {
+    let mut lo = [f32::INFINITY; LANES];
+    let mut hi = [f32::NEG_INFINITY; LANES];
+    for (c, &mc) in m.iter().enumerate().take(p.chunks) {
+        if mc != 0 {
+            widen(&mut lo, &mut hi, v.chunk(c));
+        }
+    }
+    (lo, hi)
 }
 
 /// `lo` and `hi` widened lane by lane to take in `x`.
