@@ -9,7 +9,7 @@ use super::frustum::Frustum;
 use super::kernels::{bits, found, record_hits};
 use super::walk::blend;
 use super::walk::{Stack, Visitor, walk};
-use super::{CHUNKS, LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
+use super::{LANES, Lanes, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
 use crate::{Instance, Tlas};
@@ -43,7 +43,11 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         }
         let blas = &self.tlas.blases()[inst.blas as usize];
         if inst.identity {
-            return identity_leaf::<ANY>(blas, r.root, k as u32, p, m, f, self.inner, c);
+            // The object packet is not used under the identity: its `tfar` holds the
+            // closest hits before the walk.
+            let before = &mut self.object.tfar;
+            let walk = (&mut *self.inner, before);
+            return identity_leaf::<ANY>(blas, r.root, k as u32, p, m, f, walk, c);
         }
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
@@ -102,8 +106,9 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
 }
 
 /// An instance under the identity: the rays of `m` walk its BVH's subtree `root` as they are
-/// (within the top level's frustum `f`); those that found their closest hit (or were
-/// occluded) there are marked with instance `k_inst`.
+/// (within the top level's frustum `f`, with `stack`); those that found their closest hit
+/// (or were occluded) there are marked with instance `k_inst` (`before`: room for the
+/// closest hits so far).
 #[inline(always)]
 #[expect(clippy::too_many_arguments, reason = "the walk's state, passed apart")]
 fn identity_leaf<const ANY: bool>(
@@ -113,14 +118,17 @@ fn identity_leaf<const ANY: bool>(
     p: &mut Packet,
     m: &Mask,
     f: &Frustum,
-    stack: &mut Stack,
+    (stack, before): (&mut Stack, &mut Lanes<f32>),
     c: &mut TraversalStats,
 ) -> u32 {
     // Whole chunks, lane by lane (a loop over the mask's rays stayed scalar: 5 % of packet
-    // time on bunny, whose two meshes are identity instances).
-    let mut before = [[0.0f32; LANES]; CHUNKS];
-    for (k, b) in before.iter_mut().enumerate().take(p.chunks) {
-        *b = *p.tfar.chunk(k);
+    // time on bunny, whose two meshes are identity instances). PERF: into scratch space, the
+    // chunks in use only, and not for any-hit walks: a local array of every chunk was
+    // zeroed on each entry.
+    if !ANY {
+        for k in 0..p.chunks {
+            *before.chunk_mut(k) = *p.tfar.chunk(k);
+        }
     }
     c.instances_entered += u64::from(super::count(m, p.chunks));
     walk_bvh_apart::<ANY>(blas, root, p, *m, Some(f), stack, c);
@@ -132,8 +140,8 @@ fn identity_leaf<const ANY: bool>(
         if ANY {
             done += (mk & found(p.prim.chunk(k))).count_ones();
         } else {
-            let tfar = p.tfar.chunk(k);
-            let closer = mk & bits(&core::array::from_fn(|l| tfar[l] != before[k][l]));
+            let (tfar, was) = (p.tfar.chunk(k), before.chunk(k));
+            let closer = mk & bits(&core::array::from_fn(|l| tfar[l] != was[l]));
             let inst = p.inst.chunk_mut(k);
             *inst = blend(closer, &[k_inst; LANES], inst);
         }
