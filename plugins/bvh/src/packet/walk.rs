@@ -28,7 +28,8 @@ pub(crate) const SINGLE_BELOW: u32 = 4;
 /// about as much for one ray as for sixteen, and a block test covers four triangles.
 pub(crate) const SPARSE_LEAF: u32 = 4;
 
-/// Entries a walk may need: each level pushes at most `WIDTH - 1`.
+/// Entries a walk may need: each level leaves at most `WIDTH - 1` (it pushes up to `WIDTH`
+/// and takes the nearest off again: `(WIDTH - 1) (MAX_DEPTH - 1) + WIDTH` at most).
 pub(crate) const STACK: usize = (WIDTH - 1) * MAX_DEPTH + 1;
 
 /// A walk's stack, kept between walks so it is allocated once per thread.
@@ -120,8 +121,13 @@ pub(crate) fn walk<V: Visitor>(
             visited += 1;
             let node = &nodes[cur as usize];
             let (tmin, fbits) = frustum.test(node);
-            let mut kids: [(f32, u32, Mask); WIDTH] = [(0.0, 0, [0; CHUNKS]); WIDTH];
-            let mut n = 0;
+            // The children some ray enters go straight onto the stack, kept farthest first
+            // within this node's entries (by the frustum's entry bound; of equal bounds, the
+            // earlier child nearer the top), and the nearest is taken off again.
+            //
+            // PERF: a local array of the children and their masks (320 bytes) was zeroed
+            // at every node visit, then copied onto the stack.
+            let base = sp;
             let mut b = fbits;
             while b != 0 {
                 let i = b.trailing_zeros() as usize;
@@ -144,23 +150,19 @@ pub(crate) fn walk<V: Visitor>(
                     }
                 }
                 if any != 0 {
-                    // Insertion by entry bound, nearest first.
                     let d = tmin[i];
-                    let mut j = n;
-                    while j > 0 && kids[j - 1].0 > d {
-                        kids[j] = kids[j - 1];
+                    let mut j = sp;
+                    while j > base && stack[j - 1].1 <= d {
+                        stack[j] = stack[j - 1];
                         j -= 1;
                     }
-                    kids[j] = (d, node.child[i], cm);
-                    n += 1;
-                }
-            }
-            if n > 0 {
-                for k in (1..n).rev() {
-                    stack[sp] = (kids[k].1, kids[k].0, kids[k].2);
+                    stack[j] = (node.child[i], d, cm);
                     sp += 1;
                 }
-                (cur, m) = (kids[0].1, kids[0].2);
+            }
+            if sp > base {
+                sp -= 1;
+                (cur, m) = (stack[sp].0, stack[sp].2);
                 continue;
             }
         } else {
