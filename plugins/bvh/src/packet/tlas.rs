@@ -46,8 +46,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
             // The object packet is not used under the identity: its `tfar` holds the
             // closest hits before the walk.
             let before = &mut self.object.tfar;
-            let walk = (&mut *self.inner, before);
-            return identity_leaf::<ANY>(blas, r.root, k as u32, p, m, f, walk, c);
+            return identity_leaf::<ANY>(blas, r.root, k as u32, p, m, f, self.inner, before, c);
         }
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
@@ -118,7 +117,8 @@ fn identity_leaf<const ANY: bool>(
     p: &mut Packet,
     m: &Mask,
     f: &Frustum,
-    (stack, before): (&mut Stack, &mut Lanes<f32>),
+    stack: &mut Stack,
+    before: &mut Lanes<f32>,
     c: &mut TraversalStats,
 ) -> u32 {
     // Whole chunks, lane by lane (a loop over the mask's rays stayed scalar: 5 % of packet

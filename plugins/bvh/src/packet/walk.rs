@@ -65,10 +65,9 @@ pub(crate) trait Visitor {
 }
 
 /// Walks `nodes` (root first) from child reference `root` (0: the root) with the rays of `p`
-/// set in `start`. `outer` is the frustum of
-/// a walk already under way with the same rays (an identity instance's walk inside the top
-/// level's), which bounds them still; without it the walk computes its own, of all of `p`'s
-/// lanes.
+/// set in `start`. `outer` is the frustum of a walk already under way with the same rays (an
+/// identity instance's walk inside the top level's), which bounds them still; without it the
+/// walk computes its own, of all of `p`'s lanes.
 ///
 /// PERF: an identity instance reuses the top level's frustum: computed per walk, the frustum
 /// was 10 % of bunny's packet instructions (callgrind), its two meshes making three walks a

@@ -144,8 +144,9 @@ impl core::fmt::Debug for Tlas {
     }
 }
 
-/// Top-level builds: one instance per leaf (entering an instance costs a transform and a
-/// second traversal, far more than a box test), everything sequential (it is small).
+/// Top-level builds: one instance or subtree per leaf (entering one costs a second
+/// traversal, and off the identity a transform, far more than a box test), everything
+/// sequential (it is small).
 const TLAS_SETTINGS: BvhSettings = BvhSettings {
     bins: 16,
     max_leaf_size: 1,
@@ -591,6 +592,7 @@ impl Intersector for Tlas {
                 + self.wide.len() * size_of::<WideNode>()
                 + self.ratios.len() * 4
                 + self.instances.len() * size_of::<Instance>()
+                + self.refs.len() * size_of::<TopRef>()
                 + blas_bytes,
             sah_cost: 0.0,
         }
