@@ -6,9 +6,10 @@ use std::cell::RefCell;
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::frustum::Frustum;
-use super::walk::{Stack, TriangleLeaves, new_stack, walk};
+use super::walk::{Below, Nowhere, Stack, TriangleLeaves, Visitor, new_stack, walk};
 use super::{Mask, Packet};
 use crate::tri4::{MollerTrumbore4, WatertightRay4};
+use crate::wide::WideNode;
 use crate::{Bvh, TriangleTest};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
@@ -98,6 +99,7 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
             let mut v = TriangleLeaves::<WatertightRay4, ANY> {
                 wide,
                 test: core::marker::PhantomData,
+                inst: None,
             };
             walk(&wide.nodes, root, p, start, outer, stack, &mut v, c);
         }
@@ -105,8 +107,84 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
             let mut v = TriangleLeaves::<MollerTrumbore4, ANY> {
                 wide,
                 test: core::marker::PhantomData,
+                inst: None,
             };
             walk(&wide.nodes, root, p, start, outer, stack, &mut v, c);
+        }
+    }
+}
+
+/// The leaf work of a BVH walked within the top level's walk as an instance under the
+/// identity ([`Visitor::below`]): the BVH's own triangle test, the closest hits marked with
+/// the instance.
+pub(crate) enum InstanceTriangles<'a, const ANY: bool> {
+    /// [`TriangleTest::Watertight`].
+    Watertight(TriangleLeaves<'a, WatertightRay4, ANY>),
+    /// [`TriangleTest::MollerTrumbore`].
+    MollerTrumbore(TriangleLeaves<'a, MollerTrumbore4, ANY>),
+}
+
+impl<'a, const ANY: bool> InstanceTriangles<'a, ANY> {
+    /// The leaf work of `bvh` as top-level instance `inst`.
+    #[inline(always)]
+    pub(crate) fn new(bvh: &'a Bvh, inst: u32) -> Self {
+        let (wide, inst, test) = (bvh.wide(), Some(inst), core::marker::PhantomData);
+        match bvh.triangle_test() {
+            TriangleTest::Watertight => Self::Watertight(TriangleLeaves { wide, test, inst }),
+            TriangleTest::MollerTrumbore => Self::MollerTrumbore(TriangleLeaves {
+                wide,
+                test: core::marker::PhantomData,
+                inst,
+            }),
+        }
+    }
+}
+
+impl<const ANY: bool> Visitor for InstanceTriangles<'_, ANY> {
+    const ANY: bool = ANY;
+    type Below = Nowhere;
+
+    #[inline(always)]
+    fn below(
+        &mut self,
+        _: &Packet,
+        _: u32,
+        _: &Mask,
+        _: &mut TraversalStats,
+    ) -> Option<(u32, Nowhere)> {
+        None
+    }
+
+    #[inline(always)]
+    fn leaf(
+        &mut self,
+        p: &mut Packet,
+        leaf: u32,
+        m: &Mask,
+        f: &Frustum,
+        c: &mut TraversalStats,
+    ) -> u32 {
+        match self {
+            Self::Watertight(t) => t.leaf(p, leaf, m, f, c),
+            Self::MollerTrumbore(t) => t.leaf(p, leaf, m, f, c),
+        }
+    }
+
+    #[inline(always)]
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+        match self {
+            Self::Watertight(t) => t.single(p, start, i, c),
+            Self::MollerTrumbore(t) => t.single(p, start, i, c),
+        }
+    }
+}
+
+impl<const ANY: bool> Below for InstanceTriangles<'_, ANY> {
+    #[inline(always)]
+    fn nodes(&self) -> &[WideNode] {
+        match self {
+            Self::Watertight(t) => &t.wide.nodes,
+            Self::MollerTrumbore(t) => &t.wide.nodes,
         }
     }
 }
@@ -181,12 +259,13 @@ pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mu
 }
 
 /// [`walk_bvh_masked`] compiled as a function of its own (through [`dispatch`]), for the
-/// walks the top level starts inside its own.
+/// walks the top level starts inside its own: an instance off the identity, its rays moved
+/// into object space as a packet of their own.
 ///
-/// PERF: inlined into the top level's walk, the instance walk ran slower than the same walk
-/// alone (forest's terrain with the fox beside it, two identity instances: primary 15.24–15.41
-/// ms against 13.3 for the terrain alone, 3 % more instructions); apart, 14.71–14.73 ms
-/// (alternating runs with the inlined build and Embree, two rounds).
+/// PERF: inlined into the top level's walk, an instance walk ran slower than the same walk
+/// alone (measured when identity instances took this path too: forest's terrain with the
+/// fox beside it, primary 15.24–15.41 ms inlined, 14.71–14.73 apart; alternating runs with
+/// Embree, two rounds).
 pub(crate) fn walk_bvh_apart<const ANY: bool>(
     bvh: &Bvh,
     root: u32,

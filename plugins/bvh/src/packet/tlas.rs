@@ -1,15 +1,17 @@
-//! Packets through the top level: at an instance, the packet's rays that reached it are moved
-//! into the instance's object space (each exactly as the single-ray path moves it) to form a
-//! second packet, which walks the instance's BVH; its hits are copied back.
+//! Packets through the top level. At a leaf of an instance under the identity the walk goes
+//! on into the instance's BVH (the leaf's subtree of it) with the same rays and stack. At any
+//! other instance the packet's rays that reached it are moved into the instance's object
+//! space (each exactly as the single-ray path moves it) to form a second packet, which walks
+//! the instance's BVH; its hits are copied back.
 
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
-use super::bvh::{CustomScratch, walk_bvh, walk_bvh_apart, with_scratch};
+use super::bvh::{CustomScratch, InstanceTriangles, walk_bvh, walk_bvh_apart, with_scratch};
 use super::frustum::Frustum;
-use super::kernels::{bits, found, record_hits};
+use super::kernels::{found, record_hits};
 use super::walk::blend;
 use super::walk::{Stack, Visitor, walk};
-use super::{LANES, Lanes, MAX_PACKET, MIN_PACKET, Mask, Packet};
+use super::{LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
 use crate::{Instance, Tlas};
@@ -23,8 +25,31 @@ struct InstanceLeaves<'a, const ANY: bool> {
     custom: &'a mut CustomScratch,
 }
 
-impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
+impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
     const ANY: bool = ANY;
+    type Below = InstanceTriangles<'a, ANY>;
+
+    #[inline(always)]
+    fn below(
+        &mut self,
+        p: &Packet,
+        leaf: u32,
+        m: &Mask,
+        c: &mut TraversalStats,
+    ) -> Option<(u32, Self::Below)> {
+        let tlas: &'a Tlas = self.tlas;
+        let r = tlas.refs()[leaf_ref(leaf).0];
+        let inst = &tlas.instances()[r.inst as usize];
+        if !inst.identity || inst.custom {
+            return None;
+        }
+        let blas = &tlas.blases()[inst.blas as usize];
+        if blas.wide().nodes.is_empty() {
+            return None;
+        }
+        c.instances_entered += u64::from(super::count(m, p.chunks));
+        Some((r.root, InstanceTriangles::new(blas, r.inst)))
+    }
 
     #[inline(always)]
     fn leaf(
@@ -32,7 +57,7 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         p: &mut Packet,
         leaf: u32,
         m: &Mask,
-        f: &Frustum,
+        _: &Frustum,
         c: &mut TraversalStats,
     ) -> u32 {
         let r = self.tlas.refs()[leaf_ref(leaf).0];
@@ -41,13 +66,12 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         if inst.custom {
             return custom_leaf::<ANY>(self.tlas, inst, k as u32, p, m, self.custom, c);
         }
-        let blas = &self.tlas.blases()[inst.blas as usize];
         if inst.identity {
-            // The object packet is not used under the identity: its `tfar` holds the
-            // closest hits before the walk.
-            let before = &mut self.object.tfar;
-            return identity_leaf::<ANY>(blas, r.root, k as u32, p, m, f, self.inner, before, c);
+            // Walked within the top level's walk ([`Visitor::below`]) unless its BVH is
+            // empty.
+            return 0;
         }
+        let blas = &self.tlas.blases()[inst.blas as usize];
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
         let frustum = Frustum::of_chunks(q, m);
@@ -102,51 +126,6 @@ impl<const ANY: bool> Visitor for InstanceLeaves<'_, ANY> {
         }
         0
     }
-}
-
-/// An instance under the identity: the rays of `m` walk its BVH's subtree `root` as they are
-/// (within the top level's frustum `f`, with `stack`); those that found their closest hit
-/// (or were occluded) there are marked with instance `k_inst` (`before`: room for the
-/// closest hits so far).
-#[inline(always)]
-#[expect(clippy::too_many_arguments, reason = "the walk's state, passed apart")]
-fn identity_leaf<const ANY: bool>(
-    blas: &crate::Bvh,
-    root: u32,
-    k_inst: u32,
-    p: &mut Packet,
-    m: &Mask,
-    f: &Frustum,
-    stack: &mut Stack,
-    before: &mut Lanes<f32>,
-    c: &mut TraversalStats,
-) -> u32 {
-    // Whole chunks, lane by lane (a loop over the mask's rays stayed scalar: 5 % of packet
-    // time on bunny, whose two meshes are identity instances). PERF: into scratch space, the
-    // chunks in use only, and not for any-hit walks: a local array of every chunk was
-    // zeroed on each entry.
-    if !ANY {
-        for k in 0..p.chunks {
-            *before.chunk_mut(k) = *p.tfar.chunk(k);
-        }
-    }
-    c.instances_entered += u64::from(super::count(m, p.chunks));
-    walk_bvh_apart::<ANY>(blas, root, p, *m, Some(f), stack, c);
-    let mut done = 0;
-    for (k, &mk) in m.iter().enumerate().take(p.chunks) {
-        if mk == 0 {
-            continue;
-        }
-        if ANY {
-            done += (mk & found(p.prim.chunk(k))).count_ones();
-        } else {
-            let (tfar, was) = (p.tfar.chunk(k), before.chunk(k));
-            let closer = mk & bits(&core::array::from_fn(|l| tfar[l] != was[l]));
-            let inst = p.inst.chunk_mut(k);
-            *inst = blend(closer, &[k_inst; LANES], inst);
-        }
-    }
-    done
 }
 
 /// A custom instance ([`Instance::custom`]): the rays of `m`, moved into object space, go to

@@ -47,6 +47,21 @@ pub(crate) trait Visitor {
     /// with `tfar = -inf`).
     const ANY: bool;
 
+    /// The leaf work of the level below: a two-level walk (the top level's) goes on into a
+    /// subtree of another BVH at some of its leaves, on the same stack ([`Visitor::below`]).
+    type Below: Below;
+
+    /// Whether leaf reference `leaf`, reached by the rays of `m`, is a subtree of another
+    /// BVH to walk within this walk: its child reference and the leaf work there (`None`:
+    /// [`Visitor::leaf`] tests it).
+    fn below(
+        &mut self,
+        p: &Packet,
+        leaf: u32,
+        m: &Mask,
+        c: &mut TraversalStats,
+    ) -> Option<(u32, Self::Below)>;
+
     /// Tests leaf reference `leaf` against the rays of `m` (`f`: the walk's frustum, which
     /// bounds every lane of `p`); returns the rays it finished (occluded, for any-hit walks;
     /// 0 otherwise).
@@ -64,14 +79,67 @@ pub(crate) trait Visitor {
     fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32;
 }
 
+/// The leaf work of a level a two-level walk descends into, with that level's nodes.
+pub(crate) trait Below: Visitor {
+    /// The nodes of the BVH below (root first).
+    fn nodes(&self) -> &[WideNode];
+}
+
+/// The level below a walk that has none (an object-space BVH's).
+pub(crate) enum Nowhere {}
+
+impl Visitor for Nowhere {
+    const ANY: bool = false;
+    type Below = Nowhere;
+
+    fn below(
+        &mut self,
+        _: &Packet,
+        _: u32,
+        _: &Mask,
+        _: &mut TraversalStats,
+    ) -> Option<(u32, Nowhere)> {
+        match *self {}
+    }
+
+    fn leaf(
+        &mut self,
+        _: &mut Packet,
+        _: u32,
+        _: &Mask,
+        _: &Frustum,
+        _: &mut TraversalStats,
+    ) -> u32 {
+        match *self {}
+    }
+
+    fn single(&mut self, _: &mut Packet, _: u32, _: usize, _: &mut TraversalStats) -> u32 {
+        match *self {}
+    }
+}
+
+impl Below for Nowhere {
+    fn nodes(&self) -> &[WideNode] {
+        match *self {}
+    }
+}
+
 /// Walks `nodes` (root first) from child reference `root` (0: the root) with the rays of `p`
-/// set in `start`. `outer` is the frustum of a walk already under way with the same rays (an
-/// identity instance's walk inside the top level's), which bounds them still; without it the
-/// walk computes its own, of all of `p`'s lanes.
+/// set in `start`. `outer` is the frustum of a walk already under way with the same rays,
+/// which bounds them still; without it the walk computes its own, of all of `p`'s lanes.
 ///
-/// PERF: an identity instance reuses the top level's frustum: computed per walk, the frustum
-/// was 10 % of bunny's packet instructions (callgrind), its two meshes making three walks a
-/// packet.
+/// At a leaf that [`Visitor::below`] opens, the walk goes on in the other BVH's subtree with
+/// the same rays, frustum and stack (the entries above the leaf's are that BVH's) and comes
+/// back up when the stack falls to where it was: the top level's walk descends into the
+/// BVHs of instances under the identity so.
+///
+/// PERF: one walk over both levels, where each leaf of an identity instance started a walk
+/// of its own (a call, its set-up, a copy of the rays' closest hits to tell afterwards which
+/// it changed): instructions per frame fox -1.5 %, robot -1.9 %, marbles -1.8 %, bunny
+/// -0.7 %, forest +0.4 %; primary bunny 10.1-10.4 -> 9.2-10.1 ms, robot 8.7-9.0 -> 8.1-8.4,
+/// forest 24.1-25.3 -> 23.8-24.9, toys the same (alternating runs with Embree). The walk
+/// below shares the top level's frustum (computed per walk, the frustum was 10 % of bunny's
+/// packet instructions).
 #[inline(always)]
 #[expect(clippy::too_many_arguments, reason = "the walk's state, passed apart")]
 pub(crate) fn walk<V: Visitor>(
@@ -94,6 +162,9 @@ pub(crate) fn walk<V: Visitor>(
         None => Frustum::of(p),
     };
     let mut alive = start;
+    // The level below while the walk is in it, with the stack height at which it was
+    // entered.
+    let mut below: Option<(usize, V::Below)> = None;
     let mut sp = 0usize;
     let (mut cur, mut m) = (root, start);
     let (mut visited, mut boxes) = (0u64, 0u64);
@@ -103,12 +174,20 @@ pub(crate) fn walk<V: Visitor>(
             // PERF: `#[inline(always)]`: left to itself LLVM kept the closure (the whole
             // single-ray walk) out of line, compiled without the dispatched SIMD level's
             // features (baseline SSE2 on x86-64).
-            super::for_each(
-                &m,
-                nc,
-                #[inline(always)]
-                |i| done += v.single(p, cur, i, c),
-            );
+            match &mut below {
+                Some((_, b)) => super::for_each(
+                    &m,
+                    nc,
+                    #[inline(always)]
+                    |i| done += b.single(p, cur, i, c),
+                ),
+                None => super::for_each(
+                    &m,
+                    nc,
+                    #[inline(always)]
+                    |i| done += v.single(p, cur, i, c),
+                ),
+            }
             if V::ANY && done > 0 {
                 remaining -= done;
                 if remaining == 0 {
@@ -118,7 +197,11 @@ pub(crate) fn walk<V: Visitor>(
             }
         } else if cur & LEAF_BIT == 0 {
             visited += 1;
-            let node = &nodes[cur as usize];
+            let level = match &below {
+                Some((_, b)) => b.nodes(),
+                None => nodes,
+            };
+            let node = &level[cur as usize];
             let (tmin, fbits) = frustum.test(node);
             // The children some ray enters go straight onto the stack, kept farthest first
             // within this node's entries (by the frustum's entry bound; of equal bounds, the
@@ -166,7 +249,17 @@ pub(crate) fn walk<V: Visitor>(
             }
         } else {
             visited += 1;
-            let done = v.leaf(p, cur, &m, &frustum, c);
+            let done = match &mut below {
+                Some((_, b)) => b.leaf(p, cur, &m, &frustum, c),
+                None => match v.below(p, cur, &m, c) {
+                    Some((r, b)) => {
+                        below = Some((sp, b));
+                        cur = r;
+                        continue 'walk;
+                    }
+                    None => v.leaf(p, cur, &m, &frustum, c),
+                },
+            };
             if V::ANY && done > 0 {
                 remaining -= done;
                 if remaining == 0 {
@@ -177,6 +270,9 @@ pub(crate) fn walk<V: Visitor>(
         }
         // Pop the next entry that still has a ray that may find something in it.
         loop {
+            if below.as_ref().is_some_and(|&(base, _)| sp == base) {
+                below = None;
+            }
             if sp == 0 {
                 break 'walk;
             }
@@ -310,10 +406,25 @@ pub(crate) struct TriangleLeaves<'a, T, const ANY: bool> {
     pub wide: &'a WideBvh,
     /// The triangle test (only its type is used).
     pub test: core::marker::PhantomData<T>,
+    /// The top-level instance the BVH is walked as, written to the `inst` of the rays
+    /// whose closest hit it finds (closest-hit walks within the top level's), if any.
+    pub inst: Option<u32>,
 }
 
 impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
     const ANY: bool = ANY;
+    type Below = Nowhere;
+
+    #[inline(always)]
+    fn below(
+        &mut self,
+        _: &Packet,
+        _: u32,
+        _: &Mask,
+        _: &mut TraversalStats,
+    ) -> Option<(u32, Nowhere)> {
+        None
+    }
 
     #[inline(always)]
     fn leaf(
@@ -351,11 +462,15 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                         p.u.0[i] = u;
                         p.v.0[i] = v;
                         p.prim.0[i] = b.ids[lane];
+                        if let Some(k) = self.inst {
+                            p.inst.0[i] = k;
+                        }
                     }
                 }
                 continue;
             }
             let mut mk = mk;
+            let mut found = 0u16;
             for lane in 0..n as usize {
                 if mk == 0 {
                     break;
@@ -366,6 +481,14 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                     done += hit.count_ones();
                     mk &= !hit;
                 }
+                found |= hit;
+            }
+            if let Some(inst) = self.inst
+                && !ANY
+                && found != 0
+            {
+                let ids = p.inst.chunk_mut(k);
+                *ids = blend(found, &[inst; LANES], ids);
             }
         }
         c.ray_tri_tests += tris;
@@ -388,6 +511,9 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
             p.u.0[i] = u;
             p.v.0[i] = v;
             p.prim.0[i] = prim;
+            if let Some(k) = self.inst {
+                p.inst.0[i] = k;
+            }
         }
         0
     }

@@ -9,7 +9,7 @@ use glam::{Affine3A, Quat, Vec3};
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
 
 use super::util::{Rng, close, corners, icosphere};
-use crate::{Bvh, BvhSettings, Instance, Tlas};
+use crate::{Bvh, BvhSettings, Instance, Tlas, TriangleTest};
 
 fn meshes(rng: &mut Rng) -> Vec<Vec<Triangle>> {
     let (v, f) = icosphere(3, Vec3::ZERO, 1.0);
@@ -188,6 +188,22 @@ fn lattice_rays(rng: &mut Rng, n: usize) -> Vec<Ray> {
         .collect()
 }
 
+/// `n` x `n` rays from `eye` through a grid over the test scenes' ground (`z = 0`, x in
+/// -2..18, y in -2..13), row by row.
+fn camera_rays(eye: Vec3, n: usize) -> Vec<Ray> {
+    (0..n * n)
+        .map(|i| {
+            // Off the ground's lattice (a ray through a shared edge may name either side).
+            let (x, y) = (
+                ((i % n) as f32 + 0.4173) / n as f32,
+                ((i / n) as f32 + 0.2891) / n as f32,
+            );
+            let target = Vec3::new(-2.0 + 20.0 * x, -2.0 + 15.0 * y, 0.0);
+            Ray::new(eye, target - eye, 0.0, f32::INFINITY)
+        })
+        .collect()
+}
+
 #[test]
 fn custom_instances_answer_as_the_flattened_scene_single_and_packets() {
     let mut rng = Rng(9);
@@ -338,9 +354,24 @@ fn opened_identity_instances_answer_as_the_flattened_scene() {
     let (v, f) = icosphere(3, Vec3::new(7.5, 5.0, 0.5), 3.0);
     meshes.push(terrain);
     meshes.push(corners(&v, &f));
+    // The identity meshes with either triangle test (the walk below the top level takes
+    // each BVH's own).
+    for test in [TriangleTest::Watertight, TriangleTest::MollerTrumbore] {
+        let settings = BvhSettings {
+            triangle_test: test,
+            ..BvhSettings::default()
+        };
+        opened_identity_case(&meshes, &settings, &mut rng);
+    }
+}
+
+/// [`opened_identity_instances_answer_as_the_flattened_scene`] with the BVHs of `meshes`
+/// (the last two placed under the identity, among rotated instances of the others) built
+/// with `settings`.
+fn opened_identity_case(meshes: &[Vec<Triangle>], settings: &BvhSettings, rng: &mut Rng) {
     let blases: Vec<Arc<Bvh>> = meshes
         .iter()
-        .map(|m| Arc::new(Bvh::build(m, &BvhSettings::default())))
+        .map(|m| Arc::new(Bvh::build(m, settings)))
         .collect();
     let mut instances = Vec::new();
     let mut reference = BruteForce::default();
@@ -368,7 +399,10 @@ fn opened_identity_instances_answer_as_the_flattened_scene() {
         reference.push_transformed(&meshes[m], &world_from_object);
         owner.extend((0..meshes[m].len() as u32).map(|i| (entity, i)));
     }
-    let rays = lattice_rays(&mut rng, 4096);
+    // Random rays, and a camera's (coherent: whole chunks of a packet reach the same
+    // leaves, as in a frame).
+    let mut rays = lattice_rays(rng, 4096);
+    rays.extend(camera_rays(Vec3::new(7.5, 4.0, 14.0), 64));
     let mut stats = TraversalStats::default();
     let want: Vec<Option<Hit>> = rays
         .iter()
@@ -414,7 +448,10 @@ fn opened_identity_instances_answer_as_the_flattened_scene() {
                     assert_eq!((g.entity, g.prim), owner[w.prim as usize], "{ray:?}");
                     assert!(close(g.t, w.t, 1e-4), "{ray:?}: t {} vs {}", g.t, w.t);
                 }
-                (g, w) => panic!("budget {budget}: {ray:?}: {g:?} vs {w:?}"),
+                (g, w) => panic!(
+                    "budget {budget}, {:?}: {ray:?}: {g:?} vs {w:?}",
+                    settings.triangle_test
+                ),
             }
         }
         assert!(hits > rays.len() / 2, "{hits} hits");
