@@ -3,9 +3,9 @@
 //!
 //! Per node: one frustum test of the node's children ([`Frustum::test`]), then each surviving
 //! child against the active rays ([`box_chunk`]); children are visited nearest first by the
-//! frustum's entry bound, a popped entry is skipped when its entry bound lies beyond every
-//! one of its rays' closest hit so far, and an entry holding one ray is finished by the
-//! single-ray walk.
+//! frustum's entry bound, a popped entry keeps only the rays whose closest hit so far lies
+//! beyond its entry bound (and is skipped when none is left), and an entry holding few rays
+//! is finished by the single-ray walk.
 
 use kinetrace_engine::TraversalStats;
 
@@ -268,7 +268,8 @@ pub(crate) fn walk<V: Visitor>(
                 retire(p, &mut alive);
             }
         }
-        // Pop the next entry that still has a ray that may find something in it.
+        // Pop the next entry that still has a ray that may find something in it, with those
+        // rays only.
         loop {
             if below.as_ref().is_some_and(|&(base, _)| sp == base) {
                 below = None;
@@ -285,7 +286,7 @@ pub(crate) fn walk<V: Visitor>(
                 if mm[..nc].iter().all(|&x| x == 0) {
                     continue;
                 }
-            } else if d > max_tfar(p, &mm) {
+            } else if !closer_than(p, &mut mm, d) {
                 continue;
             }
             (cur, m) = (r, mm);
@@ -308,23 +309,27 @@ fn retire(p: &Packet, alive: &mut Mask) {
     }
 }
 
-/// The largest `tfar` among the rays of `m`.
+/// Drops from `m` the rays whose closest hit so far lies before `d` (they can find nothing
+/// nearer in an entry whose rays enter no sooner than `d`); whether any is left. A NaN `d`
+/// drops none.
 ///
-/// PERF: the chunks' rays blended over `-inf` ([`blend`]; a select on `[bool; 16]` lane
-/// flags stayed scalar: forest 2067 -> 2026 M instructions a frame), folded lane by lane,
-/// then the lanes reduced once.
+/// PERF: ray by ray, where the entry was dropped only when all of its rays had hit
+/// something nearer (the largest `tfar` of its rays against `d`): box tests per ray forest
+/// 13.20 -> 12.87, toys 6.11 -> 5.96, bunny 6.23 -> 6.15; instructions per frame -0.4 %
+/// (forest) to -0.8 % (bunny); forest primary 26.1-27.0 -> 24.4-25.9 ms, toys
+/// 14.7-15.5 -> 14.3-14.5 (alternating with Embree, three rounds, a loaded hour).
 #[inline(always)]
-fn max_tfar(p: &Packet, m: &Mask) -> f32 {
-    let mut best = [f32::NEG_INFINITY; LANES];
-    for (k, &mk) in m.iter().enumerate().take(p.chunks) {
-        if mk != 0 {
-            let t = blend(mk, p.tfar.chunk(k), &[f32::NEG_INFINITY; LANES]);
-            for l in 0..LANES {
-                best[l] = if t[l] > best[l] { t[l] } else { best[l] };
-            }
+fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
+    let mut any = 0u16;
+    for (k, mk) in m.iter_mut().enumerate().take(p.chunks) {
+        if *mk != 0 {
+            let t = p.tfar.chunk(k);
+            let before: [bool; LANES] = core::array::from_fn(|l| t[l] < d);
+            *mk &= !bits(&before);
+            any |= *mk;
         }
     }
-    super::frustum::reduce(best, |a, b| if b > a { b } else { a })
+    any != 0
 }
 
 /// Per lane, `yes` where chunk mask `m` has the lane's bit, else `no`.
