@@ -145,17 +145,6 @@ impl<const ANY: bool> Visitor for InstanceTriangles<'_, ANY> {
     type Below = Nowhere;
 
     #[inline(always)]
-    fn below(
-        &mut self,
-        _: &Packet,
-        _: u32,
-        _: &Mask,
-        _: &mut TraversalStats,
-    ) -> Option<(u32, Nowhere)> {
-        None
-    }
-
-    #[inline(always)]
     fn leaf(
         &mut self,
         p: &mut Packet,

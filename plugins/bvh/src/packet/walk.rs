@@ -53,14 +53,18 @@ pub(crate) trait Visitor {
 
     /// Whether leaf reference `leaf`, reached by the rays of `m`, is a subtree of another
     /// BVH to walk within this walk: its child reference and the leaf work there (`None`:
-    /// [`Visitor::leaf`] tests it).
+    /// [`Visitor::leaf`] tests it; the default, for walks with no level below).
+    #[inline(always)]
     fn below(
         &mut self,
         p: &Packet,
         leaf: u32,
         m: &Mask,
         c: &mut TraversalStats,
-    ) -> Option<(u32, Self::Below)>;
+    ) -> Option<(u32, Self::Below)> {
+        let _ = (p, leaf, m, c);
+        None
+    }
 
     /// Tests leaf reference `leaf` against the rays of `m` (`f`: the walk's frustum, which
     /// bounds every lane of `p`); returns the rays it finished (occluded, for any-hit walks;
@@ -91,16 +95,6 @@ pub(crate) enum Nowhere {}
 impl Visitor for Nowhere {
     const ANY: bool = false;
     type Below = Nowhere;
-
-    fn below(
-        &mut self,
-        _: &Packet,
-        _: u32,
-        _: &Mask,
-        _: &mut TraversalStats,
-    ) -> Option<(u32, Nowhere)> {
-        match *self {}
-    }
 
     fn leaf(
         &mut self,
@@ -419,17 +413,6 @@ pub(crate) struct TriangleLeaves<'a, T, const ANY: bool> {
 impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
     const ANY: bool = ANY;
     type Below = Nowhere;
-
-    #[inline(always)]
-    fn below(
-        &mut self,
-        _: &Packet,
-        _: u32,
-        _: &Mask,
-        _: &mut TraversalStats,
-    ) -> Option<(u32, Nowhere)> {
-        None
-    }
 
     #[inline(always)]
     fn leaf(

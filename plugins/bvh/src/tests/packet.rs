@@ -21,7 +21,7 @@ use proptest::prelude::*;
 
 use super::brute::check_closest;
 use super::util::{
-    Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, close, corners,
+    Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, camera, close, corners,
     icosphere, off_triangle, runner,
 };
 use crate::{
@@ -215,21 +215,6 @@ fn grid(n: usize) -> Vec<Triangle> {
         Vec3::new(h, h, 3.0),
     ]);
     out
-}
-
-/// A pinhole camera's `w x h` tile from `eye` towards `target`, `fov` radians across:
-/// unnormalised directions `forward + x right + y up`.
-fn camera(eye: Vec3, target: Vec3, fov: f32, w: usize, h: usize) -> Vec<Ray> {
-    let f = (target - eye).normalize();
-    let right = f
-        .cross(if f.y.abs() < 0.9 { Vec3::Y } else { Vec3::X })
-        .normalize();
-    let up = right.cross(f);
-    let half = (0.5 * fov).tan();
-    let s = |k: usize, n: usize| ((k as f32 + 0.5) / n as f32 * 2.0 - 1.0) * half;
-    (0..h)
-        .flat_map(|y| (0..w).map(move |x| Ray::infinite(eye, f + s(x, w) * right + s(y, h) * up)))
-        .collect()
 }
 
 /// [`camera`] with unit directions, as the trace stage's view makes them.

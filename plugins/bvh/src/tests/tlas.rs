@@ -8,7 +8,7 @@ use bevy_ecs::entity::Entity;
 use glam::{Affine3A, Quat, Vec3};
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
 
-use super::util::{Rng, close, corners, icosphere};
+use super::util::{Rng, camera, close, corners, icosphere};
 use crate::{Bvh, BvhSettings, Instance, Tlas, TriangleTest};
 
 fn meshes(rng: &mut Rng) -> Vec<Vec<Triangle>> {
@@ -184,22 +184,6 @@ fn lattice_rays(rng: &mut Rng, n: usize) -> Vec<Ray> {
                 f32::INFINITY
             };
             Ray::new(o, (target - o) * (0.5 + rng.f32()), 0.0, tfar)
-        })
-        .collect()
-}
-
-/// `n` x `n` rays from `eye` through a grid over the test scenes' ground (`z = 0`, x in
-/// -2..18, y in -2..13), row by row.
-fn camera_rays(eye: Vec3, n: usize) -> Vec<Ray> {
-    (0..n * n)
-        .map(|i| {
-            // Off the ground's lattice (a ray through a shared edge may name either side).
-            let (x, y) = (
-                ((i % n) as f32 + 0.4173) / n as f32,
-                ((i / n) as f32 + 0.2891) / n as f32,
-            );
-            let target = Vec3::new(-2.0 + 20.0 * x, -2.0 + 15.0 * y, 0.0);
-            Ray::new(eye, target - eye, 0.0, f32::INFINITY)
         })
         .collect()
 }
@@ -402,7 +386,13 @@ fn opened_identity_case(meshes: &[Vec<Triangle>], settings: &BvhSettings, rng: &
     // Random rays, and a camera's (coherent: whole chunks of a packet reach the same
     // leaves, as in a frame).
     let mut rays = lattice_rays(rng, 4096);
-    rays.extend(camera_rays(Vec3::new(7.5, 4.0, 14.0), 64));
+    rays.extend(camera(
+        Vec3::new(7.5, 4.0, 14.0),
+        Vec3::new(8.0, 5.5, 0.0),
+        1.2,
+        64,
+        64,
+    ));
     let mut stats = TraversalStats::default();
     let want: Vec<Option<Hit>> = rays
         .iter()

@@ -250,3 +250,18 @@ pub fn runner(cases: u32) -> TestRunner {
         TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]),
     )
 }
+
+/// A pinhole camera's `w x h` tile from `eye` towards `target`, `fov` radians across:
+/// unnormalised directions `forward + x right + y up`.
+pub fn camera(eye: Vec3, target: Vec3, fov: f32, w: usize, h: usize) -> Vec<Ray> {
+    let f = (target - eye).normalize();
+    let right = f
+        .cross(if f.y.abs() < 0.9 { Vec3::Y } else { Vec3::X })
+        .normalize();
+    let up = right.cross(f);
+    let half = (0.5 * fov).tan();
+    let s = |k: usize, n: usize| ((k as f32 + 0.5) / n as f32 * 2.0 - 1.0) * half;
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| Ray::infinite(eye, f + s(x, w) * right + s(y, h) * up)))
+        .collect()
+}
