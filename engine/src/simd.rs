@@ -151,6 +151,45 @@ pub fn prefetch_write<T>(s: &[T]) {
     let _ = s;
 }
 
+/// Sixteen lane flags (a lane-wise comparison's result) as the bits of a `u16`, lane `l` at
+/// bit `l`: the step from a vector compare to a ray mask in the structures' packet kernels.
+///
+/// PERF: on x86-64, the flags sign-extended to bytes (0 or `0xFF`) and gathered by one SSE2
+/// `pmovmskb`. In the copies compiled for AVX-512 LLVM then moves the compare's mask register
+/// straight into the result (`kmovw`); the earlier form, the bytes 0 or 1 shifted to their sign
+/// bit before `pmovmskb`, made it put the mask back into a byte vector, shift it and test it
+/// (`vmovdqu8`, `vpsllw`, `vptestmb`) at every box and triangle test of sixteen rays:
+/// primary rays bunny 10.3-11.4 -> 9.3-9.5 ms, forest 23.8-25.5 -> 22.9-24.6 (alternating
+/// with Embree, three rounds). Elsewhere the bytes (0 or 1) are gathered by one multiplication
+/// per eight lanes, each lane's bit landing in the top byte without carries (`8 i - 7 j` is
+/// distinct for every `i, j < 8`).
+#[inline(always)]
+#[cfg_attr(
+    target_arch = "x86_64",
+    expect(unsafe_code, reason = "SSE2 intrinsics, part of the x86-64 baseline")
+)]
+pub fn lane_bits(m: &[bool; 16]) -> u16 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::{__m128i, _mm_movemask_epi8};
+        let bytes: [u8; 16] = m.map(|x| 0u8.wrapping_sub(u8::from(x)));
+        let v: __m128i = bytemuck::cast(bytes);
+        // SAFETY: SSE2 is part of the x86-64 baseline, so this runs on every x86-64 CPU.
+        let b = unsafe { _mm_movemask_epi8(v) };
+        b as u16
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        const GATHER: u64 = 0x0102_0408_1020_4080;
+        let b = m.map(u8::from);
+        let lo = u64::from_le_bytes(b[..8].try_into().expect("8 bytes"));
+        let hi = u64::from_le_bytes(b[8..].try_into().expect("8 bytes"));
+        let lo = lo.wrapping_mul(GATHER) >> 56;
+        let hi = hi.wrapping_mul(GATHER) >> 56;
+        (lo | (hi << 8)) as u16
+    }
+}
+
 /// A piece of work compiled once per level: `run::<S>` must be `#[inline(always)]`.
 pub trait SimdTask {
     /// What the task returns.
@@ -195,4 +234,24 @@ fn run_avx512<K: SimdTask>(task: K) -> K::Out {
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 fn run_avx2<K: SimdTask>(task: K) -> K::Out {
     task.run::<Avx2>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lane_bits;
+
+    #[test]
+    fn lane_bits_gathers_every_lane_pattern() {
+        for pattern in (0..=u16::MAX)
+            .step_by(7)
+            .chain([0u16, 1, 0x8000, 0xFFFF, 0xA5A5, 0x1234, 0x7FFE])
+        {
+            let m: [bool; 16] = core::array::from_fn(|l| pattern & (1 << l) != 0);
+            assert_eq!(lane_bits(&m), pattern);
+        }
+        for l in 0..16 {
+            let m: [bool; 16] = core::array::from_fn(|k| k == l);
+            assert_eq!(lane_bits(&m), 1 << l);
+        }
+    }
 }

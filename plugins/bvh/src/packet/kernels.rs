@@ -40,40 +40,8 @@ pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 
     bits(&enter) & active
 }
 
-/// The lanes set in `m` as bits.
-///
-/// PERF: on x86-64 the sixteen bytes (0 or 1) go through one SSE2 `pmovmskb` after a shift
-/// that moves each lane's bit to the byte's sign; with AVX-512 LLVM turns the compare, the
-/// byte vector and the move into a mask-register move. A loop `b |= x << l` became a
-/// shuffle-and-or reduction, and gathering the bytes with a multiplication (the portable
-/// fallback) cost 6 % of primary-ray time.
-#[inline(always)]
-#[cfg_attr(
-    target_arch = "x86_64",
-    expect(unsafe_code, reason = "SSE2 intrinsics, part of the x86-64 baseline")
-)]
-pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use core::arch::x86_64::{__m128i, _mm_movemask_epi8, _mm_slli_epi16};
-        let v: __m128i = bytemuck::cast(m.map(u8::from));
-        // SAFETY: SSE2 is part of the x86-64 baseline, so these run on every x86-64 CPU.
-        let b = unsafe { _mm_movemask_epi8(_mm_slli_epi16::<7>(v)) };
-        b as u16
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        // Each byte's bit lands in the top byte at its lane's place, with no carries
-        // (`8 i - 7 j` is distinct for every `i, j < 8`).
-        const GATHER: u64 = 0x0102_0408_1020_4080;
-        let b = m.map(u8::from);
-        let lo = u64::from_le_bytes(b[..8].try_into().expect("8 bytes"));
-        let hi = u64::from_le_bytes(b[8..].try_into().expect("8 bytes"));
-        let lo = lo.wrapping_mul(GATHER) >> 56;
-        let hi = hi.wrapping_mul(GATHER) >> 56;
-        (lo | (hi << 8)) as u16
-    }
-}
+/// The lanes set in `m` as bits ([`kinetrace_engine::simd::lane_bits`]).
+pub(crate) use kinetrace_engine::simd::lane_bits as bits;
 
 /// Triangle `lane` of block `tri` (input index `id`) against the rays of chunk `c` set in
 /// `active`, with the watertight test (Woop, Benthin and Wald 2013) as
@@ -398,23 +366,4 @@ pub(crate) fn moller_trumbore_chunk<const ANY: bool>(
     let hit = active & bits(&ok);
     record_hits::<ANY>(hit, (tfar, bu, bv, prim), (&t, &hu, &hv, &[id; LANES]));
     hit
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bits_gathers_every_lane_pattern() {
-        for pattern in [
-            0u16, 1, 0x8000, 0xFFFF, 0xA5A5, 0x0F0F, 0x1234, 0x8001, 0x7FFE,
-        ] {
-            let m: [bool; LANES] = core::array::from_fn(|l| pattern & (1 << l) != 0);
-            assert_eq!(bits(&m), pattern);
-        }
-        for l in 0..LANES {
-            let m: [bool; LANES] = core::array::from_fn(|k| k == l);
-            assert_eq!(bits(&m), 1 << l);
-        }
-    }
 }

@@ -24,20 +24,8 @@ fn unpack_axes(code: u8) -> [usize; 3] {
     [c & 3, (c >> 2) & 3, (c >> 4) & 3]
 }
 
-/// The lanes set in `m` as bits.
-///
-/// PERF: eight flags at a time as the bytes of a `u64`, gathered into the top byte by one
-/// multiplication (byte `i`, 0 or 1, lands on bit `56 + i` and no two partial products
-/// meet), instead of sixteen shifts (`bits` was 5 % of the product's grid frames).
-#[inline(always)]
-pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
-    const GATHER: u64 = 0x0102_0408_1020_4080;
-    let half = |h: usize| {
-        let bytes: [u8; 8] = core::array::from_fn(|i| u8::from(m[8 * h + i]));
-        (u64::from_le_bytes(bytes).wrapping_mul(GATHER) >> 56) as u16
-    };
-    half(0) | (half(1) << 8)
-}
+/// The lanes set in `m` as bits ([`kinetrace_engine::simd::lane_bits`]).
+pub(crate) use kinetrace_engine::simd::lane_bits as bits;
 
 /// Triangle `tri` (index `id`) against the rays of chunk `c` set in `active`: records the
 /// hits within `(tnear, tfar]` (closest so far, or occlusion for `ANY`) and returns them.
@@ -180,17 +168,6 @@ fn lanes<const ANY: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn bits_gathers_every_lane() {
-        for pattern in (0..=u16::MAX)
-            .step_by(7)
-            .chain([0u16, 1, 0x8000, 0xFFFF, 0xA5A5, 0x1234])
-        {
-            let m: [bool; LANES] = core::array::from_fn(|l| pattern & (1 << l) != 0);
-            assert_eq!(bits(&m), pattern);
-        }
-    }
 
     #[test]
     fn axes_round_trip() {

@@ -11,18 +11,8 @@ use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
 
 use super::{LANES, Packet};
 
-/// The lanes set in `m` as bits: the bytes (0 or 1) gathered by one multiplication per eight
-/// lanes, each lane's bit landing in the top byte without carries.
-#[inline(always)]
-pub(crate) fn bits(m: &[bool; LANES]) -> u16 {
-    const GATHER: u64 = 0x0102_0408_1020_4080;
-    let b = m.map(u8::from);
-    let lo = u64::from_le_bytes(b[..8].try_into().expect("8 bytes"));
-    let hi = u64::from_le_bytes(b[8..].try_into().expect("8 bytes"));
-    let lo = lo.wrapping_mul(GATHER) >> 56;
-    let hi = hi.wrapping_mul(GATHER) >> 56;
-    (lo | (hi << 8)) as u16
-}
+/// The lanes set in `m` as bits ([`kinetrace_engine::simd::lane_bits`]).
+pub(crate) use kinetrace_engine::simd::lane_bits as bits;
 
 /// `v[axis]` by selects (indexing by a lane's axis becomes a gather).
 #[inline(always)]
@@ -131,17 +121,4 @@ fn exact_lane<const ANY: bool>(p: &mut Packet, i: usize, tri: &Triangle, id: u32
         p.prim.0[i] = id;
     }
     true
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bits_gathers_every_lane_pattern() {
-        for pattern in [0u16, 1, 0x8000, 0xFFFF, 0xA5A5, 0x1234, 0x7FFE] {
-            let m: [bool; LANES] = core::array::from_fn(|l| pattern & (1 << l) != 0);
-            assert_eq!(bits(&m), pattern);
-        }
-    }
 }
