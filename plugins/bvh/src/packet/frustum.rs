@@ -125,6 +125,17 @@ impl Frustum {
         }
     }
 
+    /// The index in `WideNode::bounds` of the plane each ray enters first on each axis, when
+    /// the rays' directions share their signs on every axis (the entry plane is the `min`
+    /// where `1 / d >= 0`, as the slab test takes it); `None` when they do not.
+    #[inline(always)]
+    pub fn octant(&self) -> Option<[usize; 3]> {
+        match self.near {
+            [Some(x), Some(y), Some(z)] => Some([x, y, z]),
+            _ => None,
+        }
+    }
+
     /// For each of `node`'s children, a lower bound of the rays' entry distances, and the
     /// bits of the children some ray may enter (lane loops, one vector operation per step
     /// at [`WIDTH`] 8 with AVX2 or AVX-512).

@@ -40,6 +40,40 @@ pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 
     bits(&enter) & active
 }
 
+/// [`box_chunk`] for rays whose directions share their signs on every axis (a frustum's
+/// [`super::frustum::Frustum::octant`]): `b` is the box's planes as each ray meets them,
+/// `[entry x, exit x, entry y, exit y, entry z, exit z]`, so no lane picks its planes by the
+/// sign of its direction. The same operations on the same planes as [`box_chunk`], so the
+/// same rays enter.
+///
+/// PERF: the per-lane picks were a compare and two blends per axis, nine of the 33 vector
+/// instructions of a box test with AVX-512.
+#[inline(always)]
+pub(crate) fn box_chunk_octant(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 {
+    let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];
+    let inv = [p.inv[0].chunk(c), p.inv[1].chunk(c), p.inv[2].chunk(c)];
+    let invf = [
+        p.inv_far[0].chunk(c),
+        p.inv_far[1].chunk(c),
+        p.inv_far[2].chunk(c),
+    ];
+    let tnear = p.tnear.chunk(c);
+    let tfar = p.tfar.chunk(c);
+    let mut enter = [false; LANES];
+    for l in 0..LANES {
+        let mut tmin = tnear[l];
+        let mut tmax = tfar[l];
+        for a in 0..3 {
+            let tn = (b[2 * a] - o[a][l]) * inv[a][l];
+            let tf = (b[2 * a + 1] - o[a][l]) * invf[a][l];
+            tmin = if tn > tmin { tn } else { tmin };
+            tmax = if tf < tmax { tf } else { tmax };
+        }
+        enter[l] = tmin <= tmax;
+    }
+    bits(&enter) & active
+}
+
 /// The lanes set in `m` as bits ([`kinetrace_engine::simd::lane_bits`]).
 pub(crate) use kinetrace_engine::simd::lane_bits as bits;
 

@@ -10,7 +10,7 @@
 use kinetrace_engine::TraversalStats;
 
 use super::frustum::Frustum;
-use super::kernels::{bits, box_chunk, moller_trumbore_chunk, watertight_chunk};
+use super::kernels::{bits, box_chunk, box_chunk_octant, moller_trumbore_chunk, watertight_chunk};
 use super::{CHUNKS, LANES, Mask, Packet, count};
 use crate::build_binned::MAX_DEPTH;
 use crate::traverse_wide::WideSlab;
@@ -155,6 +155,8 @@ pub(crate) fn walk<V: Visitor>(
         Some(f) => *f,
         None => Frustum::of(p),
     };
+    // Rays that share their directions' signs meet each box's planes in one order.
+    let octant = frustum.octant();
     let mut alive = start;
     // The level below while the walk is in it, with the stack height at which it was
     // entered.
@@ -208,21 +210,33 @@ pub(crate) fn walk<V: Visitor>(
             while b != 0 {
                 let i = b.trailing_zeros() as usize;
                 b &= b - 1;
-                let bx = [
-                    node.bounds[0][i],
-                    node.bounds[1][i],
-                    node.bounds[2][i],
-                    node.bounds[3][i],
-                    node.bounds[4][i],
-                    node.bounds[5][i],
-                ];
                 let mut cm = [0u16; CHUNKS];
                 let mut any = 0u16;
-                for k in 0..nc {
-                    if m[k] != 0 {
-                        boxes += u64::from(m[k].count_ones());
-                        cm[k] = box_chunk(p, k, &bx, m[k]);
-                        any |= cm[k];
+                if let Some([x, y, z]) = octant {
+                    let b = &node.bounds;
+                    let bx = [
+                        b[x][i],
+                        b[x ^ 1][i],
+                        b[y][i],
+                        b[y ^ 1][i],
+                        b[z][i],
+                        b[z ^ 1][i],
+                    ];
+                    for k in 0..nc {
+                        if m[k] != 0 {
+                            boxes += u64::from(m[k].count_ones());
+                            cm[k] = box_chunk_octant(p, k, &bx, m[k]);
+                            any |= cm[k];
+                        }
+                    }
+                } else {
+                    let bx = core::array::from_fn(|j| node.bounds[j][i]);
+                    for k in 0..nc {
+                        if m[k] != 0 {
+                            boxes += u64::from(m[k].count_ones());
+                            cm[k] = box_chunk(p, k, &bx, m[k]);
+                            any |= cm[k];
+                        }
                     }
                 }
                 if any != 0 {
