@@ -342,32 +342,48 @@ fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
 
 /// Per lane, `yes` where chunk mask `m` has the lane's bit, else `no`.
 ///
-/// PERF: as bit operations on lane-wide masks (`m` tested against [`LANE_BIT32`]), which
-/// vectorise to a compare and a blend. A select `if on[l] { yes[l] } else { no[l] }` over
-/// the lane flags as `[bool; 16]` stayed scalar (LLVM kept the bytes in memory), in the
-/// triangle kernels, the closest-so-far bound and the instance entry alike.
+/// PERF: as bit operations on lane-wide masks, which vectorise to a blend (AVX-512: one
+/// `vpternlogd`). The masks come four lanes at a time from a table by the mask's nibbles
+/// ([`NIBBLE_LANES`]): testing `m` against each lane's bit made LLVM assemble the AVX-512
+/// mask register four lanes at a time with some twenty mask shifts and ors, at every
+/// recorded hit (21 instructions against 52 for a lone blend; AVX2 25 against 30, SSE2 40
+/// against 58). A select `if on[l] { yes[l] } else { no[l] }` over the lane flags as
+/// `[bool; 16]` stayed scalar (LLVM kept the bytes in memory), in the triangle kernels,
+/// the closest-so-far bound and the instance entry alike.
 #[inline(always)]
 pub(crate) fn blend<T: bytemuck::Pod>(m: u16, yes: &[T; LANES], no: &[T; LANES]) -> [T; LANES] {
     const { assert!(core::mem::size_of::<T>() == 4) };
     let (y, n): (&[u32; LANES], &[u32; LANES]) = (bytemuck::cast_ref(yes), bytemuck::cast_ref(no));
-    let m = u32::from(m);
+    let m = usize::from(m);
+    let q = [
+        NIBBLE_LANES[m & 15],
+        NIBBLE_LANES[(m >> 4) & 15],
+        NIBBLE_LANES[(m >> 8) & 15],
+        NIBBLE_LANES[m >> 12],
+    ];
     let mut out = [0u32; LANES];
     for l in 0..LANES {
-        let on = 0u32.wrapping_sub(u32::from(m & LANE_BIT32[l] != 0));
+        let on = q[l / 4][l % 4];
         out[l] = (y[l] & on) | (n[l] & !on);
     }
     bytemuck::cast(out)
 }
 
-/// Bit `l` of a chunk mask as a `u32`, by lane.
-const LANE_BIT32: [u32; LANES] = {
-    let mut b = [0u32; LANES];
-    let mut l = 0;
-    while l < LANES {
-        b[l] = 1 << l;
-        l += 1;
+/// For each four-bit mask, its lanes as `u32` masks (all ones where the bit is set).
+const NIBBLE_LANES: [[u32; 4]; 16] = {
+    let mut t = [[0u32; 4]; 16];
+    let mut i = 0;
+    while i < 16 {
+        let mut l = 0;
+        while l < 4 {
+            if i & (1 << l) != 0 {
+                t[i][l] = u32::MAX;
+            }
+            l += 1;
+        }
+        i += 1;
     }
-    b
+    t
 };
 
 /// A packet test of one triangle of a block against one chunk.
@@ -518,5 +534,21 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
             }
         }
         0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{LANES, blend};
+
+    #[test]
+    fn blend_takes_yes_exactly_where_the_mask_has_the_lane() {
+        let yes: [u32; LANES] = core::array::from_fn(|l| 100 + l as u32);
+        let no: [u32; LANES] = core::array::from_fn(|l| 200 + l as u32);
+        for m in (0..=u16::MAX).step_by(5).chain([u16::MAX, 0x8000, 0x0001]) {
+            let want: [u32; LANES] =
+                core::array::from_fn(|l| if m & (1 << l) != 0 { yes[l] } else { no[l] });
+            assert_eq!(blend(m, &yes, &no), want, "mask {m:#06x}");
+        }
     }
 }
