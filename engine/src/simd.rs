@@ -151,6 +151,31 @@ pub fn prefetch_write<T>(s: &[T]) {
     let _ = s;
 }
 
+/// Asks the CPU to bring the cache lines of `x` into its nearest cache ahead of reads
+/// (x86-64 `prefetcht0`; a no-op elsewhere). A prefetch reads or writes nothing and cannot
+/// fault.
+#[inline(always)]
+#[cfg_attr(
+    target_arch = "x86_64",
+    expect(unsafe_code, reason = "SSE prefetch, part of the x86-64 baseline")
+)]
+pub fn prefetch_read<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let (p, bytes) = ((x as *const T).cast::<i8>(), core::mem::size_of::<T>());
+        let mut off = 0;
+        while off < bytes {
+            // SAFETY: SSE is part of the x86-64 baseline; a prefetch has no effect a program
+            // can observe (any address may be given).
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
+            off += 64;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// Sixteen lane flags (a lane-wise comparison's result) as the bits of a `u16`, lane `l` at
 /// bit `l`: the step from a vector compare to a ray mask in the structures' packet kernels.
 ///

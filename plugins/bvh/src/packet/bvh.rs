@@ -145,6 +145,14 @@ impl<const ANY: bool> Visitor for InstanceTriangles<'_, ANY> {
     type Below = Nowhere;
 
     #[inline(always)]
+    fn prefetch(&self, leaf: u32) {
+        match self {
+            Self::Watertight(t) => t.prefetch(leaf),
+            Self::MollerTrumbore(t) => t.prefetch(leaf),
+        }
+    }
+
+    #[inline(always)]
     fn leaf(
         &mut self,
         p: &mut Packet,

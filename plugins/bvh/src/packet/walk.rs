@@ -66,6 +66,13 @@ pub(crate) trait Visitor {
         None
     }
 
+    /// Asks for leaf reference `leaf`'s data to be brought into the cache, as it goes onto
+    /// the stack (the default: nothing).
+    #[inline(always)]
+    fn prefetch(&self, leaf: u32) {
+        let _ = leaf;
+    }
+
     /// Tests leaf reference `leaf` against the rays of `m` (`f`: the walk's frustum, which
     /// bounds every lane of `p`); returns the rays it finished (occluded, for any-hit walks;
     /// 0 otherwise).
@@ -240,6 +247,19 @@ pub(crate) fn walk<V: Visitor>(
                     }
                 }
                 if any != 0 {
+                    // PERF: the child's node or leaf block asked into the cache as it goes
+                    // onto the stack (forest's BVHs are some 60 MB): primary forest
+                    // 20.5-23.3 -> 20.2-21.3 ms, toys 13.0-13.6 -> 12.5-13.0, bunny the same
+                    // (alternating with Embree, three or four rounds); nodes alone 20.5-22.5.
+                    let child = node.child[i];
+                    if child & LEAF_BIT == 0 {
+                        kinetrace_engine::simd::prefetch_read(&level[child as usize]);
+                    } else {
+                        match &below {
+                            Some((_, b)) => b.prefetch(child),
+                            None => v.prefetch(child),
+                        }
+                    }
                     let d = tmin[i];
                     let mut j = sp;
                     while j > base && stack[j - 1].1 <= d {
@@ -443,6 +463,13 @@ pub(crate) struct TriangleLeaves<'a, T, const ANY: bool> {
 impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
     const ANY: bool = ANY;
     type Below = Nowhere;
+
+    #[inline(always)]
+    fn prefetch(&self, leaf: u32) {
+        if let Some(b) = self.wide.blocks.get(leaf_ref(leaf).0) {
+            kinetrace_engine::simd::prefetch_read(b);
+        }
+    }
 
     #[inline(always)]
     fn leaf(
