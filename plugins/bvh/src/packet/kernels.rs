@@ -13,31 +13,19 @@ use crate::tri4::Tri4;
 /// [`crate::traverse_wide::WideSlab::enter`], NaN (`0 * inf`) dropped.
 #[inline(always)]
 pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 {
-    let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];
-    let inv = [p.inv[0].chunk(c), p.inv[1].chunk(c), p.inv[2].chunk(c)];
-    let invf = [
-        p.inv_far[0].chunk(c),
-        p.inv_far[1].chunk(c),
-        p.inv_far[2].chunk(c),
-    ];
-    let tnear = p.tnear.chunk(c);
-    let tfar = p.tfar.chunk(c);
-    let mut enter = [false; LANES];
-    for l in 0..LANES {
-        let mut tmin = tnear[l];
-        let mut tmax = tfar[l];
-        for a in 0..3 {
-            let neg = inv[a][l] < 0.0;
-            let near = if neg { b[2 * a + 1] } else { b[2 * a] };
-            let far = if neg { b[2 * a] } else { b[2 * a + 1] };
-            let tn = (near - o[a][l]) * inv[a][l];
-            let tf = (far - o[a][l]) * invf[a][l];
-            tmin = if tn > tmin { tn } else { tmin };
-            tmax = if tf < tmax { tf } else { tmax };
-        }
-        enter[l] = tmin <= tmax;
-    }
-    bits(&enter) & active
+    slab_chunk(
+        p,
+        c,
+        active,
+        #[inline(always)]
+        |a, neg| {
+            if neg {
+                (b[2 * a + 1], b[2 * a])
+            } else {
+                (b[2 * a], b[2 * a + 1])
+            }
+        },
+    )
 }
 
 /// [`box_chunk`] for rays whose directions share their signs on every axis (a frustum's
@@ -50,6 +38,25 @@ pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 
 /// instructions of a box test with AVX-512.
 #[inline(always)]
 pub(crate) fn box_chunk_octant(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 {
+    slab_chunk(
+        p,
+        c,
+        active,
+        #[inline(always)]
+        |a, _| (b[2 * a], b[2 * a + 1]),
+    )
+}
+
+/// The slab test of chunk `c`'s rays set in `active`, with `planes(axis, negative)` the
+/// entry and exit planes on `axis` of a lane whose inverse direction there is negative or
+/// not.
+#[inline(always)]
+fn slab_chunk(
+    p: &Packet,
+    c: usize,
+    active: u16,
+    planes: impl Fn(usize, bool) -> (f32, f32),
+) -> u16 {
     let o = [p.o[0].chunk(c), p.o[1].chunk(c), p.o[2].chunk(c)];
     let inv = [p.inv[0].chunk(c), p.inv[1].chunk(c), p.inv[2].chunk(c)];
     let invf = [
@@ -64,8 +71,9 @@ pub(crate) fn box_chunk_octant(p: &Packet, c: usize, b: &[f32; 6], active: u16) 
         let mut tmin = tnear[l];
         let mut tmax = tfar[l];
         for a in 0..3 {
-            let tn = (b[2 * a] - o[a][l]) * inv[a][l];
-            let tf = (b[2 * a + 1] - o[a][l]) * invf[a][l];
+            let (near, far) = planes(a, inv[a][l] < 0.0);
+            let tn = (near - o[a][l]) * inv[a][l];
+            let tf = (far - o[a][l]) * invf[a][l];
             tmin = if tn > tmin { tn } else { tmin };
             tmax = if tf < tmax { tf } else { tmax };
         }
