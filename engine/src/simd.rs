@@ -126,27 +126,13 @@ impl Isa for Avx512 {}
 /// them (x86-64 `prefetch`, with the intent-to-write hint where the build has PRFCHW; a
 /// no-op elsewhere). A prefetch reads or writes nothing and cannot fault.
 #[inline(always)]
-#[cfg_attr(
-    target_arch = "x86_64",
-    expect(unsafe_code, reason = "SSE prefetch, part of the x86-64 baseline")
-)]
 pub fn prefetch_write<T>(s: &[T]) {
     #[cfg(target_arch = "x86_64")]
-    {
-        use core::arch::x86_64::{_MM_HINT_ET0, _mm_prefetch};
-        let (p, bytes) = (s.as_ptr().cast::<i8>(), core::mem::size_of_val(s));
-        let mut off = 0;
-        while off < bytes {
-            // SAFETY: SSE is part of the x86-64 baseline; a prefetch has no effect a program
-            // can observe (any address may be given).
-            unsafe { _mm_prefetch::<_MM_HINT_ET0>(p.wrapping_add(off)) };
-            off += 64;
-        }
-        if bytes > 0 {
-            // SAFETY: as above (the last line, when `s` does not start on a line boundary).
-            unsafe { _mm_prefetch::<_MM_HINT_ET0>(p.wrapping_add(bytes - 1)) };
-        }
-    }
+    prefetch_lines::<{ core::arch::x86_64::_MM_HINT_ET0 }>(
+        s.as_ptr().cast::<i8>(),
+        core::mem::size_of_val(s),
+        true,
+    );
     #[cfg(not(target_arch = "x86_64"))]
     let _ = s;
 }
@@ -155,25 +141,45 @@ pub fn prefetch_write<T>(s: &[T]) {
 /// (x86-64 `prefetcht0`; a no-op elsewhere). A prefetch reads or writes nothing and cannot
 /// fault.
 #[inline(always)]
-#[cfg_attr(
-    target_arch = "x86_64",
-    expect(unsafe_code, reason = "SSE prefetch, part of the x86-64 baseline")
-)]
 pub fn prefetch_read<T>(x: &T) {
     #[cfg(target_arch = "x86_64")]
     {
-        use core::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let (p, bytes) = ((x as *const T).cast::<i8>(), core::mem::size_of::<T>());
-        let mut off = 0;
-        while off < bytes {
-            // SAFETY: SSE is part of the x86-64 baseline; a prefetch has no effect a program
-            // can observe (any address may be given).
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
-            off += 64;
-        }
+        // A `T` may start this far into a cache line; the line of its last byte needs a
+        // prefetch of its own only when that makes it span more lines than its size does
+        // (not for the BVH's nodes and leaf blocks: decided at compile time).
+        let (size, slack) = (
+            core::mem::size_of::<T>(),
+            64 - core::mem::align_of::<T>().min(64),
+        );
+        let tail = (size + slack).div_ceil(64) > size.div_ceil(64);
+        prefetch_lines::<{ core::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast::<i8>(),
+            size,
+            tail,
+        );
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = x;
+}
+
+/// Prefetches (with hint `HINT`) the `bytes` bytes at `p` a cache line apart from `p`, and
+/// the line of the last byte when `tail`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[expect(unsafe_code, reason = "SSE prefetch, part of the x86-64 baseline")]
+fn prefetch_lines<const HINT: i32>(p: *const i8, bytes: usize, tail: bool) {
+    use core::arch::x86_64::_mm_prefetch;
+    let mut off = 0;
+    while off < bytes {
+        // SAFETY: SSE is part of the x86-64 baseline; a prefetch has no effect a program
+        // can observe (any address may be given).
+        unsafe { _mm_prefetch::<HINT>(p.wrapping_add(off)) };
+        off += 64;
+    }
+    if tail && bytes > 0 {
+        // SAFETY: as above (the last line, when `p` does not start on a line boundary).
+        unsafe { _mm_prefetch::<HINT>(p.wrapping_add(bytes - 1)) };
+    }
 }
 
 /// Sixteen lane flags (a lane-wise comparison's result) as the bits of a `u16`, lane `l` at
