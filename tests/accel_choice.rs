@@ -1,8 +1,9 @@
 //! The structure choice through the whole schedule: objects handed to a structure plugin other
 //! than the BVH's (here a brute force standing in for the grid, so that any difference is the
 //! plumbing's) are placed by the top level exactly as BVHs are, per frame, for static,
-//! instanced, rigid, skinned and morphing objects; auto's rule moves often-rebuilt deforming
-//! objects to the grid's kind; and going back to the BVH restores its own structures.
+//! instanced, rigid, skinned and morphing objects; auto's trial runs over every kind, applies
+//! its rule to what it measured and traces every frame right whatever it decides; and going
+//! back to the BVH restores its own structures. Nothing here asserts which kind is faster.
 
 mod common;
 
@@ -56,36 +57,10 @@ fn frame(app: &mut App, f: u64) -> (TraceResult, FrameStats) {
     )
 }
 
-/// Same triangle and entity per pixel, distances within 1e-4 relative, shadow answers on all
-/// but a pixel or two (a shadow ray starts where its primary hit is, so a last-bit difference
-/// in `t` can flip a grazing one).
-fn agree(what: &str, a: &TraceResult, b: &TraceResult) {
-    assert_eq!(a.primary.len(), b.primary.len());
-    let mut hits = 0;
-    for (i, (x, y)) in a.primary.iter().zip(&b.primary).enumerate() {
-        match (x, y) {
-            (None, None) => {}
-            (Some(x), Some(y)) => {
-                hits += 1;
-                assert_eq!((x.prim, x.entity), (y.prim, y.entity), "{what}: pixel {i}");
-                assert!(
-                    (x.t - y.t).abs() <= 1e-4 * x.t.abs().max(1.0),
-                    "{what}: pixel {i} t {} vs {}",
-                    x.t,
-                    y.t
-                );
-            }
-            _ => panic!("{what}: pixel {i}: {x:?} vs {y:?}"),
-        }
-    }
+/// The per-pixel agreement of `common::agree`, with something hit.
+fn agree(what: &str, want: &TraceResult, got: &TraceResult) {
+    let hits = common::agree(what, want, got, 2);
     assert!(hits > 0, "{what}: nothing hit");
-    let flips = a
-        .occluded
-        .iter()
-        .zip(&b.occluded)
-        .filter(|(x, y)| x != y)
-        .count();
-    assert!(flips <= 2, "{what}: {flips} shadow answers differ");
 }
 
 #[test]
@@ -148,13 +123,10 @@ fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_i
     };
     let tried: Vec<AccelKind> = trial.medians.iter().map(|m| m.0).collect();
     assert_eq!(tried, AccelKind::ALL);
-    let fastest = trial
-        .medians
-        .iter()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap()
-        .0;
-    assert_eq!(chosen, fastest);
+    // Which kind wins depends on the timings; that the rule was applied to them does not
+    // (the rule itself is tested on given timings in `kinetrace_trace`).
+    let margin = sa.world().resource::<AccelSettings>().switch_margin;
+    assert_eq!(chosen, kinetrace::trace::decide(&trial.medians, margin));
     assert_eq!(kinds.last().unwrap(), &[chosen]);
     // Back to the BVH on request: its structure comes back, the other kind's goes.
     sa.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);

@@ -26,13 +26,21 @@ pub enum Stage {
     Output,
 }
 
-/// The steps of `Stage::Update`, in order: which structure each object gets, the object
-/// structures (every kind's plugin builds, refits or rebuilds its own), then the top level
-/// over them and its publication as the scene's accel.
+/// The steps of `Stage::Update`, in order: which structure each object gets, every kind's
+/// plugin letting go of what it built for entities that left it, the object structures
+/// (every kind's plugin builds, refits or rebuilds its own), then the top level over them and
+/// its publication as the scene's accel.
+///
+/// Every kind releases before any kind builds: an entity moving from one kind to another
+/// gets the new kind's structure in `Objects` whatever the order of the two kinds, and no
+/// plugin's release can take away what another just gave it.
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub enum UpdateSystems {
     /// Write each entity's [`crate::Structure`].
     Choose,
+    /// Each kind drops the structures of entities whose [`crate::Structure`] is now another
+    /// kind, or that lost their mesh.
+    Release,
     /// Object-space structures.
     Objects,
     /// The top level, and `SceneAccel`.
@@ -129,6 +137,7 @@ impl Plugin for EnginePlugin {
                 PostUpdate,
                 (
                     UpdateSystems::Choose,
+                    UpdateSystems::Release,
                     UpdateSystems::Objects,
                     UpdateSystems::TopLevel,
                 )

@@ -154,3 +154,120 @@ pub fn triangle_glb(
     });
     glb(&json, &bin)
 }
+
+/// Same triangle and entity per pixel, distances within 1e-4 relative, and shadow answers on
+/// all but `shadow_slack` pixels (a shadow ray starts where its primary hit is, so a last-bit
+/// difference in `t` can flip a grazing one). Panics naming `what` and the first pixel that
+/// differs; returns the pixels hit.
+pub fn agree(what: &str, want: &TraceResult, got: &TraceResult, shadow_slack: usize) -> usize {
+    assert_eq!(
+        (want.width, want.height),
+        (got.width, got.height),
+        "{what}: image size"
+    );
+    let mut hits = 0;
+    for (i, (x, y)) in want.primary.iter().zip(&got.primary).enumerate() {
+        match (x, y) {
+            (None, None) => {}
+            (Some(x), Some(y)) => {
+                hits += 1;
+                assert_eq!(
+                    (x.prim, x.entity),
+                    (y.prim, y.entity),
+                    "{what}: pixel {i}: triangle and entity"
+                );
+                assert!(
+                    (x.t - y.t).abs() <= 1e-4 * x.t.abs().max(1.0),
+                    "{what}: pixel {i}: t {} vs {}",
+                    x.t,
+                    y.t
+                );
+            }
+            _ => panic!("{what}: pixel {i}: {x:?} vs {y:?}"),
+        }
+    }
+    let flips = want
+        .occluded
+        .iter()
+        .zip(&got.occluded)
+        .filter(|(x, y)| x != y)
+        .count();
+    assert!(
+        flips <= shadow_slack,
+        "{what}: {flips} shadow answers differ (of {} occluded)",
+        want.occluded.iter().filter(|&&o| o).count()
+    );
+    hits
+}
+
+/// The frame the app's trace stage saw, traced again by brute force over every mesh entity's
+/// world-space triangles (its posed ones where it deforms), with the protocol's primary and
+/// shadow rays at the app's image size. Hits name the entity and its own triangle, as the
+/// structures' do. Call it after `app.update()`: it reads the world as that frame left it.
+pub fn brute_force_frame(app: &mut App) -> TraceResult {
+    use bevy_transform::components::GlobalTransform;
+    use kinetrace::trace::{View, shadow_ray, shadow_tnear};
+
+    let settings = app.world().resource::<RenderSettings>().clone();
+    let world = app.world_mut();
+    let mut reference = BruteForce::default();
+    // (first triangle, entity) of each object in the soup, in soup order.
+    let mut owners: Vec<(u32, Entity)> = Vec::new();
+    let mut bounds = Aabb::EMPTY;
+    let mut q = world.query::<(Entity, &Mesh, Option<&PosedVertices>, &GlobalTransform)>();
+    for (entity, mesh, posed, g) in q.iter(world) {
+        let m = &mesh.0;
+        let posed = posed.filter(|p| p.positions.len() == m.positions.len());
+        let (triangles, positions) = match posed {
+            Some(p) => (p.triangles(m), &p.positions),
+            None => (m.triangles(), &m.positions),
+        };
+        let affine = g.affine();
+        bounds = bounds.union(Aabb::from_points(
+            positions.iter().map(|&p| affine.transform_point3(p)),
+        ));
+        owners.push((reference.triangles().len() as u32, entity));
+        reference.push_transformed(&triangles, &affine);
+    }
+    let owner = |hit: Hit| {
+        let k = owners.partition_point(|&(first, _)| first <= hit.prim) - 1;
+        Hit {
+            prim: hit.prim - owners[k].0,
+            entity: owners[k].1,
+            ..hit
+        }
+    };
+    let (w, h) = (settings.width, settings.height);
+    let mut out = TraceResult {
+        width: w,
+        height: h,
+        primary: vec![None; (w * h) as usize],
+        occluded: vec![false; (w * h) as usize],
+        light: None,
+        eye: Vec3::ZERO,
+    };
+    let mut cams = world.query::<(&Camera, &GlobalTransform)>();
+    let Some((cam, g)) = cams.iter(world).next() else {
+        return out;
+    };
+    let view = View::new(&g.affine(), cam.yfov, w, h);
+    out.eye = view.origin;
+    let mut lights = world.query_filtered::<&GlobalTransform, With<PointLight>>();
+    out.light = lights.iter(world).next().map(GlobalTransform::translation);
+    let tnear = shadow_tnear(&bounds);
+    let mut stats = TraversalStats::default();
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let Some(hit) = reference.intersect(&view.ray(x, y), &mut stats) else {
+                continue;
+            };
+            out.primary[i] = Some(owner(hit));
+            if let (true, Some(light)) = (settings.shadows, out.light) {
+                let ray = shadow_ray(&view, x, y, hit.t, light, tnear);
+                out.occluded[i] = reference.occluded(&ray, &mut stats);
+            }
+        }
+    }
+    out
+}

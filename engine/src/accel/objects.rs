@@ -16,7 +16,7 @@ use bevy_ecs::prelude::*;
 use super::{AccelKind, AccelSettings, Intersector, ObjectAccel, Structure};
 use crate::geometry::Triangle;
 use crate::scene::{FrameStats, Mesh, ObjectUpdate, PosedVertices, TriangleMesh, UpdateAction};
-use crate::schedule::ObjectsOf;
+use crate::schedule::{ObjectsOf, UpdateSystems};
 
 /// How a structure plugin builds its structure over one object's triangles.
 pub trait ObjectBuilder: Resource + Clone {
@@ -29,7 +29,8 @@ pub trait ObjectBuilder: Resource + Clone {
 }
 
 /// Keeps an [`ObjectAccel`] built by `B` on every mesh entity whose [`Structure`] is
-/// `B::KIND`, in `UpdateSystems::Objects`. `B` is also the plugin's settings resource
+/// `B::KIND`, in `UpdateSystems::Objects`, and takes it back from entities that left the kind
+/// in `UpdateSystems::Release` (before any kind builds). `B` is also the plugin's settings resource
 /// (inserted with its default unless the app already has one).
 pub struct ObjectStructurePlugin<B>(PhantomData<B>);
 
@@ -51,9 +52,10 @@ impl<B: ObjectBuilder + Default> Plugin for ObjectStructurePlugin<B> {
             .insert(B::KIND);
         app.add_systems(
             PostUpdate,
-            (drop_other_kinds::<B>, update_objects::<B>)
-                .chain()
-                .in_set(ObjectsOf(B::KIND)),
+            (
+                drop_other_kinds::<B>.in_set(UpdateSystems::Release),
+                update_objects::<B>.in_set(ObjectsOf(B::KIND)),
+            ),
         );
     }
 }
@@ -117,18 +119,29 @@ type Row<'a> = (
 type Needs<B> = Or<(Without<BuiltBy<B>>, Changed<PosedVertices>, Changed<Mesh>)>;
 
 /// Builds the structures of this kind's entities that need one: deforming entities over their
-/// posed vertices (in parallel), the others once per distinct mesh.
+/// posed vertices (in parallel), the others once per distinct mesh. An entity that stopped
+/// deforming goes back to its mesh's shared structure in that frame.
 fn update_objects<B: ObjectBuilder>(
     mut commands: Commands,
     builder: Res<B>,
     mut cache: ResMut<SharedCache<B>>,
     mut stats: ResMut<FrameStats>,
     query: Query<Row<'_>, Needs<B>>,
+    ours: Query<Row<'_>, With<BuiltBy<B>>>,
+    mut unposed: RemovedComponents<PosedVertices>,
 ) {
     let start = Instant::now();
     let mut jobs: Vec<(Entity, &Mesh, Option<&PosedVertices>, bool)> = Vec::new();
     for (entity, mesh, posed, structure, had) in &query {
         if structure.0 == B::KIND {
+            jobs.push((entity, mesh, posed, had));
+        }
+    }
+    let mut gone: Vec<Entity> = unposed.read().collect();
+    gone.sort_unstable();
+    gone.dedup();
+    for (entity, mesh, posed, structure, had) in gone.into_iter().filter_map(|e| ours.get(e).ok()) {
+        if structure.0 == B::KIND && !query.contains(entity) {
             jobs.push((entity, mesh, posed, had));
         }
     }

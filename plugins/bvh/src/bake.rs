@@ -58,7 +58,8 @@ pub(crate) fn choose_baked(
     mut unposed: RemovedComponents<PosedVertices>,
     rows: Query<BakeRow, With<GlobalTransform>>,
 ) {
-    let gone = removed.read().count() + unposed.read().count();
+    let unposed: Vec<Entity> = unposed.read().collect();
+    let gone = removed.read().count() + unposed.len();
     if gone == 0 && changed.is_empty() && !settings.is_changed() {
         return;
     }
@@ -76,6 +77,10 @@ pub(crate) fn choose_baked(
             commands.entity(entity).insert(Baked);
         } else if !want && baked {
             commands.entity(entity).remove::<Baked>();
+        } else if want && unposed.contains(&entity) {
+            // It stays baked but lost its pose: marked again, its world-space BVH goes back
+            // to the mesh's own positions this frame (nothing else about it changed).
+            commands.entity(entity).insert(Baked);
         }
     }
 }

@@ -139,7 +139,8 @@ impl Plugin for BvhPlugin {
                     publish_accel.in_set(BvhSystems::Publish),
                 )
                     .chain(),
-            );
+            )
+            .add_systems(PostUpdate, release_blas.in_set(UpdateSystems::Release));
     }
 }
 
@@ -172,8 +173,8 @@ type OrphanRow = (
 
 /// True when the BVH plugin serves an entity: its [`Structure`] says the BVH, or it has none
 /// and no [`ObjectAccel`] either (a host may place a structure of its own without a choice).
-/// The choice alone decides when there is one, so that in the frame an entity moves back to
-/// the BVH it gets its BVH while the other kind's structure is still being dropped.
+/// The choice alone decides when there is one (the other kind's structure is dropped in
+/// [`UpdateSystems::Release`], before the BVH is given back).
 pub(crate) fn served(structure: Option<&Structure>, custom: bool) -> bool {
     match structure {
         Some(s) => s.0 == AccelKind::Bvh,
@@ -181,23 +182,25 @@ pub(crate) fn served(structure: Option<&Structure>, custom: bool) -> bool {
     }
 }
 
+/// Drops the BVH of entities that lost their mesh or are now traced through a structure of
+/// another kind (before any kind builds: see [`UpdateSystems::Release`]).
+fn release_blas(mut commands: Commands, orphans: Query<OrphanRow, With<Blas>>) {
+    for (e, has_mesh, custom, structure) in &orphans {
+        if !has_mesh || !served(structure, custom) {
+            commands.entity(e).remove::<(Blas, DeformingBlas)>();
+        }
+    }
+}
+
 /// Gives each new or changed non-deforming mesh entity its shared BVH, building each
-/// distinct new mesh once (in parallel when there are several), and drops the BVH of
-/// entities that lost their mesh.
+/// distinct new mesh once (in parallel when there are several).
 fn build_blas(
     mut commands: Commands,
     settings: Res<BvhSettings>,
     mut cache: ResMut<BlasCache>,
     mut stats: ResMut<FrameStats>,
     needs: Query<SharedRow, NeedsBlas>,
-    orphans: Query<OrphanRow, With<Blas>>,
 ) {
-    // Entities that lost their mesh, or are traced through a structure of another kind.
-    for (e, has_mesh, custom, structure) in &orphans {
-        if !has_mesh || !served(structure, custom) {
-            commands.entity(e).remove::<(Blas, DeformingBlas)>();
-        }
-    }
     if needs.is_empty() {
         return;
     }

@@ -151,13 +151,14 @@ pub(crate) fn record_trial(
             frame: 0,
             totals: Vec::new(),
         },
-        None => TrialState::Decided(winner(medians, settings.switch_margin)),
+        None => TrialState::Decided(decide(medians, settings.switch_margin)),
     };
 }
 
-/// The kind with the lowest median, unless the BVH's is within `margin` of it (a fraction of
-/// the BVH's): the BVH then stays.
-fn winner(medians: &[(AccelKind, f64)], margin: f64) -> AccelKind {
+/// Auto's decision on the trial's medians (frame ms per kind): the kind with the lowest
+/// median, unless the BVH's is within `margin` of it (a fraction of the BVH's): the BVH then
+/// stays. No medians: the BVH.
+pub fn decide(medians: &[(AccelKind, f64)], margin: f64) -> AccelKind {
     let Some(&(best, ms)) = medians.iter().min_by(|a, b| a.1.total_cmp(&b.1)) else {
         return AccelKind::Bvh;
     };
@@ -302,9 +303,11 @@ mod tests {
             AccelKind::KdTree => 8.5,
         });
         assert_eq!(t.state, TrialState::Decided(AccelKind::KdTree));
+        // Nothing measured: the BVH.
+        assert_eq!(decide(&[], 0.1), AccelKind::Bvh);
         // No BVH in the trial: the fastest.
         assert_eq!(
-            winner(&[(AccelKind::Grid, 9.0), (AccelKind::KdTree, 8.9)], 0.1),
+            decide(&[(AccelKind::Grid, 9.0), (AccelKind::KdTree, 8.9)], 0.1),
             AccelKind::KdTree
         );
     }

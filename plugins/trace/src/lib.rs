@@ -13,7 +13,7 @@ mod tiles;
 mod view;
 
 pub use bounds::{VertexBounds, shadow_tnear};
-pub use choice::{AutoTrial, Candidate, TrialState, is_candidate};
+pub use choice::{AutoTrial, Candidate, TrialState, decide, is_candidate};
 pub use plugin::TracePlugin;
 pub use shadow::{shadow_ray, shadow_ray_from, trace_shadow};
 pub use tiles::{Tile, tiles, trace_primary};

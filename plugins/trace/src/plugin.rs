@@ -6,7 +6,7 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
-    Aabb, Camera, FrameStats, PointLight, RenderSettings, SceneAccel, Stage, TraceResult,
+    Aabb, Camera, FrameStats, Mesh, PointLight, RenderSettings, SceneAccel, Stage, TraceResult,
     UpdateSystems,
 };
 
@@ -45,7 +45,7 @@ fn trace_frame(
     settings: Res<RenderSettings>,
     cameras: Query<(&Camera, &GlobalTransform)>,
     lights: Query<&GlobalTransform, With<PointLight>>,
-    bounds: Query<&VertexBounds>,
+    bounds: Query<&VertexBounds, With<Mesh>>,
     mut result: ResMut<TraceResult>,
     mut stats: ResMut<FrameStats>,
 ) {

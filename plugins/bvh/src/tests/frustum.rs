@@ -26,13 +26,17 @@ fn packet(rng: &mut Rng) -> Box<Packet> {
     for i in 0..n {
         let mut dir = d + (rng.unit() * spread);
         if flat < 3 {
-            dir[flat] = if rng.next_u64() % 2 == 0 { 0.0 } else { -0.0 };
+            dir[flat] = if rng.next_u64().is_multiple_of(2) {
+                0.0
+            } else {
+                -0.0
+            };
         }
         if dir.length_squared() == 0.0 {
             dir = Vec3::X;
         }
         let origin = o + rng.unit() * wobble;
-        let tfar = if rng.next_u64() % 4 == 0 {
+        let tfar = if rng.next_u64().is_multiple_of(4) {
             f32::INFINITY
         } else {
             0.5 + rng.f32() * 20.0
