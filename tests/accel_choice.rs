@@ -47,16 +47,6 @@ fn app(scene: &str, mode: AccelMode) -> App {
     app
 }
 
-fn frame(app: &mut App, f: u64) -> (TraceResult, FrameStats) {
-    app.world_mut().resource_mut::<FrameClock>().frame = f;
-    app.update();
-    let w = app.world();
-    (
-        w.resource::<TraceResult>().clone(),
-        w.resource::<FrameStats>().clone(),
-    )
-}
-
 /// The per-pixel agreement of `common::agree`, with something hit.
 fn agree(what: &str, want: &TraceResult, got: &TraceResult) {
     let hits = common::agree(what, want, got, 2);
@@ -69,8 +59,8 @@ fn objects_of_another_kind_are_traced_as_bvhs_are() {
         let mut bvh = app(scene, AccelMode::Fixed(AccelKind::Bvh));
         let mut grid = app(scene, AccelMode::Fixed(AccelKind::Grid));
         for f in [0, 7, 8, 23] {
-            let (want, _) = frame(&mut bvh, f);
-            let (got, stats) = frame(&mut grid, f);
+            let (want, _) = common::frame(&mut bvh, f);
+            let (got, stats) = common::frame(&mut grid, f);
             agree(&format!("{scene} frame {f}"), &want, &got);
             let world = grid.world_mut();
             let mut q = world.query_filtered::<(), (With<Mesh>, With<Blas>)>();
@@ -100,8 +90,8 @@ fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_i
         .mode = kinetrace::bvh::UpdateMode::Rebuild;
     let mut kinds = Vec::new();
     for f in 0..28 {
-        let (got, stats) = frame(&mut sa, f);
-        let (want, _) = frame(&mut bvh, f);
+        let (got, stats) = common::frame(&mut sa, f);
+        let (want, _) = common::frame(&mut bvh, f);
         agree(&format!("auto frame {f}"), &want, &got);
         kinds.push(
             stats
@@ -131,8 +121,8 @@ fn auto_tries_each_kind_on_an_often_rebuilt_object_keeps_the_fastest_and_gives_i
     // Back to the BVH on request: its structure comes back, the other kind's goes.
     sa.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
     for f in 28..30 {
-        let (got, stats) = frame(&mut sa, f);
-        let (want, _) = frame(&mut bvh, f);
+        let (got, stats) = common::frame(&mut sa, f);
+        let (want, _) = common::frame(&mut bvh, f);
         agree(&format!("back frame {f}"), &want, &got);
         assert!(stats.objects.iter().all(|o| o.structure == AccelKind::Bvh));
     }
@@ -148,7 +138,7 @@ fn an_object_whose_bvh_keeps_up_by_refits_stays_on_it_without_a_trial() {
         .resource_mut::<kinetrace::bvh::UpdateSettings>()
         .mode = kinetrace::bvh::UpdateMode::Refit;
     for f in 0..20 {
-        let (_, stats) = frame(&mut sa, f);
+        let (_, stats) = common::frame(&mut sa, f);
         assert!(
             stats.objects.iter().all(|o| o.structure == AccelKind::Bvh),
             "frame {f}"
@@ -162,7 +152,7 @@ fn an_object_whose_bvh_keeps_up_by_refits_stays_on_it_without_a_trial() {
 fn a_static_scene_builds_once_and_then_does_nothing() {
     let mut sa = app("toys.glb", AccelMode::Fixed(AccelKind::Grid));
     sa.world_mut().resource_mut::<FrameClock>().paused = true;
-    let (_, first) = frame(&mut sa, 0);
+    let (_, first) = common::frame(&mut sa, 0);
     // One build per distinct mesh, however many instances draw it.
     let world = sa.world_mut();
     let mut meshes = world.query::<&Mesh>();
@@ -172,32 +162,21 @@ fn a_static_scene_builds_once_and_then_does_nothing() {
     assert!(meshes.iter(world).count() > distinct.len());
     assert_eq!(first.blas_builds, distinct.len() as u64);
     for f in 1..3 {
-        let (_, stats) = frame(&mut sa, f);
+        let (_, stats) = common::frame(&mut sa, f);
         assert_eq!((stats.blas_builds, stats.tlas_builds), (0, 0), "frame {f}");
     }
 }
 
 #[test]
 fn the_real_grid_and_kd_tree_trace_the_same_frames_as_the_bvh() {
-    let real = |scene: &str, mode: AccelMode| {
-        let settings = RenderSettings {
-            width: 40,
-            height: 32,
-            tile: 8,
-            ..RenderSettings::default()
-        };
-        let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
-        sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
-        sa.app
-    };
     for scene in ["toys.glb", "explode.glb", "robot.glb"] {
-        let mut bvh = real(scene, AccelMode::Fixed(AccelKind::Bvh));
-        let mut grid = real(scene, AccelMode::Fixed(AccelKind::Grid));
-        let mut kd = real(scene, AccelMode::Fixed(AccelKind::KdTree));
+        let mut bvh = common::scene_app(scene, AccelMode::Fixed(AccelKind::Bvh));
+        let mut grid = common::scene_app(scene, AccelMode::Fixed(AccelKind::Grid));
+        let mut kd = common::scene_app(scene, AccelMode::Fixed(AccelKind::KdTree));
         for f in [0, 9, 30] {
-            let (want, _) = frame(&mut bvh, f);
+            let (want, _) = common::frame(&mut bvh, f);
             for (kind, app) in [(AccelKind::Grid, &mut grid), (AccelKind::KdTree, &mut kd)] {
-                let (got, stats) = frame(app, f);
+                let (got, stats) = common::frame(app, f);
                 agree(&format!("{scene} {} frame {f}", kind.name()), &want, &got);
                 assert!(stats.objects.iter().all(|o| o.structure == kind));
             }

@@ -6,43 +6,9 @@
 
 mod common;
 
-use bevy_app::App;
 use bevy_ecs::prelude::*;
 use kinetrace::prelude::*;
 use kinetrace::trace::{AutoTrial, Candidate, TrialState};
-
-/// Every ordered pair of kinds once, on consecutive frames, starting and ending on the BVH.
-const SWITCHES: [AccelKind; 7] = [
-    AccelKind::Bvh,
-    AccelKind::Grid,
-    AccelKind::KdTree,
-    AccelKind::Bvh,
-    AccelKind::KdTree,
-    AccelKind::Grid,
-    AccelKind::Bvh,
-];
-
-fn app(scene: &str, mode: AccelMode) -> App {
-    let settings = RenderSettings {
-        width: 40,
-        height: 32,
-        tile: 8,
-        ..RenderSettings::default()
-    };
-    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
-    sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
-    sa.app
-}
-
-fn frame(app: &mut App, f: u64) -> (TraceResult, FrameStats) {
-    app.world_mut().resource_mut::<FrameClock>().frame = f;
-    app.update();
-    let w = app.world();
-    (
-        w.resource::<TraceResult>().clone(),
-        w.resource::<FrameStats>().clone(),
-    )
-}
 
 /// The protocol's agreement on a frame's totals (hits and occluded within 0.01 % of the
 /// pixels, at least one; sum of t within 1e-4 relative), on top of the per-pixel check.
@@ -73,16 +39,16 @@ fn kinds(stats: &FrameStats) -> Vec<AccelKind> {
     stats.objects.iter().map(|o| o.structure).collect()
 }
 
-/// Runs `scene` through [`SWITCHES`] from animation frame `first`, every object switched by
+/// Runs `scene` through [`common::SWITCHES`] from animation frame `first`, every object switched by
 /// the fixed mode, beside a run that keeps the BVH.
 fn switch_every_object(scene: &str, first: u64) {
-    let mut keep = app(scene, AccelMode::Fixed(AccelKind::Bvh));
-    let mut switching = app(scene, AccelMode::Fixed(AccelKind::Bvh));
-    for (i, kind) in SWITCHES.into_iter().enumerate() {
+    let mut keep = common::scene_app(scene, AccelMode::Fixed(AccelKind::Bvh));
+    let mut switching = common::scene_app(scene, AccelMode::Fixed(AccelKind::Bvh));
+    for (i, kind) in common::SWITCHES.into_iter().enumerate() {
         let f = first + i as u64;
         switching.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(kind);
-        let (want, want_stats) = frame(&mut keep, f);
-        let (got, got_stats) = frame(&mut switching, f);
+        let (want, want_stats) = common::frame(&mut keep, f);
+        let (got, got_stats) = common::frame(&mut switching, f);
         let what = format!("{scene} frame {f} on {}", kind.name());
         let hits = common::agree(&what, &want, &got, 2);
         assert!(hits > 0, "{what}: nothing hit");
@@ -131,14 +97,14 @@ fn rigid_and_static_objects_switching_kinds_are_traced_right_on_every_frame() {
 #[test]
 fn auto_candidates_switching_kinds_are_traced_right_on_every_frame() {
     for (scene, first) in [("explode.glb", 10), ("marbles.glb", 5), ("robot.glb", 20)] {
-        let mut keep = app(scene, AccelMode::Fixed(AccelKind::Bvh));
-        let mut auto = app(scene, AccelMode::Auto);
+        let mut keep = common::scene_app(scene, AccelMode::Fixed(AccelKind::Bvh));
+        let mut auto = common::scene_app(scene, AccelMode::Auto);
         // No candidate of its own: the test decides.
         auto.world_mut()
             .resource_mut::<AccelSettings>()
             .trial_after_rebuilds = 0;
-        frame(&mut keep, first - 1);
-        frame(&mut auto, first - 1);
+        common::frame(&mut keep, first - 1);
+        common::frame(&mut auto, first - 1);
         let world = auto.world_mut();
         let deforming: Vec<Entity> = world
             .query_filtered::<Entity, (With<Mesh>, With<PosedVertices>)>()
@@ -148,11 +114,11 @@ fn auto_candidates_switching_kinds_are_traced_right_on_every_frame() {
         for &e in &deforming {
             world.entity_mut(e).insert(Candidate);
         }
-        for (i, kind) in SWITCHES.into_iter().enumerate() {
+        for (i, kind) in common::SWITCHES.into_iter().enumerate() {
             let f = first + i as u64;
             auto.world_mut().resource_mut::<AutoTrial>().state = TrialState::Decided(kind);
-            let (want, want_stats) = frame(&mut keep, f);
-            let (got, got_stats) = frame(&mut auto, f);
+            let (want, want_stats) = common::frame(&mut keep, f);
+            let (got, got_stats) = common::frame(&mut auto, f);
             let what = format!("auto {scene} frame {f} on {}", kind.name());
             common::agree(&what, &want, &got, 2);
             same_totals(

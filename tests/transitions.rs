@@ -285,14 +285,8 @@ fn every_transition_is_traced_right_on_its_frame_under_each_kind() {
 
 #[test]
 fn every_transition_is_traced_right_when_the_kind_switches_on_the_same_frame() {
-    let cycle = [
-        AccelKind::Bvh,
-        AccelKind::Grid,
-        AccelKind::KdTree,
-        AccelKind::Bvh,
-        AccelKind::KdTree,
-        AccelKind::Grid,
-    ];
+    // Every ordered pair, around and around.
+    let cycle = &common::SWITCHES[..6];
     // Three phases, so that each edit meets a different switch in each run.
     for phase in 0..3 {
         run_story(&format!("switching (phase {phase})"), |f| {

@@ -32,6 +32,42 @@ pub fn square() -> Mesh {
     })
 }
 
+/// Every ordered pair of structure kinds once, on consecutive frames, from the BVH back to it.
+pub const SWITCHES: [AccelKind; 7] = [
+    AccelKind::Bvh,
+    AccelKind::Grid,
+    AccelKind::KdTree,
+    AccelKind::Bvh,
+    AccelKind::KdTree,
+    AccelKind::Grid,
+    AccelKind::Bvh,
+];
+
+/// The bundled `scene` in an app with every plugin but shading, a 40 x 32 image, structures
+/// chosen by `mode`.
+pub fn scene_app(scene: &str, mode: AccelMode) -> App {
+    let settings = RenderSettings {
+        width: 40,
+        height: 32,
+        tile: 8,
+        ..RenderSettings::default()
+    };
+    let mut sa = kinetrace::scene_app(&asset(scene), settings, false).unwrap();
+    sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
+    sa.app
+}
+
+/// Runs animation frame `f` and returns what it traced and counted.
+pub fn frame(app: &mut App, f: u64) -> (TraceResult, FrameStats) {
+    app.world_mut().resource_mut::<FrameClock>().frame = f;
+    app.update();
+    let w = app.world();
+    (
+        w.resource::<TraceResult>().clone(),
+        w.resource::<FrameStats>().clone(),
+    )
+}
+
 /// An app with every plugin, a small image, a camera at z = 5 looking down -Z and a light
 /// beside it.
 pub fn small_app(size: u32) -> App {
