@@ -38,7 +38,7 @@ fn cube() -> TriangleMesh {
 
 fn main() {
     let mut app = App::new();
-    app.add_plugins(kinetrace::DefaultPlugins);
+    app.add_plugins(kinetrace::KinetracePlugins);
     app.insert_resource(RenderSettings {
         width: 640,
         height: 480,
@@ -49,11 +49,14 @@ fn main() {
 
     let world = app.world_mut();
     world.spawn((
-        Camera { yfov: 0.9 },
+        TraceCamera { yfov: 0.9 },
         Transform::from_xyz(0.0, 4.0, 9.0).looking_at(Vec3::ZERO, Vec3::Y),
     ));
-    world.spawn((PointLight::default(), Transform::from_xyz(3.0, 8.0, 4.0)));
-    let floor = Mesh::new(TriangleMesh {
+    world.spawn((
+        TracePointLight::default(),
+        Transform::from_xyz(3.0, 8.0, 4.0),
+    ));
+    let floor = TraceMesh::new(TriangleMesh {
         name: "floor".into(),
         positions: vec![
             Vec3::new(-8.0, 0.0, -8.0),
@@ -66,12 +69,12 @@ fn main() {
     });
     world.spawn((
         floor,
-        Material {
+        TraceMaterial {
             base_color: Vec4::new(0.8, 0.8, 0.75, 1.0),
         },
         Transform::IDENTITY,
     ));
-    let cube = Mesh::new(cube());
+    let cube = TraceMesh::new(cube());
     let cubes: Vec<_> = (0..8)
         .map(|i| {
             let hue = i as f32 / 8.0;
@@ -84,7 +87,7 @@ fn main() {
             world
                 .spawn((
                     cube.clone(),
-                    Material { base_color: color },
+                    TraceMaterial { base_color: color },
                     Transform::IDENTITY,
                 ))
                 .id()

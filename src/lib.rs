@@ -1,6 +1,6 @@
 //! kinetrace: real-time CPU ray tracing of animated scenes, as `bevy_app` plugins.
 //!
-//! A Bevy game adds [`DefaultPlugins`] (or the plugins it wants) like any other plugin; any
+//! A Bevy game adds [`KinetracePlugins`] (or the plugins it wants) like any other plugin; any
 //! other host builds an [`App`], spawns a scene into it ([`scene_app`] does both from a glTF file) and calls
 //! `app.update()` once a frame. Each frame runs
 //! `animate → propagate transforms → update acceleration structures → trace → shade → output`
@@ -34,15 +34,15 @@ pub use kinetrace_trace as trace;
 
 /// The types a host usually needs.
 pub mod prelude {
-    pub use crate::{DefaultPlugins, SceneApp, scene_app};
+    pub use crate::{KinetracePlugins, SceneApp, scene_app};
     pub use kinetrace_engine::prelude::*;
 }
 
 /// Every kinetrace plugin: engine schedule, animation, the structures (BVH with its top level,
 /// grid, kd-tree), trace (with the per-object structure choice) and shade.
-pub struct DefaultPlugins;
+pub struct KinetracePlugins;
 
-impl PluginGroup for DefaultPlugins {
+impl PluginGroup for KinetracePlugins {
     fn build(self) -> PluginGroupBuilder {
         PluginGroupBuilder::start::<Self>()
             .add(kinetrace_engine::EnginePlugin)
@@ -91,10 +91,10 @@ pub fn scene_app(
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
     let mut app = App::new();
     if shade {
-        app.add_plugins(DefaultPlugins);
+        app.add_plugins(KinetracePlugins);
     } else {
         app.add_plugins(
-            DefaultPlugins
+            KinetracePlugins
                 .build()
                 .disable::<kinetrace_shade::ShadePlugin>(),
         );

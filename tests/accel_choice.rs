@@ -30,7 +30,7 @@ fn app(scene: &str, mode: AccelMode) -> App {
     let mut app = App::new();
     // The real grid's plugin out, the stand-in in its place.
     app.add_plugins(
-        kinetrace::DefaultPlugins
+        kinetrace::KinetracePlugins
             .build()
             .disable::<kinetrace::shade::ShadePlugin>()
             .disable::<kinetrace::grid::GridPlugin>(),
@@ -63,7 +63,7 @@ fn objects_of_another_kind_are_traced_as_bvhs_are() {
             let (got, stats) = common::frame(&mut grid, f);
             agree(&format!("{scene} frame {f}"), &want, &got);
             let world = grid.world_mut();
-            let mut q = world.query_filtered::<(), (With<Mesh>, With<Blas>)>();
+            let mut q = world.query_filtered::<(), (With<TraceMesh>, With<Blas>)>();
             assert_eq!(q.iter(world).count(), 0, "{scene}: a BVH was kept");
             if f == 0 {
                 assert!(stats.blas_builds > 0, "{scene}: nothing built");
@@ -155,8 +155,8 @@ fn a_static_scene_builds_once_and_then_does_nothing() {
     let (_, first) = common::frame(&mut sa, 0);
     // One build per distinct mesh, however many instances draw it.
     let world = sa.world_mut();
-    let mut meshes = world.query::<&Mesh>();
-    let mut distinct: Vec<usize> = meshes.iter(world).map(Mesh::key).collect();
+    let mut meshes = world.query::<&TraceMesh>();
+    let mut distinct: Vec<usize> = meshes.iter(world).map(TraceMesh::key).collect();
     distinct.sort_unstable();
     distinct.dedup();
     assert!(meshes.iter(world).count() > distinct.len());

@@ -21,7 +21,7 @@ fn push(name: &'static str) -> impl FnMut(ResMut<Order>) {
 #[test]
 fn stages_run_in_order_and_the_schedule_has_no_ambiguities() {
     let mut app = App::new();
-    app.add_plugins(kinetrace::DefaultPlugins);
+    app.add_plugins(kinetrace::KinetracePlugins);
     app.init_resource::<Order>();
     app.add_systems(PostUpdate, push("animate").in_set(Stage::Animate));
     app.add_systems(
@@ -136,13 +136,13 @@ fn the_shadow_of_a_square_falls_on_the_one_behind() {
         .world_mut()
         .spawn((
             square(),
-            Material::default(),
+            TraceMaterial::default(),
             Transform::from_xyz(0.0, 0.0, -1.0).with_scale(Vec3::splat(8.0)),
         ))
         .id();
     app.world_mut().spawn((
         square(),
-        Material::default(),
+        TraceMaterial::default(),
         Transform::from_xyz(0.5, 1.0, 2.0).with_scale(Vec3::splat(0.5)),
     ));
     app.update();

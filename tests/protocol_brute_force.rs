@@ -26,15 +26,16 @@ fn check(scene: &str, frame: u64, every: usize) {
     let world = sa.app.world_mut();
     let accel = world.resource::<SceneAccel>().0.clone().expect("published");
     let mut reference = BruteForce::default();
-    let mut q = world.query::<(&Mesh, &GlobalTransform)>();
+    let mut q = world.query::<(&TraceMesh, &GlobalTransform)>();
     for (mesh, g) in q.iter(world) {
         reference.push_transformed(&mesh.0.triangles(), &g.affine());
     }
     let bounds = Aabb::from_points(reference.triangles().iter().flatten().copied());
-    let mut cams = world.query::<(&Camera, &GlobalTransform)>();
+    let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
     let (cam, g) = cams.iter(world).next().expect("camera");
     let view = View::new(&g.affine(), cam.yfov, 1024, 1024);
-    let mut lights = world.query_filtered::<&GlobalTransform, bevy_ecs::query::With<PointLight>>();
+    let mut lights =
+        world.query_filtered::<&GlobalTransform, bevy_ecs::query::With<TracePointLight>>();
     let light = lights.iter(world).next().expect("light").translation();
     let tnear = shadow_tnear(&bounds);
     let mut s = TraversalStats::default();

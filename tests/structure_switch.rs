@@ -60,8 +60,8 @@ fn switch_every_object(scene: &str, first: u64) {
         );
         // Every object traced through the kind asked for, none without a structure.
         let world = switching.world_mut();
-        let mut q =
-            world.query_filtered::<(Option<&ObjectAccel>, Has<kinetrace::bvh::Blas>), With<Mesh>>();
+        let mut q = world
+            .query_filtered::<(Option<&ObjectAccel>, Has<kinetrace::bvh::Blas>), With<TraceMesh>>();
         for (custom, blas) in q.iter(world) {
             match kind {
                 AccelKind::Bvh => assert!(blas && custom.is_none(), "{what}: not on its BVH"),
@@ -107,7 +107,7 @@ fn auto_candidates_switching_kinds_are_traced_right_on_every_frame() {
         common::frame(&mut auto, first - 1);
         let world = auto.world_mut();
         let deforming: Vec<Entity> = world
-            .query_filtered::<Entity, (With<Mesh>, With<PosedVertices>)>()
+            .query_filtered::<Entity, (With<TraceMesh>, With<PosedVertices>)>()
             .iter(world)
             .collect();
         assert!(!deforming.is_empty(), "{scene}: nothing deforms");

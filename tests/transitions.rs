@@ -13,7 +13,7 @@ use glam::{Quat, Vec3};
 use kinetrace::prelude::*;
 
 /// An `n` x `n` sheet of triangles over the unit square in z = 0, centred on the origin.
-fn sheet(name: &str, n: u32) -> Mesh {
+fn sheet(name: &str, n: u32) -> TraceMesh {
     let mut positions = Vec::new();
     for j in 0..=n {
         for i in 0..=n {
@@ -32,7 +32,7 @@ fn sheet(name: &str, n: u32) -> Mesh {
             indices.push([a, a + n + 2, a + n + 1]);
         }
     }
-    Mesh::new(TriangleMesh {
+    TraceMesh::new(TriangleMesh {
         name: name.into(),
         positions,
         normals: None,
@@ -41,7 +41,7 @@ fn sheet(name: &str, n: u32) -> Mesh {
 }
 
 /// `mesh`'s vertices bent toward the camera by `amount` (a pose no transform gives).
-fn bent(mesh: &Mesh, amount: f32) -> PosedVertices {
+fn bent(mesh: &TraceMesh, amount: f32) -> PosedVertices {
     PosedVertices {
         positions: mesh
             .0
@@ -55,8 +55,8 @@ fn bent(mesh: &Mesh, amount: f32) -> PosedVertices {
 
 /// The entities the story edits.
 struct Cast {
-    shared: Mesh,
-    part: Mesh,
+    shared: TraceMesh,
+    part: TraceMesh,
     a: Entity,
     b: Entity,
     c: Entity,
@@ -71,7 +71,7 @@ fn spawn_cast(app: &mut App) -> Cast {
     let floor = sheet("floor", 2);
     world.spawn((
         floor,
-        Material::default(),
+        TraceMaterial::default(),
         Transform::from_xyz(0.0137, -0.0211, -1.0)
             .with_rotation(Quat::from_rotation_z(0.071))
             .with_scale(Vec3::splat(5.93)),
@@ -82,21 +82,21 @@ fn spawn_cast(app: &mut App) -> Cast {
     let a = world
         .spawn((
             shared.clone(),
-            Material::default(),
+            TraceMaterial::default(),
             Transform::from_xyz(-1.013, 0.617, 0.0),
         ))
         .id();
     let b = world
         .spawn((
             shared.clone(),
-            Material::default(),
+            TraceMaterial::default(),
             Transform::from_xyz(1.0, 0.6, 0.2).with_rotation(spin),
         ))
         .id();
     let c = world
         .spawn((
             part.clone(),
-            Material::default(),
+            TraceMaterial::default(),
             Transform::from_xyz(0.0, -1.0, 0.5).with_rotation(spin),
         ))
         .id();
@@ -106,7 +106,11 @@ fn spawn_cast(app: &mut App) -> Cast {
         *p += Vec3::new(0.123, -0.087, 0.05);
     }
     let f = world
-        .spawn((Mesh::new(f_mesh), Material::default(), Transform::IDENTITY))
+        .spawn((
+            TraceMesh::new(f_mesh),
+            TraceMaterial::default(),
+            Transform::IDENTITY,
+        ))
         .id();
     Cast {
         shared,
@@ -140,10 +144,10 @@ fn edit(step: usize, world: &mut World, cast: &mut Cast) -> &'static str {
             "a's pose changes while f moves off the identity"
         }
         3 => {
-            let mesh = world.get::<Mesh>(cast.f).unwrap().clone();
+            let mesh = world.get::<TraceMesh>(cast.f).unwrap().clone();
             world.spawn((
                 mesh,
-                Material::default(),
+                TraceMaterial::default(),
                 Transform::from_xyz(-1.6, -1.5, -0.2),
             ));
             "g appears, sharing f's mesh"
@@ -160,7 +164,7 @@ fn edit(step: usize, world: &mut World, cast: &mut Cast) -> &'static str {
             let d = world
                 .spawn((
                     cast.part.clone(),
-                    Material::default(),
+                    TraceMaterial::default(),
                     Transform::from_xyz(1.207, -1.093, 0.1),
                 ))
                 .id();
@@ -168,7 +172,7 @@ fn edit(step: usize, world: &mut World, cast: &mut Cast) -> &'static str {
             "d appears, sharing c's mesh"
         }
         7 => {
-            world.entity_mut(cast.b).remove::<Mesh>();
+            world.entity_mut(cast.b).remove::<TraceMesh>();
             "b loses its mesh"
         }
         8 => {
@@ -205,14 +209,14 @@ fn edit(step: usize, world: &mut World, cast: &mut Cast) -> &'static str {
             world.spawn((
                 mesh,
                 pose,
-                Material::default(),
+                TraceMaterial::default(),
                 Transform::from_xyz(0.2, 1.4, -0.4).with_scale(Vec3::splat(1.5)),
             ));
             "e appears with a new mesh, deforming from its first frame"
         }
         15 => {
             let meshes: Vec<Entity> = world
-                .query_filtered::<Entity, With<Mesh>>()
+                .query_filtered::<Entity, With<TraceMesh>>()
                 .iter(world)
                 .collect();
             for e in meshes {
@@ -223,7 +227,7 @@ fn edit(step: usize, world: &mut World, cast: &mut Cast) -> &'static str {
         16 => {
             world.spawn((
                 cast.shared.clone(),
-                Material::default(),
+                TraceMaterial::default(),
                 Transform::from_xyz(0.109, 0.097, 0.0),
             ));
             "a mesh appears in the empty scene"
@@ -258,12 +262,15 @@ fn run_story(label: &str, kind_at: impl Fn(usize) -> AccelKind) {
         baked_seen |= world.get::<kinetrace::bvh::Baked>(cast.c).is_some();
         let with_structure = world
             .query_filtered::<Entity, (
-                With<Mesh>,
+                With<TraceMesh>,
                 Or<(With<kinetrace::bvh::Blas>, With<ObjectAccel>)>,
             )>()
             .iter(world)
             .count();
-        let meshes = world.query_filtered::<(), With<Mesh>>().iter(world).count();
+        let meshes = world
+            .query_filtered::<(), With<TraceMesh>>()
+            .iter(world)
+            .count();
         assert_eq!(with_structure, meshes, "{what}: a mesh without a structure");
         assert_eq!(
             hits > 0,
@@ -304,18 +311,18 @@ fn a_mesh_removed_no_longer_widens_the_shadow_offset_on_that_frame() {
     let world = app.world_mut();
     world.spawn((
         sheet("floor", 3),
-        Material::default(),
+        TraceMaterial::default(),
         Transform::from_xyz(0.031, -0.017, 0.0).with_scale(Vec3::splat(4.0)),
     ));
     world.spawn((
         sheet("occluder", 2),
-        Material::default(),
+        TraceMaterial::default(),
         Transform::from_xyz(-0.213, 0.127, 1.0),
     ));
     let far = world
         .spawn((
             sheet("far", 1),
-            Material::default(),
+            TraceMaterial::default(),
             Transform::from_xyz(5.0e4, 0.0, 0.0),
         ))
         .id();
@@ -327,7 +334,7 @@ fn a_mesh_removed_no_longer_widens_the_shadow_offset_on_that_frame() {
     let want = common::brute_force_frame(&mut app);
     common::agree("with the far mesh", &want, app.world().resource(), 1);
     assert_eq!(occluded(&app), 0, "the wide offset skips the occluder");
-    app.world_mut().entity_mut(far).remove::<Mesh>();
+    app.world_mut().entity_mut(far).remove::<TraceMesh>();
     app.update();
     let want = common::brute_force_frame(&mut app);
     assert!(want.occluded.iter().filter(|&&o| o).count() > 20);

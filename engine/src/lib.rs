@@ -15,7 +15,10 @@ pub use accel::{
 };
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use scene::*;
-pub use schedule::{EnginePlugin, EngineSystems, FrameClock, ObjectsOf, Stage, UpdateSystems};
+pub use schedule::{
+    ClockSource, EnginePlugin, EngineSystems, FrameClock, ObjectsOf, OwnPropagation, Stage,
+    UpdateSystems,
+};
 
 /// The types a host or a plugin usually needs.
 pub mod prelude {
@@ -27,6 +30,7 @@ pub mod prelude {
     pub use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
     pub use crate::scene::*;
     pub use crate::schedule::{
-        EnginePlugin, EngineSystems, FrameClock, ObjectsOf, Stage, UpdateSystems,
+        ClockSource, EnginePlugin, EngineSystems, FrameClock, ObjectsOf, OwnPropagation, Stage,
+        UpdateSystems,
     };
 }

@@ -50,9 +50,9 @@ impl TriangleMesh {
 /// An entity's triangle geometry. Entities that share one `Arc` are instances of one mesh
 /// and share one object-space acceleration structure.
 #[derive(Component, Debug, Clone)]
-pub struct Mesh(pub Arc<TriangleMesh>);
+pub struct TraceMesh(pub Arc<TriangleMesh>);
 
-impl Mesh {
+impl TraceMesh {
     /// A mesh component owning `mesh`.
     pub fn new(mesh: TriangleMesh) -> Self {
         Self(Arc::new(mesh))
@@ -66,7 +66,7 @@ impl Mesh {
 
 /// An entity's deformed geometry this frame (skinned and/or morphed), in the entity's own
 /// object space (the space its `GlobalTransform` maps to world), with the topology of its
-/// [`Mesh`]. Present only on deforming entities; where present it replaces the mesh's
+/// [`TraceMesh`]. Present only on deforming entities; where present it replaces the mesh's
 /// positions (and normals) for tracing and shading. Written in `Stage::Animate`, only when
 /// the pose changed, so `Changed<PosedVertices>` says what to refit.
 #[derive(Component, Debug, Clone, Default, PartialEq)]
@@ -143,12 +143,12 @@ pub struct ObjectUpdate {
 
 /// Surface description (glTF metallic-roughness, of which kinetrace uses the base colour).
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct Material {
+pub struct TraceMaterial {
     /// Linear RGBA base colour factor.
     pub base_color: Vec4,
 }
 
-impl Default for Material {
+impl Default for TraceMaterial {
     fn default() -> Self {
         Self {
             base_color: Vec4::ONE,
@@ -158,12 +158,12 @@ impl Default for Material {
 
 /// A perspective camera looking down its entity's local -Z with +Y up.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct Camera {
+pub struct TraceCamera {
     /// Vertical field of view in radians.
     pub yfov: f32,
 }
 
-impl Default for Camera {
+impl Default for TraceCamera {
     fn default() -> Self {
         Self { yfov: 0.8 }
     }
@@ -171,7 +171,7 @@ impl Default for Camera {
 
 /// A point light at its entity's world position (`KHR_lights_punctual` `point`).
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct PointLight {
+pub struct TracePointLight {
     /// Linear RGB colour.
     pub color: Vec3,
     /// Intensity in candela.
@@ -180,7 +180,7 @@ pub struct PointLight {
     pub range: Option<f32>,
 }
 
-impl Default for PointLight {
+impl Default for TracePointLight {
     fn default() -> Self {
         Self {
             color: Vec3::ONE,

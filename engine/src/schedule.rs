@@ -62,20 +62,41 @@ pub enum EngineSystems {
     EndUpdate,
 }
 
-/// The animation clock: frame `f` samples every clip at `t = f / fps` seconds.
+/// Where animation time comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ClockSource {
+    /// Bevy's `Time` when the app has one (a game: clips play at their real speed, whatever
+    /// the frame rate), fixed steps otherwise.
+    #[default]
+    Auto,
+    /// `t = frame / fps`: one step per update, whatever the wall time (the protocol's, for
+    /// `render` and `bench`, and for hosts that drive frames themselves).
+    Fixed,
+    /// Bevy's `Time`: the sum of its frame deltas, less the paused ones (fixed steps when the
+    /// app has no `Time`).
+    Time,
+}
+
+/// The animation clock.
 ///
-/// A host that drives frames itself sets [`FrameClock::frame`] before `app.update()`; left
-/// alone, the clock advances by one frame after each update.
+/// With fixed steps frame `f` samples every clip at `t = f / fps` seconds: a host that drives
+/// frames itself sets [`FrameClock::frame`] before `app.update()`; left alone, the clock
+/// advances by one frame after each update. Following Bevy's `Time` ([`ClockSource`]), `t`
+/// is the real time played so far and `frame` only counts updates.
 #[derive(Resource, Debug, Clone, PartialEq)]
 pub struct FrameClock {
     /// The frame being computed.
     pub frame: u64,
-    /// Frames per second of animation time (the protocol's 30).
+    /// Frames per second of animation time (the protocol's 30), for fixed steps.
     pub fps: f64,
     /// Advance `frame` by one at the end of each update.
     pub auto_advance: bool,
     /// Hold animation time still (a paused clip causes no animation work).
     pub paused: bool,
+    /// Where `t` comes from.
+    pub source: ClockSource,
+    /// Seconds played under Bevy's `Time`, when this frame follows it.
+    played: Option<f64>,
 }
 
 impl Default for FrameClock {
@@ -85,14 +106,47 @@ impl Default for FrameClock {
             fps: 30.0,
             auto_advance: true,
             paused: false,
+            source: ClockSource::Auto,
+            played: None,
         }
     }
 }
 
 impl FrameClock {
+    /// A clock of fixed steps at `fps` (the protocol's clock at 30).
+    pub fn fixed(fps: f64) -> Self {
+        Self {
+            fps,
+            source: ClockSource::Fixed,
+            ..Self::default()
+        }
+    }
+
     /// Animation time of the current frame, in seconds.
     pub fn seconds(&self) -> f64 {
-        self.frame as f64 / self.fps
+        self.played.unwrap_or(self.frame as f64 / self.fps)
+    }
+
+    /// True when this frame's time follows Bevy's `Time`.
+    pub fn follows_time(&self) -> bool {
+        self.played.is_some()
+    }
+
+    /// Moves the clock to this frame's time: with `time` (Bevy's, when the app has one) and
+    /// a source that follows it, by its last delta unless paused.
+    fn tick(&mut self, time: Option<&bevy_time::Time>) {
+        let follow = match self.source {
+            ClockSource::Fixed => None,
+            ClockSource::Auto | ClockSource::Time => time,
+        };
+        self.played = follow.map(|t| {
+            let played = self.played.unwrap_or(0.0);
+            if self.paused {
+                played
+            } else {
+                played + t.delta_secs_f64()
+            }
+        });
     }
 }
 
@@ -100,13 +154,28 @@ impl FrameClock {
 #[derive(Resource, Debug, Clone, Copy)]
 struct FrameStart(Instant);
 
-/// Adds bevy_transform, the ordered stage sets and the engine's resources.
+/// Present while kinetrace runs transform propagation itself, the app having no
+/// `TransformPlugin` of its own (see [`EnginePlugin`]).
+#[derive(Resource, Debug, Default)]
+pub struct OwnPropagation;
+
+/// The ordered stage sets, the engine's resources, and transform propagation when the app
+/// has none.
+///
+/// A Bevy game already has bevy_transform's `TransformPlugin` (in Bevy's `DefaultPlugins`),
+/// added before or after kinetrace's plugins; a host with its own loop may have nothing. So
+/// the engine never adds `TransformPlugin` (a second one panics): when the app has none at
+/// build time, the engine schedules bevy_transform's own propagation systems in
+/// `TransformSystems::Propagate`, as bevy_transform documents for third-party plugins, and
+/// stops running them at [`Plugin::finish`] if a `TransformPlugin` was added after it.
 pub struct EnginePlugin;
 
 impl Plugin for EnginePlugin {
     fn build(&self, app: &mut App) {
-        app.add_plugins(bevy_transform::TransformPlugin)
-            .init_resource::<FrameClock>()
+        if !app.is_plugin_added::<bevy_transform::TransformPlugin>() {
+            add_own_propagation(app);
+        }
+        app.init_resource::<FrameClock>()
             .init_resource::<FrameStats>()
             .init_resource::<RenderSettings>()
             .init_resource::<TraceResult>()
@@ -158,14 +227,46 @@ impl Plugin for EnginePlugin {
             .add_systems(PostUpdate, end_update.in_set(EngineSystems::EndUpdate))
             .add_systems(Last, advance_clock);
     }
+
+    fn finish(&self, app: &mut App) {
+        if app.is_plugin_added::<bevy_transform::TransformPlugin>() {
+            app.world_mut().remove_resource::<OwnPropagation>();
+        }
+    }
+}
+
+/// bevy_transform's propagation, in its own set, while [`OwnPropagation`] is present.
+fn add_own_propagation(app: &mut App) {
+    use bevy_transform::systems::{
+        StaticTransformOptimizations, mark_dirty_trees, propagate_parent_transforms,
+        sync_simple_transforms,
+    };
+    let propagate = || {
+        (
+            mark_dirty_trees,
+            propagate_parent_transforms,
+            sync_simple_transforms,
+        )
+            .chain()
+            .in_set(TransformSystems::Propagate)
+            .run_if(resource_exists::<OwnPropagation>)
+    };
+    app.init_resource::<OwnPropagation>()
+        .init_resource::<StaticTransformOptimizations>()
+        .add_systems(PostStartup, propagate())
+        .add_systems(PostUpdate, propagate());
 }
 
 fn begin_frame(
     mut start: ResMut<FrameStart>,
     mut stats: ResMut<FrameStats>,
-    clock: Res<FrameClock>,
+    mut clock: ResMut<FrameClock>,
+    time: Option<Res<bevy_time::Time>>,
 ) {
     start.0 = Instant::now();
+    if clock.source != ClockSource::Fixed {
+        clock.tick(time.as_deref());
+    }
     *stats = FrameStats {
         frame: clock.frame,
         ..FrameStats::default()

@@ -316,6 +316,11 @@ impl Default for SceneOptions {
 impl SceneOptions {
     /// Applies the options to a loaded scene.
     pub fn apply(&self, sa: &mut kinetrace::SceneApp, path: &std::path::Path) -> Result<(), Error> {
+        // The protocol's clock: frame f at t = f / 30, whatever the wall time.
+        sa.app
+            .world_mut()
+            .resource_mut::<kinetrace::engine::FrameClock>()
+            .source = kinetrace::engine::ClockSource::Fixed;
         self.update.apply(sa.app.world_mut());
         if let Some(n) = self.bake {
             sa.app

@@ -18,8 +18,8 @@ pub fn asset(name: &str) -> PathBuf {
 }
 
 /// A unit square in the z = 0 plane, centred on the origin, as two triangles.
-pub fn square() -> Mesh {
-    Mesh::new(TriangleMesh {
+pub fn square() -> TraceMesh {
+    TraceMesh::new(TriangleMesh {
         name: "square".into(),
         positions: vec![
             Vec3::new(-0.5, -0.5, 0.0),
@@ -72,7 +72,7 @@ pub fn frame(app: &mut App, f: u64) -> (TraceResult, FrameStats) {
 /// beside it.
 pub fn small_app(size: u32) -> App {
     let mut app = App::new();
-    app.add_plugins(kinetrace::DefaultPlugins);
+    app.add_plugins(kinetrace::KinetracePlugins);
     app.insert_resource(RenderSettings {
         width: size,
         height: size,
@@ -80,10 +80,14 @@ pub fn small_app(size: u32) -> App {
         shadows: true,
         ..RenderSettings::default()
     });
-    app.world_mut()
-        .spawn((Camera { yfov: 0.9 }, Transform::from_xyz(0.0, 0.0, 5.0)));
-    app.world_mut()
-        .spawn((PointLight::default(), Transform::from_xyz(1.0, 2.0, 5.0)));
+    app.world_mut().spawn((
+        TraceCamera { yfov: 0.9 },
+        Transform::from_xyz(0.0, 0.0, 5.0),
+    ));
+    app.world_mut().spawn((
+        TracePointLight::default(),
+        Transform::from_xyz(1.0, 2.0, 5.0),
+    ));
     app
 }
 
@@ -92,7 +96,7 @@ pub fn spawn_square(app: &mut App, at: Vec3) -> Entity {
     app.world_mut()
         .spawn((
             square(),
-            Material::default(),
+            TraceMaterial::default(),
             Transform::from_translation(at).with_rotation(Quat::IDENTITY),
         ))
         .id()
@@ -250,7 +254,7 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
     // (first triangle, entity) of each object in the soup, in soup order.
     let mut owners: Vec<(u32, Entity)> = Vec::new();
     let mut bounds = Aabb::EMPTY;
-    let mut q = world.query::<(Entity, &Mesh, Option<&PosedVertices>, &GlobalTransform)>();
+    let mut q = world.query::<(Entity, &TraceMesh, Option<&PosedVertices>, &GlobalTransform)>();
     for (entity, mesh, posed, g) in q.iter(world) {
         let m = &mesh.0;
         let posed = posed.filter(|p| p.positions.len() == m.positions.len());
@@ -282,13 +286,13 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
         light: None,
         eye: Vec3::ZERO,
     };
-    let mut cams = world.query::<(&Camera, &GlobalTransform)>();
+    let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
     let Some((cam, g)) = cams.iter(world).next() else {
         return out;
     };
     let view = View::new(&g.affine(), cam.yfov, w, h);
     out.eye = view.origin;
-    let mut lights = world.query_filtered::<&GlobalTransform, With<PointLight>>();
+    let mut lights = world.query_filtered::<&GlobalTransform, With<TracePointLight>>();
     out.light = lights.iter(world).next().map(GlobalTransform::translation);
     let tnear = shadow_tnear(&bounds);
     let mut stats = TraversalStats::default();

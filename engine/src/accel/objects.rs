@@ -15,7 +15,9 @@ use bevy_ecs::prelude::*;
 
 use super::{AccelKind, AccelSettings, Intersector, ObjectAccel, Structure};
 use crate::geometry::Triangle;
-use crate::scene::{FrameStats, Mesh, ObjectUpdate, PosedVertices, TriangleMesh, UpdateAction};
+use crate::scene::{
+    FrameStats, ObjectUpdate, PosedVertices, TraceMesh, TriangleMesh, UpdateAction,
+};
 use crate::schedule::{ObjectsOf, UpdateSystems};
 
 /// How a structure plugin builds its structure over one object's triangles.
@@ -81,7 +83,7 @@ impl<B: Send + Sync + 'static> Default for SharedCache<B> {
 }
 
 impl<B: Send + Sync + 'static> SharedCache<B> {
-    fn get(&self, mesh: &Mesh) -> Option<Arc<dyn Intersector>> {
+    fn get(&self, mesh: &TraceMesh) -> Option<Arc<dyn Intersector>> {
         let (m, s) = self.entries.get(&mesh.key())?;
         let same = m.upgrade().is_some_and(|m| Arc::ptr_eq(&m, &mesh.0));
         same.then(|| s.upgrade()).flatten()
@@ -89,7 +91,7 @@ impl<B: Send + Sync + 'static> SharedCache<B> {
 }
 
 /// What tells whether an entity still wants this kind's structure.
-type BuiltRow<'a> = (Entity, Option<&'a Structure>, Has<Mesh>);
+type BuiltRow<'a> = (Entity, Option<&'a Structure>, Has<TraceMesh>);
 
 /// Removes this kind's structure from entities whose [`Structure`] is now another kind (or
 /// that lost their mesh).
@@ -109,14 +111,18 @@ fn drop_other_kinds<B: ObjectBuilder>(
 /// What [`update_objects`] reads of an entity of this kind.
 type Row<'a> = (
     Entity,
-    &'a Mesh,
+    &'a TraceMesh,
     Option<&'a PosedVertices>,
     &'a Structure,
     Has<ObjectAccel>,
 );
 
 /// Entities of this kind that need a structure: new to it, or whose geometry changed.
-type Needs<B> = Or<(Without<BuiltBy<B>>, Changed<PosedVertices>, Changed<Mesh>)>;
+type Needs<B> = Or<(
+    Without<BuiltBy<B>>,
+    Changed<PosedVertices>,
+    Changed<TraceMesh>,
+)>;
 
 /// Builds the structures of this kind's entities that need one: deforming entities over their
 /// posed vertices (in parallel), the others once per distinct mesh. An entity that stopped
@@ -131,7 +137,7 @@ fn update_objects<B: ObjectBuilder>(
     mut unposed: RemovedComponents<PosedVertices>,
 ) {
     let start = Instant::now();
-    let mut jobs: Vec<(Entity, &Mesh, Option<&PosedVertices>, bool)> = Vec::new();
+    let mut jobs: Vec<(Entity, &TraceMesh, Option<&PosedVertices>, bool)> = Vec::new();
     for (entity, mesh, posed, structure, had) in &query {
         if structure.0 == B::KIND {
             jobs.push((entity, mesh, posed, had));
@@ -149,13 +155,13 @@ fn update_objects<B: ObjectBuilder>(
         return;
     }
     // Meshes traced as they are: one build per distinct mesh not already cached.
-    let mut missing: HashMap<usize, &Mesh> = HashMap::new();
+    let mut missing: HashMap<usize, &TraceMesh> = HashMap::new();
     for &(_, mesh, posed, _) in &jobs {
         if !is_posed(mesh, posed) && cache.get(mesh).is_none() {
             missing.entry(mesh.key()).or_insert(mesh);
         }
     }
-    let missing: Vec<&Mesh> = missing.into_values().collect();
+    let missing: Vec<&TraceMesh> = missing.into_values().collect();
     let shared = par_build(&*builder, &missing, |m| m.0.triangles());
     for (mesh, (accel, _)) in missing.iter().zip(&shared) {
         let entry = (Arc::downgrade(&mesh.0), Arc::downgrade(accel));
@@ -163,7 +169,7 @@ fn update_objects<B: ObjectBuilder>(
     }
     stats.blas_builds += shared.len() as u64;
     // Deforming entities: their own structure over this frame's pose.
-    let posed: Vec<&(Entity, &Mesh, Option<&PosedVertices>, bool)> =
+    let posed: Vec<&(Entity, &TraceMesh, Option<&PosedVertices>, bool)> =
         jobs.iter().filter(|j| is_posed(j.1, j.2)).collect();
     let own = par_build(&*builder, &posed, |j| {
         j.2.map_or_else(Vec::new, |p| p.triangles(&j.1.0))
@@ -201,7 +207,7 @@ fn update_objects<B: ObjectBuilder>(
 
 /// True when `posed` holds this frame's pose of `mesh` (a deforming entity), false for an
 /// entity traced with its mesh's own positions.
-fn is_posed(mesh: &Mesh, posed: Option<&PosedVertices>) -> bool {
+fn is_posed(mesh: &TraceMesh, posed: Option<&PosedVertices>) -> bool {
     posed.is_some_and(|p| p.positions.len() == mesh.0.positions.len())
 }
 

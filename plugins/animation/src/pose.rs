@@ -28,7 +28,7 @@ use std::time::Instant;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, DMat4, Mat4};
-use kinetrace_engine::{Diagnostics, FrameStats, Mesh, PosedVertices, TriangleMesh};
+use kinetrace_engine::{Diagnostics, FrameStats, PosedVertices, TraceMesh, TriangleMesh};
 use rayon::prelude::*;
 
 use crate::world::{WorldMatrices, affine_from};
@@ -107,12 +107,12 @@ type PoseInputChanged = Or<(
     Changed<Skin>,
     Changed<SkinWeights>,
     Changed<MorphTargets>,
-    Changed<Mesh>,
+    Changed<TraceMesh>,
 )>;
 
 type Posed = (
     Entity,
-    &'static Mesh,
+    &'static TraceMesh,
     Option<(&'static Skin, &'static SkinWeights)>,
     Option<&'static MorphTargets>,
     Option<&'static ChildOf>,

@@ -19,7 +19,7 @@ use std::collections::HashMap;
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{Mesh, ObjectAccel, PosedVertices, Structure};
+use kinetrace_engine::{ObjectAccel, PosedVertices, Structure, TraceMesh};
 
 use crate::UpdateSettings;
 use crate::plugin::served;
@@ -31,7 +31,7 @@ pub struct Baked;
 /// What the choice reads of a mesh entity.
 type BakeRow = (
     Entity,
-    &'static Mesh,
+    &'static TraceMesh,
     &'static GlobalTransform,
     Has<PosedVertices>,
     Has<Baked>,
@@ -41,7 +41,7 @@ type BakeRow = (
 
 /// Something that can change which entities are baked.
 type MeshesChanged = Or<(
-    Changed<Mesh>,
+    Changed<TraceMesh>,
     Added<PosedVertices>,
     Changed<Structure>,
     (Without<Baked>, Changed<GlobalTransform>),
@@ -53,8 +53,8 @@ type MeshesChanged = Or<(
 pub(crate) fn choose_baked(
     mut commands: Commands,
     settings: Res<UpdateSettings>,
-    changed: Query<(), (With<Mesh>, MeshesChanged)>,
-    mut removed: RemovedComponents<Mesh>,
+    changed: Query<(), (With<TraceMesh>, MeshesChanged)>,
+    mut removed: RemovedComponents<TraceMesh>,
     mut unposed: RemovedComponents<PosedVertices>,
     rows: Query<BakeRow, With<GlobalTransform>>,
 ) {

@@ -17,7 +17,7 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use glam::{Affine3A, Vec3};
 use kinetrace_engine::{
-    FrameStats, Mesh, ObjectAccel, ObjectUpdate, PosedVertices, SceneAccel, Structure,
+    FrameStats, ObjectAccel, ObjectUpdate, PosedVertices, SceneAccel, Structure, TraceMesh,
     TriangleMesh, UpdateAction,
 };
 use rayon::prelude::*;
@@ -43,7 +43,7 @@ pub struct DeformingBlas {
 
 impl DeformingBlas {
     /// True when the BVH was built for `mesh`'s topology.
-    fn built_for(&self, mesh: &Mesh) -> bool {
+    fn built_for(&self, mesh: &TraceMesh) -> bool {
         core::ptr::eq(self.mesh.as_ptr(), Arc::as_ptr(&mesh.0))
     }
 
@@ -66,7 +66,7 @@ type NeedsUpdate = (
     Or<(With<PosedVertices>, With<Baked>)>,
     Or<(
         Changed<PosedVertices>,
-        Changed<Mesh>,
+        Changed<TraceMesh>,
         Without<DeformingBlas>,
         Changed<Baked>,
         (With<Baked>, Changed<GlobalTransform>),
@@ -76,7 +76,7 @@ type NeedsUpdate = (
 /// One object's work this frame, done in parallel with the others'.
 struct Job<'w> {
     entity: Entity,
-    mesh: &'w Mesh,
+    mesh: &'w TraceMesh,
     posed: Option<&'w PosedVertices>,
     /// `Some(world_from_object)` for a baked entity.
     baked: Option<Affine3A>,
@@ -179,7 +179,7 @@ pub(crate) fn update_deforming_blas(
 /// What the system reads and writes of a deforming or baked entity.
 type DeformingRow = (
     Entity,
-    &'static Mesh,
+    &'static TraceMesh,
     Option<&'static PosedVertices>,
     &'static GlobalTransform,
     Has<Baked>,
@@ -192,7 +192,7 @@ type DeformingRow = (
 /// One fetched [`DeformingRow`].
 type Row<'w> = (
     Entity,
-    &'w Mesh,
+    &'w TraceMesh,
     Option<&'w PosedVertices>,
     &'w GlobalTransform,
     bool,

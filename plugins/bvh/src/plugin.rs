@@ -1,5 +1,5 @@
 //! The ECS side of the BVH, kept thin: one object-space [`Bvh`] per mesh (shared by every
-//! entity whose [`Mesh`] holds the same `Arc`, as `bevy_solari` shares its BLASes), one of
+//! entity whose [`TraceMesh`] holds the same `Arc`, as `bevy_solari` shares its BLASes), one of
 //! its own for every deforming entity (`deform.rs`: refitted, or rebuilt when its quality
 //! degraded), a top level rebuilt only when an instance moved, appeared, went away or had
 //! its BVH refitted, and the result published as [`SceneAccel`]. A frame in which nothing
@@ -10,7 +10,7 @@
 //! | nothing | none |
 //! | `GlobalTransform` only (rigid motion) | the top level |
 //! | `PosedVertices` (deformation) | refit, or rebuild past the threshold ([`UpdateSettings`]); the top level |
-//! | `Mesh` (a new `Arc`: new topology) | build; the top level |
+//! | `TraceMesh` (a new `Arc`: new topology) | build; the top level |
 //! | `GlobalTransform` of a [`Baked`] entity (a small part) | refit, or rebuild past the threshold; the top level |
 
 use std::collections::HashMap;
@@ -21,7 +21,7 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
-    AccelKind, FrameStats, Mesh, ObjectAccel, ObjectsOf, PosedVertices, SceneAccel, Structure,
+    AccelKind, FrameStats, ObjectAccel, ObjectsOf, PosedVertices, SceneAccel, Structure, TraceMesh,
     TriangleMesh, UpdateSystems,
 };
 use rayon::prelude::*;
@@ -51,7 +51,7 @@ pub struct BlasCache {
 
 impl BlasCache {
     /// The live BVH built for `mesh`, if any.
-    pub fn get(&self, mesh: &Mesh) -> Option<Arc<Bvh>> {
+    pub fn get(&self, mesh: &TraceMesh) -> Option<Arc<Bvh>> {
         let (m, b) = self.entries.get(&mesh.key())?;
         // The key is an address: make sure it is still this mesh, not a new one there.
         let same = m.upgrade().is_some_and(|m| Arc::ptr_eq(&m, &mesh.0));
@@ -59,7 +59,7 @@ impl BlasCache {
     }
 
     /// Remembers `bvh` as `mesh`'s.
-    pub fn insert(&mut self, mesh: &Mesh, bvh: &Arc<Bvh>) {
+    pub fn insert(&mut self, mesh: &TraceMesh, bvh: &Arc<Bvh>) {
         self.entries
             .insert(mesh.key(), (Arc::downgrade(&mesh.0), Arc::downgrade(bvh)));
     }
@@ -98,7 +98,7 @@ pub enum BvhSystems {
     Publish,
 }
 
-/// Keeps a [`Blas`] on every entity with a [`Mesh`] and a `GlobalTransform`, a [`Tlas`]
+/// Keeps a [`Blas`] on every entity with a [`TraceMesh`] and a `GlobalTransform`, a [`Tlas`]
 /// over them in [`TopLevel`], and publishes it as [`SceneAccel`]. Settings: [`BvhSettings`]
 /// (how trees are built) and [`UpdateSettings`] (how deforming ones are kept up to date).
 pub struct BvhPlugin;
@@ -150,13 +150,13 @@ type NeedsBlas = (
     With<GlobalTransform>,
     Without<PosedVertices>,
     Without<Baked>,
-    Or<(Changed<Mesh>, Without<Blas>, With<DeformingBlas>)>,
+    Or<(Changed<TraceMesh>, Without<Blas>, With<DeformingBlas>)>,
 );
 
 /// What `build_blas` reads of an entity needing a shared BVH.
 type SharedRow = (
     Entity,
-    &'static Mesh,
+    &'static TraceMesh,
     Option<&'static Blas>,
     Has<DeformingBlas>,
     Option<&'static Structure>,
@@ -166,7 +166,7 @@ type SharedRow = (
 /// What tells that an entity with a BVH no longer needs it.
 type OrphanRow = (
     Entity,
-    Has<Mesh>,
+    Has<TraceMesh>,
     Has<ObjectAccel>,
     Option<&'static Structure>,
 );
@@ -205,13 +205,13 @@ fn build_blas(
         return;
     }
     let start = Instant::now();
-    let mut missing: HashMap<usize, &Mesh> = HashMap::new();
+    let mut missing: HashMap<usize, &TraceMesh> = HashMap::new();
     for (_, mesh, _, _, structure, custom) in &needs {
         if served(structure, custom) && cache.get(mesh).is_none() {
             missing.entry(mesh.key()).or_insert(mesh);
         }
     }
-    let built: Vec<(&Mesh, Arc<Bvh>)> = missing
+    let built: Vec<(&TraceMesh, Arc<Bvh>)> = missing
         .into_values()
         .collect::<Vec<_>>()
         .into_par_iter()
@@ -242,7 +242,7 @@ fn build_blas(
 }
 
 type MovedOrNew = (
-    With<Mesh>,
+    With<TraceMesh>,
     Or<(
         Changed<GlobalTransform>,
         Changed<Blas>,
@@ -255,7 +255,7 @@ type Placed = Or<(With<Blas>, With<ObjectAccel>)>;
 
 /// Removals that change the set of instances.
 type Removed<'w, 's> = (
-    RemovedComponents<'w, 's, Mesh>,
+    RemovedComponents<'w, 's, TraceMesh>,
     RemovedComponents<'w, 's, Blas>,
     RemovedComponents<'w, 's, ObjectAccel>,
 );
@@ -279,7 +279,7 @@ fn build_tlas(
     mut built_once: Local<bool>,
     changed: Query<(), (Placed, MovedOrNew)>,
     (mut removed_mesh, mut removed_blas, mut removed_custom): Removed,
-    instances: Query<InstanceRow, With<Mesh>>,
+    instances: Query<InstanceRow, With<TraceMesh>>,
 ) {
     // Read removals first, so that they are consumed whatever else happens.
     let removed =

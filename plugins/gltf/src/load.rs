@@ -9,7 +9,7 @@ use glam::{Mat4, Quat, Vec3};
 use gltf::camera::Projection;
 use gltf::khr_lights_punctual::Kind;
 use gltf::{Document, Node};
-use kinetrace_engine::{Aabb, PointLight};
+use kinetrace_engine::{Aabb, TracePointLight};
 
 use crate::accessor::Reader;
 use crate::animation::load_animations;
@@ -117,10 +117,10 @@ fn node_transform(node: &Node<'_>) -> (Transform, bool) {
 }
 
 /// The node's `KHR_lights_punctual` light when it is a point light.
-fn point_light(node: &Node<'_>) -> Option<PointLight> {
+fn point_light(node: &Node<'_>) -> Option<TracePointLight> {
     let light = node.light()?;
     match light.kind() {
-        Kind::Point => Some(PointLight {
+        Kind::Point => Some(TracePointLight {
             color: Vec3::from(light.color()),
             intensity: light.intensity(),
             range: light.range(),

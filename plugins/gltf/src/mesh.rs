@@ -10,7 +10,7 @@ use glam::Vec4;
 use gltf::mesh::Mode;
 use gltf::{Mesh as GltfMesh, Primitive, Semantic};
 use kinetrace_animation::{JointInfluences, MorphTarget};
-use kinetrace_engine::{Material, TriangleMesh};
+use kinetrace_engine::{TraceMaterial, TriangleMesh};
 
 use crate::GltfError;
 use crate::accessor::Reader;
@@ -23,7 +23,7 @@ pub struct PrimitiveData {
     /// Object-space triangles (bind pose, base positions), shared by all instances.
     pub mesh: Arc<TriangleMesh>,
     /// The primitive's material (base colour factor; white when it has none).
-    pub material: Material,
+    pub material: TraceMaterial,
     /// Every `JOINTS_n`/`WEIGHTS_n` set, when it has `JOINTS_0`/`WEIGHTS_0`; used when the
     /// node drawing it has a skin.
     pub influences: Option<Arc<JointInfluences>>,
@@ -144,7 +144,7 @@ fn load_primitive(
             normals,
             indices,
         }),
-        material: Material {
+        material: TraceMaterial {
             base_color: Vec4::from(
                 primitive
                     .material()

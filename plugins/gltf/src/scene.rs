@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, Mat4};
 use kinetrace_animation::{AnimationLibrary, ClipInfo, Track};
-use kinetrace_engine::{Aabb, PointLight};
+use kinetrace_engine::{Aabb, TracePointLight};
 
 use crate::PrimitiveData;
 
@@ -26,7 +26,7 @@ pub struct NodeData {
     /// Vertical field of view of the node's perspective camera.
     pub camera: Option<f32>,
     /// The node's `KHR_lights_punctual` point light.
-    pub light: Option<PointLight>,
+    pub light: Option<TracePointLight>,
     /// Index into [`GltfScene::skins`] of the node's skin: its mesh's primitives with joint
     /// influences are skinned by it (and the node's own transform is then ignored for them).
     pub skin: Option<usize>,

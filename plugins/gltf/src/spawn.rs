@@ -1,5 +1,5 @@
 //! A [`GltfScene`] into a bevy `World`: one entity per scene node (bevy_transform `Transform`
-//! and `ChildOf`), one child entity per mesh primitive (`Mesh`, `Material`; and for skinned or
+//! and `ChildOf`), one child entity per mesh primitive (`TraceMesh`, `TraceMaterial`; and for skinned or
 //! morphed primitives [`Skin`], [`SkinWeights`], [`MorphTargets`] and a [`PosedVertices`]
 //! holding the bind pose until the first update poses it), the camera and point light (made
 //! up, with a warning, when the file has none), the animation components and the
@@ -9,7 +9,9 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, Vec3};
 use kinetrace_animation::{AnimatedNode, MorphTargets, MorphWeights, Skin, SkinWeights};
-use kinetrace_engine::{Camera, Diagnostics, Headlight, Mesh, PointLight, PosedVertices};
+use kinetrace_engine::{
+    Diagnostics, Headlight, PosedVertices, TraceCamera, TraceMesh, TracePointLight,
+};
 
 use crate::{GltfScene, PrimitiveData};
 
@@ -23,9 +25,9 @@ pub struct NodeName(pub String);
 /// The entities [`GltfScene::spawn`] made.
 #[derive(Clone, Debug)]
 pub struct SpawnedScene {
-    /// The entity with the `Camera`.
+    /// The entity with the `TraceCamera`.
     pub camera: Entity,
-    /// The entity with the `PointLight`.
+    /// The entity with the `TracePointLight`.
     pub light: Entity,
     /// The scene's root nodes.
     pub roots: Vec<Entity>,
@@ -95,7 +97,7 @@ impl GltfScene {
     ) -> (Entity, Option<Affine3A>) {
         if let Some((n, entity)) = self.camera_node().and_then(|n| Some((n, nodes[n]?))) {
             let yfov = self.nodes[n].camera.unwrap_or(DEFAULT_YFOV);
-            world.entity_mut(entity).insert(Camera { yfov });
+            world.entity_mut(entity).insert(TraceCamera { yfov });
             let rest = self.rest_world()[n].unwrap_or_default();
             return (entity, Some(rest));
         }
@@ -123,7 +125,7 @@ impl GltfScene {
                 .flatten()
             {
                 let child = world.spawn((
-                    Mesh(primitive.mesh.clone()),
+                    TraceMesh(primitive.mesh.clone()),
                     primitive.material,
                     Transform::IDENTITY,
                     NodeName(primitive.mesh.name.clone()),
@@ -244,7 +246,7 @@ impl GltfScene {
         world
             .spawn((
                 transform,
-                Camera { yfov: DEFAULT_YFOV },
+                TraceCamera { yfov: DEFAULT_YFOV },
                 NodeName("default camera".to_owned()),
             ))
             .id()
@@ -268,9 +270,9 @@ impl GltfScene {
             .max(1e-3);
         world
             .spawn((
-                PointLight {
+                TracePointLight {
                     intensity: distance * distance,
-                    ..PointLight::default()
+                    ..TracePointLight::default()
                 },
                 Headlight,
                 Transform::IDENTITY,

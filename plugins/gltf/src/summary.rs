@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 use std::fmt;
 
 use kinetrace_animation::ClipInfo;
-use kinetrace_engine::{Aabb, PointLight};
+use kinetrace_engine::{Aabb, TracePointLight};
 
 use crate::GltfScene;
 
@@ -34,7 +34,7 @@ pub struct SceneSummary {
     /// camera is made.
     pub camera: Option<(String, f32)>,
     /// The point light used: its node's name and the light, or `None` for a headlight.
-    pub light: Option<(String, PointLight)>,
+    pub light: Option<(String, TracePointLight)>,
     /// Point lights in the scene.
     pub point_lights: usize,
     /// World box at rest.

@@ -10,7 +10,9 @@ use common::app_with;
 use common::handmade::{self, SPIN_TANGENT, with};
 use glam::{Quat, Vec3, Vec4};
 use kinetrace_animation::{AnimatedNode, Interpolation, Property};
-use kinetrace_engine::{Camera, Diagnostics, FrameClock, Headlight, Material, PointLight};
+use kinetrace_engine::{
+    Diagnostics, FrameClock, Headlight, TraceCamera, TraceMaterial, TracePointLight,
+};
 use kinetrace_gltf::{GltfError, GltfScene, load};
 use serde_json::json;
 
@@ -40,11 +42,11 @@ fn nodes_meshes_and_matrix() {
     );
     assert_eq!(
         scene.meshes[1][0].material,
-        Material {
+        TraceMaterial {
             base_color: Vec4::new(0.5, 0.25, 1.0, 1.0)
         }
     );
-    assert_eq!(scene.meshes[0][0].material, Material::default());
+    assert_eq!(scene.meshes[0][0].material, TraceMaterial::default());
     let order: Vec<usize> = scene.depth_first().into_iter().map(|(n, _)| n).collect();
     assert_eq!(order, vec![0, 1, 2, 3]);
     let s = scene.summary();
@@ -137,7 +139,7 @@ fn instances_share_one_mesh() {
         .iter()
         .map(|&e| {
             app.world()
-                .get::<kinetrace_engine::Mesh>(e)
+                .get::<kinetrace_engine::TraceMesh>(e)
                 .unwrap()
                 .0
                 .clone()
@@ -158,7 +160,7 @@ fn missing_camera_and_light_are_made_up_with_warnings() {
     assert!(spawned.default_camera && spawned.headlight);
     app.update();
     let world = app.world();
-    let camera = world.get::<Camera>(spawned.camera).unwrap();
+    let camera = world.get::<TraceCamera>(spawned.camera).unwrap();
     assert_eq!(camera.yfov, 0.8);
     let at = world
         .get::<GlobalTransform>(spawned.camera)
@@ -174,7 +176,7 @@ fn missing_camera_and_light_are_made_up_with_warnings() {
         (distance * 0.4f32.sin() - radius).abs() < 1e-4,
         "the sphere fills yfov"
     );
-    assert!(world.get::<PointLight>(spawned.light).is_some());
+    assert!(world.get::<TracePointLight>(spawned.light).is_some());
     assert!(world.get::<Headlight>(spawned.light).is_some());
     let light_at = world
         .get::<GlobalTransform>(spawned.light)

@@ -6,7 +6,7 @@ mod common;
 use std::collections::HashSet;
 
 use common::{app_with, asset};
-use kinetrace_engine::{Camera, Diagnostics, Mesh, PointLight};
+use kinetrace_engine::{Diagnostics, TraceCamera, TraceMesh, TracePointLight};
 use kinetrace_gltf::{SceneSummary, load};
 
 fn summary(name: &str) -> SceneSummary {
@@ -68,7 +68,7 @@ fn toys_instances_share_their_meshes() {
     let keys: Vec<usize> = spawned
         .primitives
         .iter()
-        .map(|&e| app.world().get::<Mesh>(e).unwrap().key())
+        .map(|&e| app.world().get::<TraceMesh>(e).unwrap().key())
         .collect();
     let distinct: HashSet<usize> = keys.iter().copied().collect();
     assert_eq!((keys.len(), distinct.len()), (31, 6));
@@ -81,9 +81,15 @@ fn toys_spawns_its_camera_and_light_without_warnings() {
     app.update();
     let world = app.world();
     assert!(!spawned.default_camera && !spawned.headlight);
-    let camera = world.get::<Camera>(spawned.camera).unwrap();
+    let camera = world.get::<TraceCamera>(spawned.camera).unwrap();
     assert!((camera.yfov - std::f32::consts::FRAC_PI_4).abs() < 1e-6);
-    assert!(world.get::<PointLight>(spawned.light).unwrap().intensity > 0.0);
+    assert!(
+        world
+            .get::<TracePointLight>(spawned.light)
+            .unwrap()
+            .intensity
+            > 0.0
+    );
     assert!(world.resource::<Diagnostics>().warnings.is_empty());
     assert_eq!(spawned.nodes.iter().flatten().count(), scene.nodes.len());
 }

@@ -8,8 +8,8 @@ use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
-    FrameClock, FrameStats, Framebuffer, Material, Mesh, PointLight, PosedVertices, Stage,
-    TraceResult,
+    FrameClock, FrameStats, Framebuffer, PosedVertices, Stage, TraceMaterial, TraceMesh,
+    TracePointLight, TraceResult,
 };
 
 use crate::{ShadeError, ShadeObject, ShadingParams, shade_pixels, write_png};
@@ -66,16 +66,16 @@ impl PngOutput {
 /// What shading reads of a drawn entity.
 type ShadeRow = (
     Entity,
-    &'static Mesh,
+    &'static TraceMesh,
     Option<&'static PosedVertices>,
     &'static GlobalTransform,
-    Option<&'static Material>,
+    Option<&'static TraceMaterial>,
 );
 
 fn shade_frame(
     result: Res<TraceResult>,
     objects: Query<ShadeRow>,
-    lights: Query<&PointLight>,
+    lights: Query<&TracePointLight>,
     settings: Res<ShadingSettings>,
     mut fb: ResMut<Framebuffer>,
     mut stats: ResMut<FrameStats>,

@@ -4,7 +4,7 @@
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{Aabb, Mesh, PosedVertices};
+use kinetrace_engine::{Aabb, PosedVertices, TraceMesh};
 use rayon::prelude::*;
 
 /// World-space box around an entity's transformed vertices (exact, not a transformed box).
@@ -19,7 +19,7 @@ pub fn shadow_tnear(bounds: &Aabb) -> f32 {
 /// The box around the vertices (posed ones when there is a pose, else `mesh`'s) after
 /// `world`.
 pub(crate) fn world_vertex_bounds(
-    mesh: &Mesh,
+    mesh: &TraceMesh,
     posed: Option<&PosedVertices>,
     world: &GlobalTransform,
 ) -> Aabb {
@@ -37,7 +37,7 @@ pub(crate) fn world_vertex_bounds(
 
 pub(crate) fn insert_vertex_bounds(
     mut commands: Commands,
-    q: Query<(Entity, &Mesh, Option<&PosedVertices>, &GlobalTransform), Without<VertexBounds>>,
+    q: Query<(Entity, &TraceMesh, Option<&PosedVertices>, &GlobalTransform), Without<VertexBounds>>,
 ) {
     for (e, mesh, posed, world) in &q {
         commands
@@ -49,14 +49,14 @@ pub(crate) fn insert_vertex_bounds(
 /// Entities whose world-space vertices may have moved.
 type MovedMeshes = Or<(
     Changed<GlobalTransform>,
-    Changed<Mesh>,
+    Changed<TraceMesh>,
     Changed<PosedVertices>,
 )>;
 
 pub(crate) fn update_vertex_bounds(
     mut q: Query<
         (
-            &Mesh,
+            &TraceMesh,
             Option<&PosedVertices>,
             &GlobalTransform,
             &mut VertexBounds,

@@ -4,8 +4,8 @@
 
 use bevy_ecs::prelude::*;
 use kinetrace_engine::{
-    AccelKind, AccelMode, AccelSettings, FrameStats, Mesh, PosedVertices, RebuildHistory,
-    Structure, UpdateAction,
+    AccelKind, AccelMode, AccelSettings, FrameStats, PosedVertices, RebuildHistory, Structure,
+    TraceMesh, UpdateAction,
 };
 
 /// What the choice reads of a mesh entity.
@@ -68,7 +68,7 @@ pub(crate) fn choose_structures(
     mut commands: Commands,
     settings: Res<AccelSettings>,
     mut trial: ResMut<AutoTrial>,
-    rows: Query<ChoiceRow, With<Mesh>>,
+    rows: Query<ChoiceRow, With<TraceMesh>>,
 ) {
     if let AccelMode::Fixed(kind) = settings.mode {
         let want = settings.fixed_or_bvh(kind);

@@ -6,8 +6,8 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
-    Aabb, Camera, FrameStats, Mesh, PointLight, RenderSettings, SceneAccel, Stage, TraceResult,
-    UpdateSystems,
+    Aabb, FrameStats, RenderSettings, SceneAccel, Stage, TraceCamera, TraceMesh, TracePointLight,
+    TraceResult, UpdateSystems,
 };
 
 use crate::bounds::{VertexBounds, insert_vertex_bounds, update_vertex_bounds};
@@ -43,9 +43,9 @@ impl Plugin for TracePlugin {
 fn trace_frame(
     accel: Res<SceneAccel>,
     settings: Res<RenderSettings>,
-    cameras: Query<(&Camera, &GlobalTransform)>,
-    lights: Query<&GlobalTransform, With<PointLight>>,
-    bounds: Query<&VertexBounds, With<Mesh>>,
+    cameras: Query<(&TraceCamera, &GlobalTransform)>,
+    lights: Query<&GlobalTransform, With<TracePointLight>>,
+    bounds: Query<&VertexBounds, With<TraceMesh>>,
     mut result: ResMut<TraceResult>,
     mut stats: ResMut<FrameStats>,
 ) {

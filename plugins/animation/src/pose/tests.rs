@@ -70,7 +70,7 @@ fn skinned_app() -> (App, Rig) {
     };
     let primitive = world
         .spawn((
-            Mesh::new(mesh),
+            TraceMesh::new(mesh),
             skin,
             SkinWeights(Arc::new(influences)),
             PosedVertices::default(),

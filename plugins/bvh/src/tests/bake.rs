@@ -7,16 +7,16 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::{Quat, Vec3};
 use kinetrace_engine::{
-    BruteForce, EnginePlugin, FrameStats, Mesh, Ray, SceneAccel, TraversalStats, TriangleMesh,
+    BruteForce, EnginePlugin, FrameStats, Ray, SceneAccel, TraceMesh, TraversalStats, TriangleMesh,
     UpdateAction,
 };
 
 use super::util::{Rng, icosphere};
 use crate::{Baked, BvhPlugin, DeformingBlas, UpdateSettings};
 
-fn ball(name: &str, levels: u32) -> Mesh {
+fn ball(name: &str, levels: u32) -> TraceMesh {
     let (positions, indices) = icosphere(levels, Vec3::ZERO, 1.0);
-    Mesh::new(TriangleMesh {
+    TraceMesh::new(TriangleMesh {
         name: name.into(),
         positions,
         normals: None,
@@ -34,7 +34,7 @@ fn app(update: UpdateSettings) -> App {
 /// Every mesh entity's world-space triangles.
 fn reference(app: &mut App) -> BruteForce {
     let world = app.world_mut();
-    let mut q = world.query::<(&Mesh, &bevy_transform::components::GlobalTransform)>();
+    let mut q = world.query::<(&TraceMesh, &bevy_transform::components::GlobalTransform)>();
     let mut all = BruteForce::new(&[]);
     for (mesh, placed) in q.iter(world) {
         let tris: Vec<_> = (0..mesh.0.indices.len())
@@ -159,7 +159,7 @@ fn small_parts_of_their_own_are_baked_and_traced_where_they_are() {
     assert!(app.world().resource::<FrameStats>().objects.is_empty());
 
     // Once a second entity shares the part's mesh, both are instances of one BVH.
-    let mesh = app.world().get::<Mesh>(part).unwrap().clone();
+    let mesh = app.world().get::<TraceMesh>(part).unwrap().clone();
     let twin = app
         .world_mut()
         .spawn((mesh, Transform::from_xyz(0.0, 2.0, -1.0)))

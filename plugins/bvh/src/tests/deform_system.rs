@@ -10,7 +10,7 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::Vec3;
 use kinetrace_engine::{
-    EnginePlugin, FrameStats, Hit, Mesh, PosedVertices, Ray, SceneAccel, TraversalStats,
+    EnginePlugin, FrameStats, Hit, PosedVertices, Ray, SceneAccel, TraceMesh, TraversalStats,
     TriangleMesh, UpdateAction,
 };
 
@@ -18,9 +18,9 @@ use super::refit::plane;
 use crate::{Blas, BvhPlugin, DeformingBlas, UpdateSettings};
 
 /// A grid of `n` x `n` quads over `[-1, 1]^2` in the z = 0 plane.
-fn sheet(n: u32) -> Mesh {
+fn sheet(n: u32) -> TraceMesh {
     let (v, f) = plane(n);
-    Mesh::new(TriangleMesh {
+    TraceMesh::new(TriangleMesh {
         name: "sheet".into(),
         positions: v
             .iter()
@@ -31,7 +31,7 @@ fn sheet(n: u32) -> Mesh {
     })
 }
 
-fn posed(mesh: &Mesh, mut f: impl FnMut(Vec3) -> Vec3) -> PosedVertices {
+fn posed(mesh: &TraceMesh, mut f: impl FnMut(Vec3) -> Vec3) -> PosedVertices {
     PosedVertices {
         positions: mesh.0.positions.iter().map(|&p| f(p)).collect(),
         normals: None,
@@ -166,7 +166,7 @@ fn an_untouched_pose_does_no_work_and_refits_happen_in_place() {
 }
 
 /// Poses that throw the sheet's triangles far apart, frame after frame.
-fn scatter(mesh: &Mesh, k: u32) -> PosedVertices {
+fn scatter(mesh: &TraceMesh, k: u32) -> PosedVertices {
     let mut i = 0u32;
     posed(mesh, |p| {
         i += 1;
@@ -306,7 +306,10 @@ fn a_new_mesh_on_a_posed_frame_is_built_not_refitted() {
     assert!((hit.t - 6.0).abs() < 1e-5, "{hit:?}");
 
     // Touching the mesh without replacing it is no new topology: a refit.
-    app.world_mut().get_mut::<Mesh>(e).unwrap().set_changed();
+    app.world_mut()
+        .get_mut::<TraceMesh>(e)
+        .unwrap()
+        .set_changed();
     app.update();
     assert_eq!(frame(&app), ((0, 1, 1), vec![UpdateAction::Refit]));
 }

@@ -9,13 +9,13 @@ use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings};
 use bevy_transform::components::Transform;
 use glam::Vec3;
 use kinetrace_engine::{
-    EnginePlugin, FrameStats, Hit, Mesh, Ray, SceneAccel, TraversalStats, TriangleMesh,
+    EnginePlugin, FrameStats, Hit, Ray, SceneAccel, TraceMesh, TraversalStats, TriangleMesh,
 };
 
 use crate::{Blas, BvhPlugin, Tlas};
 
-fn quad() -> Mesh {
-    Mesh::new(TriangleMesh {
+fn quad() -> TraceMesh {
+    TraceMesh::new(TriangleMesh {
         name: "quad".into(),
         positions: vec![
             Vec3::new(-1.0, -1.0, 0.0),
@@ -119,15 +119,18 @@ fn instances_share_one_bvh_and_a_new_mesh_rebuilds_it() {
     assert_eq!(counts(&app), (0, 1, 3));
     assert!(Arc::ptr_eq(&blas(&app, a), &blas(&app, c)));
 
-    // Touching the Mesh without changing its Arc builds nothing new.
-    app.world_mut().get_mut::<Mesh>(a).unwrap().set_changed();
+    // Touching the `TraceMesh` without changing its Arc builds nothing new.
+    app.world_mut()
+        .get_mut::<TraceMesh>(a)
+        .unwrap()
+        .set_changed();
     app.update();
     assert_eq!(counts(&app).0, 0);
 
     // A new mesh for `b`: one build, and `b` no longer shares.
     let mut big = (*mesh.0).clone();
     big.positions.iter_mut().for_each(|p| *p *= 3.0);
-    app.world_mut().entity_mut(b).insert(Mesh::new(big));
+    app.world_mut().entity_mut(b).insert(TraceMesh::new(big));
     app.update();
     assert_eq!(counts(&app), (1, 1, 3));
     assert!(!Arc::ptr_eq(&blas(&app, a), &blas(&app, b)));
@@ -136,8 +139,8 @@ fn instances_share_one_bvh_and_a_new_mesh_rebuilds_it() {
         Some(b)
     );
 
-    // Removing the Mesh component takes the instance out of the top level.
-    app.world_mut().entity_mut(b).remove::<Mesh>();
+    // Removing the `TraceMesh` component takes the instance out of the top level.
+    app.world_mut().entity_mut(b).remove::<TraceMesh>();
     app.update();
     assert_eq!(counts(&app), (0, 1, 2));
     assert!(shoot(&app, Vec3::new(6.5, 0.0, 0.0)).is_none());

@@ -11,7 +11,7 @@ use bevy_app::App;
 use bevy_transform::components::GlobalTransform;
 use glam::Vec3;
 use kinetrace_animation::AnimationPlugin;
-use kinetrace_engine::{EnginePlugin, FrameClock, Mesh, PosedVertices};
+use kinetrace_engine::{EnginePlugin, FrameClock, PosedVertices, TraceMesh};
 use kinetrace_gltf::{GltfScene, SpawnedScene};
 
 /// A file in the repository's `assets/`.
@@ -46,8 +46,8 @@ pub fn triangles_of(app: &App, spawned: &SpawnedScene) -> Vec<[Vec3; 3]> {
     let mut out = Vec::new();
     for &entity in &spawned.primitives {
         let mesh = world
-            .get::<Mesh>(entity)
-            .expect("primitive entities have a Mesh");
+            .get::<TraceMesh>(entity)
+            .expect("primitive entities have a TraceMesh");
         let affine = world
             .get::<GlobalTransform>(entity)
             .expect("and a GlobalTransform")
