@@ -1,0 +1,64 @@
+//! kinetrace inside a Bevy game: [`BevyBridgePlugin`] traces what the Bevy app already holds.
+//!
+//! | Bevy | kinetrace | when |
+//! | --- | --- | --- |
+//! | `Mesh3d` + `Assets<Mesh>` | [`TraceMesh`](kinetrace_engine::TraceMesh), one per asset (shared by the entities of a handle) | new or changed `Mesh3d`, an asset's `Modified` event |
+//! | `Camera3d` + perspective `Projection` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov) | new, or a changed `Projection` or `Camera` |
+//! | `PointLight` | [`TracePointLight`](kinetrace_engine::TracePointLight) (lumens / 4π = candela) | new or changed |
+//! | `Transform`, `GlobalTransform`, `ChildOf` | used as they are | |
+//!
+//! The frame traced and shaded is copied into an `Image` asset, [`TracedImage`], which the
+//! game can show or save. The bridge runs in `PostUpdate` after Bevy's asset events and
+//! before kinetrace's `Stage::Update`, so that a mesh spawned, changed or despawned by a game
+//! system shows in that same frame. What it does not bring in yet: spot and directional
+//! lights, skinned meshes and morph weights, Bevy's materials (`StandardMaterial` lives in
+//! bevy_pbr, which this toolchain cannot build: meshes are traced with
+//! [`TraceMaterial`](kinetrace_engine::TraceMaterial)'s default unless the game adds one).
+
+mod error;
+mod image;
+mod mesh;
+mod view;
+
+pub use error::BridgeError;
+pub use image::{TracedImage, image_of};
+pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
+pub use view::{FromBevy, point_light};
+
+use bevy_app::prelude::*;
+use bevy_asset::{AssetEvent, AssetEventSystems};
+use bevy_ecs::prelude::*;
+use kinetrace_engine::{Diagnostics, Stage};
+
+/// The bridge's systems, in `PostUpdate` between Bevy's asset events and `Stage::Update`.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct BridgeSystems;
+
+/// Traces the `Mesh3d`s, `Camera3d` and `PointLight`s of a Bevy app and writes the frame into
+/// [`TracedImage`]. Add it beside kinetrace's plugins; it adds no Bevy plugin (the app's
+/// `AssetPlugin` and its mesh and image assets are the game's).
+pub struct BevyBridgePlugin;
+
+impl Plugin for BevyBridgePlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<BridgedMeshes>()
+            .init_resource::<Diagnostics>()
+            .add_message::<AssetEvent<bevy_mesh::Mesh>>()
+            .configure_sets(
+                PostUpdate,
+                BridgeSystems.after(AssetEventSystems).before(Stage::Update),
+            )
+            .add_systems(
+                PostUpdate,
+                (
+                    mesh::sync_meshes,
+                    view::sync_cameras,
+                    view::sync_point_lights,
+                )
+                    .chain()
+                    .in_set(BridgeSystems),
+            )
+            .add_systems(Startup, image::make_traced_image)
+            .add_systems(PostUpdate, image::write_traced_image.in_set(Stage::Output));
+    }
+}

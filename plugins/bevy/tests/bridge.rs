@@ -1,0 +1,321 @@
+//! The bridge in a headless Bevy app (Bevy's `AssetPlugin`, `TransformPlugin`, its mesh and
+//! image assets, kinetrace's plugins): what Bevy systems spawn, move, change and despawn is
+//! traced in that very frame, each frame checked against brute force over the triangles Bevy's
+//! own `Mesh::triangles` gives, placed by the entities' `GlobalTransform`s.
+
+use bevy_app::{App, PluginsState, Startup, TaskPoolPlugin, Update};
+use bevy_asset::{AssetApp, AssetPlugin, Assets, Handle};
+use bevy_camera::Camera3d;
+use bevy_ecs::prelude::*;
+use bevy_image::Image;
+use bevy_light::PointLight;
+use bevy_mesh::{Mesh, Mesh3d};
+use bevy_shape::Cuboid;
+use bevy_transform::TransformPlugin;
+use bevy_transform::components::{GlobalTransform, Transform};
+use glam::Vec3;
+use kinetrace::prelude::*;
+use kinetrace::trace::{View, shadow_ray, shadow_tnear};
+use kinetrace_bevy::{BevyBridgePlugin, TracedImage};
+
+const SIZE: u32 = 32;
+
+/// The cube the game moves, and where.
+#[derive(Resource)]
+struct Cube {
+    entity: Entity,
+    handle: Handle<Mesh>,
+    x: f32,
+}
+
+fn game() -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        TaskPoolPlugin::default(),
+        AssetPlugin::default(),
+        TransformPlugin,
+    ));
+    app.init_asset::<Mesh>().init_asset::<Image>();
+    app.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
+    app.insert_resource(RenderSettings {
+        width: SIZE,
+        height: SIZE,
+        tile: 8,
+        ..RenderSettings::default()
+    });
+    app.add_systems(Startup, spawn_scene);
+    app.add_systems(Update, move_cube);
+    while app.plugins_state() == PluginsState::Adding {}
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// A Bevy scene as a game spawns it: camera, light, a floor and a cube.
+fn spawn_scene(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>) {
+    commands.spawn((
+        Camera3d::default(),
+        Transform::from_xyz(0.3, 1.7, 6.0).looking_at(Vec3::ZERO, Vec3::Y),
+    ));
+    commands.spawn((
+        PointLight {
+            intensity: 4.0e5,
+            ..PointLight::default()
+        },
+        Transform::from_xyz(2.0, 5.0, 3.0),
+    ));
+    let floor = meshes.add(Cuboid::new(8.0, 0.1, 8.0));
+    commands.spawn((Mesh3d(floor), Transform::from_xyz(0.01, -0.55, 0.02)));
+    let handle = meshes.add(Cuboid::new(1.0, 1.0, 1.0));
+    let entity = commands
+        .spawn((Mesh3d(handle.clone()), Transform::from_xyz(0.0, 0.0, 0.0)))
+        .id();
+    commands.insert_resource(Cube {
+        entity,
+        handle,
+        x: 0.0,
+    });
+}
+
+/// A game system: the cube goes where `Cube::x` says, every frame.
+fn move_cube(cube: Option<Res<Cube>>, mut q: Query<&mut Transform>) {
+    if let Some(cube) = cube
+        && let Ok(mut t) = q.get_mut(cube.entity)
+        && t.translation.x != cube.x
+    {
+        t.translation.x = cube.x;
+    }
+}
+
+/// Brute force over Bevy's own triangles of every `Mesh3d`, the protocol's rays.
+fn reference(app: &mut App) -> (Vec<Option<(Entity, f32)>>, Vec<bool>) {
+    let world = app.world_mut();
+    let mut soup = BruteForce::default();
+    let mut owners: Vec<(u32, Entity)> = Vec::new();
+    let mut q = world.query::<(Entity, &Mesh3d, &GlobalTransform)>();
+    let rows: Vec<(Entity, Handle<Mesh>, GlobalTransform)> = q
+        .iter(world)
+        .map(|(e, m, g)| (e, m.0.clone(), *g))
+        .collect();
+    let meshes = world.resource::<Assets<Mesh>>();
+    let mut points = Vec::new();
+    for (entity, handle, g) in rows {
+        let mesh = meshes.get(&handle).expect("the mesh asset");
+        let triangles: Vec<[Vec3; 3]> = mesh
+            .triangles()
+            .expect("a triangle mesh")
+            .map(|t| t.vertices)
+            .collect();
+        owners.push((soup.triangles().len() as u32, entity));
+        soup.push_transformed(&triangles, &g.affine());
+        points.extend(
+            triangles
+                .iter()
+                .flatten()
+                .map(|&p| g.affine().transform_point3(p)),
+        );
+    }
+    let tnear = shadow_tnear(&Aabb::from_points(points));
+    let mut cams = world.query_filtered::<&GlobalTransform, With<Camera3d>>();
+    let cam = cams.single(world).unwrap().affine();
+    let view = View::new(
+        &cam,
+        bevy_camera::PerspectiveProjection::default().fov,
+        SIZE,
+        SIZE,
+    );
+    let mut lights = world.query_filtered::<&GlobalTransform, With<PointLight>>();
+    let light = lights.single(world).unwrap().translation();
+    let mut stats = TraversalStats::default();
+    let mut primary = Vec::new();
+    let mut occluded = Vec::new();
+    for y in 0..SIZE {
+        for x in 0..SIZE {
+            let hit = soup.intersect(&view.ray(x, y), &mut stats);
+            primary.push(hit.map(|h| {
+                let k = owners.partition_point(|&(first, _)| first <= h.prim) - 1;
+                (owners[k].1, h.t)
+            }));
+            occluded.push(hit.is_some_and(|h| {
+                soup.occluded(&shadow_ray(&view, x, y, h.t, light, tnear), &mut stats)
+            }));
+        }
+    }
+    (primary, occluded)
+}
+
+/// This frame against the reference: same entity and distance per pixel, shadows on all but
+/// a pixel. Returns the pixels the cube covers.
+fn check(app: &mut App, what: &str) -> usize {
+    let (want, want_occ) = reference(app);
+    let got = app.world().resource::<TraceResult>().clone();
+    let cube = app.world().get_resource::<Cube>().map(|c| c.entity);
+    let mut on_cube = 0;
+    for (i, (w, g)) in want.iter().zip(&got.primary).enumerate() {
+        match (w, g) {
+            (None, None) => {}
+            (Some((e, t)), Some(h)) => {
+                assert_eq!(*e, h.entity, "{what}: pixel {i}");
+                assert!(
+                    (t - h.t).abs() <= 1e-4 * t.max(1.0),
+                    "{what}: pixel {i}: t {t} vs {}",
+                    h.t
+                );
+                on_cube += usize::from(Some(*e) == cube);
+            }
+            _ => panic!("{what}: pixel {i}: {w:?} vs {g:?}"),
+        }
+    }
+    let flips = want_occ
+        .iter()
+        .zip(&got.occluded)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(flips <= 1, "{what}: {flips} shadow answers differ");
+    on_cube
+}
+
+#[test]
+fn what_bevy_systems_spawn_move_and_despawn_is_traced_in_that_frame() {
+    let mut app = game();
+    // Small parts placed off the identity are baked into world space (and refitted when they
+    // move); with baking off a move is the top level's alone.
+    app.world_mut()
+        .resource_mut::<kinetrace::bvh::UpdateSettings>()
+        .bake_max_triangles = 0;
+    app.update();
+    let first = check(&mut app, "spawned");
+    assert!(first > 20, "the cube covers {first} pixels");
+    assert!(
+        app.world()
+            .resource::<TraceResult>()
+            .occluded
+            .iter()
+            .any(|&o| o)
+    );
+    // Moved by the game's system: that frame, and only the top level is rebuilt.
+    app.world_mut().resource_mut::<Cube>().x = 1.3;
+    app.update();
+    let moved = check(&mut app, "moved");
+    assert!(moved > 20);
+    let stats = app.world().resource::<FrameStats>();
+    assert_eq!(
+        (stats.blas_builds, stats.blas_refits, stats.tlas_builds),
+        (0, 0, 1),
+        "a move rebuilds the top level only"
+    );
+    // Nothing changed: nothing rebuilt.
+    app.update();
+    check(&mut app, "still");
+    let stats = app.world().resource::<FrameStats>();
+    assert_eq!(
+        (stats.blas_builds, stats.blas_refits, stats.tlas_builds),
+        (0, 0, 0)
+    );
+    // Despawned: gone that frame.
+    let cube = app.world().resource::<Cube>().entity;
+    app.world_mut().despawn(cube);
+    app.update();
+    assert_eq!(check(&mut app, "despawned"), 0);
+}
+
+#[test]
+fn a_modified_mesh_asset_rebuilds_its_structure_in_that_frame() {
+    let mut app = game();
+    app.update();
+    let before = check(&mut app, "before");
+    let (entity, handle) = {
+        let c = app.world().resource::<Cube>();
+        (c.entity, c.handle.clone())
+    };
+    let old = app.world().get::<TraceMesh>(entity).unwrap().clone();
+    *app.world_mut()
+        .resource_mut::<Assets<Mesh>>()
+        .get_mut(&handle)
+        .unwrap() = Mesh::from(Cuboid::new(2.0, 1.0, 1.6));
+    app.update();
+    let after = check(&mut app, "after the asset changed");
+    assert!(
+        after > before,
+        "the bigger cube covers more: {after} vs {before}"
+    );
+    let new = app.world().get::<TraceMesh>(entity).unwrap();
+    assert_ne!(new.key(), old.key(), "a new mesh for the new asset");
+    assert!(app.world().resource::<FrameStats>().blas_builds >= 1);
+}
+
+#[test]
+fn entities_sharing_a_mesh_handle_share_one_structure() {
+    let mut app = game();
+    app.update();
+    let handle = app.world().resource::<Cube>().handle.clone();
+    let twin = app
+        .world_mut()
+        .spawn((Mesh3d(handle), Transform::from_xyz(-1.6, 0.2, -0.5)))
+        .id();
+    app.update();
+    check(&mut app, "twin");
+    let cube = app.world().resource::<Cube>().entity;
+    let world = app.world();
+    let (a, b) = (
+        world.get::<TraceMesh>(cube).unwrap(),
+        world.get::<TraceMesh>(twin).unwrap(),
+    );
+    assert_eq!(a.key(), b.key(), "one converted mesh per asset");
+    let (ba, bb) = (
+        world.get::<kinetrace::bvh::Blas>(cube).unwrap(),
+        world.get::<kinetrace::bvh::Blas>(twin).unwrap(),
+    );
+    assert!(std::sync::Arc::ptr_eq(&ba.0, &bb.0), "one BVH for both");
+    assert_eq!(
+        world.resource::<FrameStats>().blas_builds,
+        0,
+        "nothing built for the twin"
+    );
+}
+
+#[test]
+fn the_traced_frame_is_an_image_asset() {
+    let mut app = game();
+    app.update();
+    let world = app.world();
+    let handle = world.resource::<TracedImage>().0.clone();
+    let image = world.resource::<Assets<Image>>().get(&handle).unwrap();
+    let fb = world.resource::<Framebuffer>();
+    assert_eq!((image.width(), image.height()), (SIZE, SIZE));
+    assert_eq!(image.data.as_deref(), Some(fb.pixels.as_flattened()));
+    assert!(fb.pixels.iter().any(|p| p[..3] != [0, 0, 0]));
+}
+
+#[test]
+fn the_light_and_camera_come_from_bevy() {
+    let mut app = game();
+    app.update();
+    let world = app.world_mut();
+    let light = world.query::<&TracePointLight>().single(world).unwrap();
+    assert!((light.intensity - 4.0e5 / (4.0 * std::f32::consts::PI)).abs() < 1.0);
+    let cam = world.query::<&TraceCamera>().single(world).unwrap();
+    assert_eq!(cam.yfov, bevy_camera::PerspectiveProjection::default().fov);
+    // A narrower lens that very frame; an inactive camera traces nothing.
+    let camera = world
+        .query_filtered::<Entity, With<Camera3d>>()
+        .single(world)
+        .unwrap();
+    let narrow = bevy_camera::PerspectiveProjection {
+        fov: 0.3,
+        ..Default::default()
+    };
+    world
+        .entity_mut(camera)
+        .insert(bevy_camera::Projection::Perspective(narrow));
+    app.update();
+    assert_eq!(app.world().get::<TraceCamera>(camera).unwrap().yfov, 0.3);
+    app.world_mut()
+        .get_mut::<bevy_camera::Camera>(camera)
+        .unwrap()
+        .is_active = false;
+    app.update();
+    assert!(app.world().get::<TraceCamera>(camera).is_none());
+    let r = app.world().resource::<TraceResult>();
+    assert!(r.primary.iter().all(Option::is_none), "no camera, no hits");
+}
