@@ -18,11 +18,13 @@
 mod error;
 mod image;
 mod mesh;
+mod spawn;
 mod view;
 
 pub use error::BridgeError;
 pub use image::{TracedImage, image_of};
 pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
+pub use spawn::{bevy_mesh, spawn_as_bevy};
 pub use view::{FromBevy, point_light};
 
 use bevy_app::prelude::*;

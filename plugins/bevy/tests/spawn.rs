@@ -1,0 +1,150 @@
+//! A glTF file spawned as Bevy components and assets (`spawn_as_bevy`) and traced through the
+//! bridge gives the frames the same file gives through kinetrace's own components, frame by
+//! frame, pixel by pixel (the rigid toys, the skinned fox whose mesh stays kinetrace's own).
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use bevy_app::{App, PluginsState, TaskPoolPlugin};
+use bevy_asset::{AssetApp, AssetPlugin};
+use bevy_camera::Camera3d;
+use bevy_ecs::prelude::*;
+use bevy_image::Image;
+use bevy_light::PointLight;
+use bevy_mesh::{Mesh, Mesh3d};
+use bevy_transform::TransformPlugin;
+use kinetrace::prelude::*;
+use kinetrace_bevy::{BevyBridgePlugin, spawn_as_bevy};
+
+fn asset(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets")
+        .join(name)
+}
+
+fn settings() -> RenderSettings {
+    RenderSettings {
+        width: 48,
+        height: 40,
+        tile: 8,
+        ..RenderSettings::default()
+    }
+}
+
+/// The app and, per mesh entity, its primitive's index in the scene.
+fn native(scene: &str) -> (App, HashMap<Entity, usize>) {
+    let loaded = kinetrace::gltf::load(&asset(scene)).unwrap();
+    let mut app = App::new();
+    app.add_plugins(kinetrace::KinetracePlugins);
+    app.insert_resource(settings());
+    let spawned = loaded.spawn(app.world_mut());
+    let index = spawned
+        .primitives
+        .iter()
+        .enumerate()
+        .map(|(i, &e)| (e, i))
+        .collect();
+    (app, index)
+}
+
+fn bridged(scene: &str) -> (App, HashMap<Entity, usize>) {
+    let loaded = kinetrace::gltf::load(&asset(scene)).unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        TaskPoolPlugin::default(),
+        AssetPlugin::default(),
+        TransformPlugin,
+    ));
+    app.init_asset::<Mesh>().init_asset::<Image>();
+    app.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
+    app.insert_resource(settings());
+    while app.plugins_state() == PluginsState::Adding {}
+    app.finish();
+    app.cleanup();
+    let spawned = spawn_as_bevy(&loaded, app.world_mut());
+    let index = spawned
+        .primitives
+        .iter()
+        .enumerate()
+        .map(|(i, &e)| (e, i))
+        .collect();
+    (app, index)
+}
+
+fn frame(app: &mut App, f: u64) -> TraceResult {
+    let mut clock = app.world_mut().resource_mut::<FrameClock>();
+    clock.source = ClockSource::Fixed;
+    clock.frame = f;
+    app.update();
+    app.world().resource::<TraceResult>().clone()
+}
+
+/// `kinetrace_own`: mesh entities left as kinetrace's own (the skinned ones).
+fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool) {
+    let (mut a, ia) = native(scene);
+    let (mut b, ib) = bridged(scene);
+    {
+        let world = b.world_mut();
+        let meshes = world.query::<&Mesh3d>().iter(world).count();
+        assert!(meshes > 0, "{scene}: no Mesh3d");
+        let own = world
+            .query_filtered::<(), (With<TraceMesh>, Without<Mesh3d>)>()
+            .iter(world)
+            .count();
+        assert_eq!(
+            own > 0,
+            kinetrace_own,
+            "{scene}: {own} meshes left as kinetrace's"
+        );
+        assert_eq!(world.query::<&Camera3d>().iter(world).count(), 1, "{scene}");
+        assert_eq!(
+            world.query::<&PointLight>().iter(world).count(),
+            1,
+            "{scene}"
+        );
+    }
+    for &f in frames {
+        let (want, got) = (frame(&mut a, f), frame(&mut b, f));
+        let mut hits = 0;
+        for (i, (x, y)) in want.primary.iter().zip(&got.primary).enumerate() {
+            match (x, y) {
+                (None, None) => {}
+                (Some(x), Some(y)) => {
+                    hits += 1;
+                    assert_eq!(
+                        (ia[&x.entity], x.prim),
+                        (ib[&y.entity], y.prim),
+                        "{scene} frame {f} pixel {i}"
+                    );
+                    assert!(
+                        (x.t - y.t).abs() <= 1e-5 * x.t,
+                        "{scene} frame {f} pixel {i}"
+                    );
+                }
+                _ => panic!("{scene} frame {f} pixel {i}: {x:?} vs {y:?}"),
+            }
+        }
+        assert!(hits > 0, "{scene} frame {f}");
+        assert_eq!(want.occluded, got.occluded, "{scene} frame {f}");
+        let (wf, gf) = (
+            a.world().resource::<Framebuffer>().pixels.clone(),
+            b.world().resource::<Framebuffer>().pixels.clone(),
+        );
+        let off = wf
+            .iter()
+            .zip(&gf)
+            .filter(|(p, q)| p.iter().zip(q.iter()).any(|(u, v)| u.abs_diff(*v) > 1))
+            .count();
+        assert_eq!(off, 0, "{scene} frame {f}: {off} pixels shaded differently");
+    }
+}
+
+#[test]
+fn toys_spawned_as_bevy_assets_trace_as_kinetrace_components_do() {
+    same_frames("toys.glb", &[0, 17, 45], false);
+}
+
+#[test]
+fn the_skinned_fox_with_a_bevy_camera_and_light_traces_the_same() {
+    same_frames("fox.glb", &[0, 9, 20], true);
+}
