@@ -1,14 +1,18 @@
 //! A host with its own loop: build an `App` with kinetrace's plugins, spawn a scene by hand
 //! (a floor and eight cubes sharing one mesh), move the cubes from the game loop each frame,
-//! call `app.update()`, and write the last frame to `out/game_loop.png`.
+//! call `app.update()`, ask the structures whether the first cube can see the camera (a ray
+//! query, `kinetrace::trace::RayCast`), and write the last frame to `out/game_loop.png`.
 //!
 //! Run with `cargo run --release --example game_loop`.
 
 use bevy_app::App;
-use bevy_transform::components::Transform;
+use bevy_ecs::prelude::*;
+use bevy_ecs::system::RunSystemOnce;
+use bevy_transform::components::{GlobalTransform, Transform};
 use glam::{Quat, Vec3, Vec4};
 use kinetrace::prelude::*;
 use kinetrace::shade::PngOutput;
+use kinetrace::trace::{RayCast, RayFilter};
 
 fn cube() -> TriangleMesh {
     let mut positions = Vec::new();
@@ -48,10 +52,12 @@ fn main() {
     app.insert_resource(PngOutput::new("out/game_loop.png"));
 
     let world = app.world_mut();
-    world.spawn((
-        TraceCamera { yfov: 0.9 },
-        Transform::from_xyz(0.0, 4.0, 9.0).looking_at(Vec3::ZERO, Vec3::Y),
-    ));
+    let camera = world
+        .spawn((
+            TraceCamera { yfov: 0.9 },
+            Transform::from_xyz(0.0, 4.0, 9.0).looking_at(Vec3::ZERO, Vec3::Y),
+        ))
+        .id();
     world.spawn((
         TracePointLight::default(),
         Transform::from_xyz(3.0, 8.0, 4.0),
@@ -107,10 +113,31 @@ fn main() {
             tr.rotation = Quat::from_rotation_y(2.0 * angle);
         }
         app.update();
+        // Line of sight, asked of the structures this frame was traced through: can the first
+        // cube see the camera, or does another cube stand in the way?
+        let (from, to) = (cubes[0], camera);
+        let visible = app
+            .world_mut()
+            .run_system_once(move |cast: RayCast, placed: Query<&GlobalTransform>| {
+                let (a, b) = (
+                    placed.get(from).ok()?.translation(),
+                    placed.get(to).ok()?.translation(),
+                );
+                let ray = Ray::new(a, b - a, 0.0, 1.0);
+                Some(!cast.any(&ray, &RayFilter::Except(vec![from])))
+            })
+            .ok()
+            .flatten()
+            .unwrap_or(false);
         let s = app.world().resource::<FrameStats>();
         println!(
-            "frame {frame:2}: update {:.2} ms, primary {:.2} ms, shadow {:.2} ms, {} hits, {} top-level builds",
-            s.update_ms, s.primary_ms, s.shadow_ms, s.hits, s.tlas_builds
+            "frame {frame:2}: update {:.2} ms, primary {:.2} ms, shadow {:.2} ms, {} hits, {} top-level builds, camera {} from cube 0",
+            s.update_ms,
+            s.primary_ms,
+            s.shadow_ms,
+            s.hits,
+            s.tlas_builds,
+            if visible { "seen" } else { "hidden" }
         );
     }
     if let Some(e) = &app.world().resource::<PngOutput>().error {

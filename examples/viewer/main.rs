@@ -5,7 +5,8 @@
 //! cargo run --release --example viewer -- assets/fox.glb [--size 800x600] [--scale 2]
 //! ```
 //!
-//! Drag to turn the camera around the scene, scroll to move closer. Keys: `T` trace mode
+//! Drag to turn the camera around the scene, scroll to move closer; the mesh under the cursor
+//! is named (a ray query, `kinetrace::trace::RayCast`). Keys: `T` trace mode
 //! (auto, single, packet), `S` structure (auto, bvh, grid, kd-tree), `U` the BVH's update
 //! strategy (auto, refit, rebuild), `Space` pause, `R` camera back home, `P` screenshot to
 //! `out/viewer.png`, `Esc` quit. `--frames N --screenshot PNG` presents N frames, saves the
@@ -193,7 +194,10 @@ impl Viewer {
         }
         self.app.update();
         self.fps.tick();
-        let lines = self.status_lines();
+        let mut lines = self.status_lines();
+        if let Some(picked) = self.pick() {
+            lines.push(picked);
+        }
         let fb = self.app.world().resource::<Framebuffer>();
         self.shown.resize(width as usize * height as usize, 0);
         scale_into(fb, &mut self.shown, width as usize, height as usize);
@@ -251,6 +255,39 @@ impl Viewer {
                 update_name(update)
             ),
         ]
+    }
+
+    /// What lies under the cursor, asked of this frame's structures through
+    /// [`kinetrace::trace::RayCast`] (the game's ray query), as a line of text.
+    fn pick(&mut self) -> Option<String> {
+        use bevy_ecs::system::RunSystemOnce;
+        use kinetrace::trace::{RayCast, RayFilter, View};
+        let (cx, cy) = self.cursor?;
+        let world = self.app.world_mut();
+        let r = world.resource::<RenderSettings>();
+        let (w, h) = (r.width, r.height);
+        let (x, y) = ((cx as u32) / self.scale, (cy as u32) / self.scale);
+        if x >= w || y >= h {
+            return None;
+        }
+        let (yfov, placed) = {
+            let e = world.entity(self.camera);
+            (
+                e.get::<TraceCamera>()?.yfov,
+                e.get::<GlobalTransform>()?.affine(),
+            )
+        };
+        let ray = View::new(&placed, yfov, w, h).ray(x, y);
+        let hit = world
+            .run_system_once(move |cast: RayCast| cast.closest(&ray, &RayFilter::All))
+            .ok()??;
+        let name = world
+            .get::<TraceMesh>(hit.entity)
+            .map_or_else(String::new, |m| m.0.name.clone());
+        Some(format!(
+            "under the cursor: {} \"{name}\" triangle {} at {:.3} ({:.2}, {:.2}, {:.2})",
+            hit.entity, hit.triangle, hit.t, hit.point.x, hit.point.y, hit.point.z
+        ))
     }
 
     fn key(&mut self, event: &KeyEvent, event_loop: &ActiveEventLoop) {

@@ -8,6 +8,7 @@
 mod bounds;
 mod choice;
 mod plugin;
+mod raycast;
 mod shadow;
 mod tiles;
 mod view;
@@ -15,6 +16,7 @@ mod view;
 pub use bounds::{VertexBounds, shadow_tnear};
 pub use choice::{AutoTrial, Candidate, TrialState, decide, is_candidate};
 pub use plugin::TracePlugin;
+pub use raycast::{RayCast, RayFilter, RayHit};
 pub use shadow::{shadow_ray, shadow_ray_from, trace_shadow};
 pub use tiles::{Tile, tiles, trace_primary};
 pub use view::View;
