@@ -14,6 +14,7 @@ use bevy_app::{App, PluginsState, TaskPoolPlugin};
 use bevy_asset::{AssetApp, AssetPlugin};
 use bevy_image::Image;
 use bevy_mesh::Mesh;
+use bevy_mesh::skinning::SkinnedMeshInverseBindposes;
 use bevy_transform::TransformPlugin;
 use kinetrace::prelude::*;
 use kinetrace_bevy::{BevyBridgePlugin, spawn_as_bevy};
@@ -43,7 +44,9 @@ fn bridged(path: &Path, size: u32) -> App {
         AssetPlugin::default(),
         TransformPlugin,
     ));
-    app.init_asset::<Mesh>().init_asset::<Image>();
+    app.init_asset::<Mesh>()
+        .init_asset::<Image>()
+        .init_asset::<SkinnedMeshInverseBindposes>();
     app.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
     app.insert_resource(settings(size));
     while app.plugins_state() == PluginsState::Adding {}

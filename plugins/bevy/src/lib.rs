@@ -4,26 +4,29 @@
 //! | --- | --- | --- |
 //! | `Mesh3d` + `Assets<Mesh>` | [`TraceMesh`](kinetrace_engine::TraceMesh), one per asset (shared by the entities of a handle) | new or changed `Mesh3d`, an asset's `Modified` event |
 //! | `Camera3d` + perspective `Projection` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov) | new, or a changed `Projection` or `Camera` |
+//! | `SkinnedMesh` + `SkinnedMeshInverseBindposes` | kinetrace's `Skin`, `SkinWeights`, `PosedVertices`: posed on the CPU by kinetrace's skinning from the joints' transforms | new or changed |
 //! | `PointLight` | [`TracePointLight`](kinetrace_engine::TracePointLight) (lumens / 4π = candela) | new or changed |
 //! | `Transform`, `GlobalTransform`, `ChildOf` | used as they are | |
 //!
 //! The frame traced and shaded is copied into an `Image` asset, [`TracedImage`], which the
 //! game can show or save. The bridge runs in `PostUpdate` after Bevy's asset events and
-//! before kinetrace's `Stage::Update`, so that a mesh spawned, changed or despawned by a game
+//! before kinetrace's `Stage::Animate`, so that a mesh spawned, changed or despawned by a game
 //! system shows in that same frame. What it does not bring in yet: spot and directional
-//! lights, skinned meshes and morph weights, Bevy's materials (`StandardMaterial` lives in
+//! lights, morph targets and weights, clips played by Bevy's `AnimationPlayer`, Bevy's materials (`StandardMaterial` lives in
 //! bevy_pbr, which this toolchain cannot build: meshes are traced with
 //! [`TraceMaterial`](kinetrace_engine::TraceMaterial)'s default unless the game adds one).
 
 mod error;
 mod image;
 mod mesh;
+mod skin;
 mod spawn;
 mod view;
 
 pub use error::BridgeError;
 pub use image::{TracedImage, image_of};
 pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
+pub use skin::{BridgedSkins, joint_influences};
 pub use spawn::{bevy_mesh, spawn_as_bevy};
 pub use view::{FromBevy, point_light};
 
@@ -32,7 +35,8 @@ use bevy_asset::{AssetEvent, AssetEventSystems};
 use bevy_ecs::prelude::*;
 use kinetrace_engine::{Diagnostics, Stage};
 
-/// The bridge's systems, in `PostUpdate` between Bevy's asset events and `Stage::Update`.
+/// The bridge's systems, in `PostUpdate` between Bevy's asset events and `Stage::Animate`
+/// (kinetrace's skinning poses what they bring in, in that frame).
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct BridgeSystems;
 
@@ -44,16 +48,20 @@ pub struct BevyBridgePlugin;
 impl Plugin for BevyBridgePlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<BridgedMeshes>()
+            .init_resource::<BridgedSkins>()
             .init_resource::<Diagnostics>()
             .add_message::<AssetEvent<bevy_mesh::Mesh>>()
             .configure_sets(
                 PostUpdate,
-                BridgeSystems.after(AssetEventSystems).before(Stage::Update),
+                BridgeSystems
+                    .after(AssetEventSystems)
+                    .before(Stage::Animate),
             )
             .add_systems(
                 PostUpdate,
                 (
                     mesh::sync_meshes,
+                    skin::sync_skins,
                     view::sync_cameras,
                     view::sync_point_lights,
                 )

@@ -1,13 +1,14 @@
 //! A glTF file spawned as Bevy holds it: kinetrace's loader reads the file and spawns its
-//! nodes (hierarchy, `Transform`s, kinetrace's animation tracks), then each rigid mesh
-//! primitive becomes a `Mesh3d` of a Bevy `Mesh` asset (one asset per glTF mesh primitive,
-//! shared by its instances), the camera a `Camera3d` with its perspective `Projection`, the
+//! nodes (hierarchy, `Transform`s, kinetrace's animation tracks), then each mesh primitive
+//! becomes a `Mesh3d` of a Bevy `Mesh` asset (one asset per glTF mesh primitive, shared by
+//! its instances; a skinned one with its joint attributes and a `SkinnedMesh`), the camera a `Camera3d` with its perspective `Projection`, the
 //! point light a `PointLight` (candela x 4π = lumens). The bridge then traces them as it
 //! traces any Bevy scene, so a file loaded either way is traced the same.
 //!
-//! Skinned and morphing primitives stay kinetrace's own (`TraceMesh` with kinetrace's skin or
-//! morph targets, posed by kinetrace's skinning): Bevy's `SkinnedMesh` and morph weights are
-//! not bridged yet.
+//! Morphing primitives, and skinned ones with more than four influences a vertex, stay
+//! kinetrace's own (`TraceMesh` with kinetrace's skin or morph targets): Bevy's morph weights
+//! are not bridged yet. The clips stay kinetrace's (its `AnimatedNode` tracks drive the
+//! nodes' `Transform`s): Bevy's `AnimationClip`s are not made from the file yet.
 
 use std::collections::HashMap;
 
@@ -16,33 +17,69 @@ use bevy_camera::{Camera3d, PerspectiveProjection, Projection};
 use bevy_color::{Color, LinearRgba};
 use bevy_ecs::prelude::*;
 use bevy_light::PointLight;
-use bevy_mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology};
-use kinetrace_animation::{MorphTargets, Skin};
+use bevy_mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+use bevy_mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
+use kinetrace_animation::{MorphTargets, PoseCache, Skin, SkinWeights};
 use kinetrace_engine::{
     Headlight, PosedVertices, TraceCamera, TraceMesh, TracePointLight, TriangleMesh,
 };
 use kinetrace_gltf::{GltfScene, SpawnedScene};
 
 /// Spawns `scene` into `world` as Bevy components and assets (see the module); `world` must
-/// hold `Assets<Mesh>`.
+/// hold `Assets<Mesh>` and `Assets<SkinnedMeshInverseBindposes>`.
 pub fn spawn_as_bevy(scene: &GltfScene, world: &mut World) -> SpawnedScene {
     let spawned = scene.spawn(world);
     let mut handles: HashMap<usize, Handle<Mesh>> = HashMap::new();
+    let mut skinned: HashMap<usize, Handle<Mesh>> = HashMap::new();
     for &entity in &spawned.primitives {
         let e = world.entity(entity);
-        let deforms =
-            e.contains::<Skin>() || e.contains::<MorphTargets>() || e.contains::<PosedVertices>();
-        let Some(mesh) = e.get::<TraceMesh>().cloned().filter(|_| !deforms) else {
+        let Some(mesh) = e.get::<TraceMesh>().cloned() else {
             continue;
         };
-        let handle = handles
+        if e.contains::<MorphTargets>() {
+            continue; // Morph targets are not bridged yet: kinetrace's own.
+        }
+        let skin = match (e.get::<Skin>(), e.get::<SkinWeights>()) {
+            (Some(skin), Some(w)) if w.0.sets() == 1 => Some((skin.clone(), w.0.clone())),
+            (None, None) if !e.contains::<PosedVertices>() => None,
+            _ => continue, // More than four influences a vertex: kinetrace's own.
+        };
+        let Some((skin, influences)) = skin else {
+            let handle = handles
+                .entry(mesh.key())
+                .or_insert_with(|| world.resource_mut::<Assets<Mesh>>().add(bevy_mesh(&mesh.0)))
+                .clone();
+            world
+                .entity_mut(entity)
+                .remove::<TraceMesh>()
+                .insert(Mesh3d(handle));
+            continue;
+        };
+        let handle = skinned
             .entry(mesh.key())
-            .or_insert_with(|| world.resource_mut::<Assets<Mesh>>().add(bevy_mesh(&mesh.0)))
+            .or_insert_with(|| {
+                let mut m = bevy_mesh(&mesh.0);
+                m.insert_attribute(
+                    Mesh::ATTRIBUTE_JOINT_INDEX,
+                    VertexAttributeValues::Uint16x4(influences.joints().to_vec()),
+                );
+                m.insert_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, influences.weights().to_vec());
+                world.resource_mut::<Assets<Mesh>>().add(m)
+            })
             .clone();
+        let inverse_bindposes = world
+            .resource_mut::<Assets<SkinnedMeshInverseBindposes>>()
+            .add(SkinnedMeshInverseBindposes::from(skin.inverse_bind.clone()));
         world
             .entity_mut(entity)
-            .remove::<TraceMesh>()
-            .insert(Mesh3d(handle));
+            .remove::<(TraceMesh, Skin, SkinWeights, PosedVertices, PoseCache)>()
+            .insert((
+                Mesh3d(handle),
+                SkinnedMesh {
+                    inverse_bindposes,
+                    joints: skin.joints,
+                },
+            ));
     }
     let camera = world.entity_mut(spawned.camera).take::<TraceCamera>();
     if let Some(camera) = camera {

@@ -1,6 +1,7 @@
 //! A glTF file spawned as Bevy components and assets (`spawn_as_bevy`) and traced through the
 //! bridge gives the frames the same file gives through kinetrace's own components, frame by
-//! frame, pixel by pixel (the rigid toys, the skinned fox whose mesh stays kinetrace's own).
+//! frame, pixel by pixel: the rigid toys, the fox as a Bevy `SkinnedMesh` posed by kinetrace's
+//! skinning, the robot's skins (its morphing heads stay kinetrace's own).
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -11,6 +12,7 @@ use bevy_camera::Camera3d;
 use bevy_ecs::prelude::*;
 use bevy_image::Image;
 use bevy_light::PointLight;
+use bevy_mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy_mesh::{Mesh, Mesh3d};
 use bevy_transform::TransformPlugin;
 use kinetrace::prelude::*;
@@ -55,7 +57,9 @@ fn bridged(scene: &str) -> (App, HashMap<Entity, usize>) {
         AssetPlugin::default(),
         TransformPlugin,
     ));
-    app.init_asset::<Mesh>().init_asset::<Image>();
+    app.init_asset::<Mesh>()
+        .init_asset::<Image>()
+        .init_asset::<SkinnedMeshInverseBindposes>();
     app.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
     app.insert_resource(settings());
     while app.plugins_state() == PluginsState::Adding {}
@@ -79,8 +83,9 @@ fn frame(app: &mut App, f: u64) -> TraceResult {
     app.world().resource::<TraceResult>().clone()
 }
 
-/// `kinetrace_own`: mesh entities left as kinetrace's own (the skinned ones).
-fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool) {
+/// `kinetrace_own`: mesh entities left as kinetrace's own (the morphing ones); `skinned`:
+/// Bevy `SkinnedMesh`es expected.
+fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool, skinned: bool) {
     let (mut a, ia) = native(scene);
     let (mut b, ib) = bridged(scene);
     {
@@ -96,6 +101,8 @@ fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool) {
             kinetrace_own,
             "{scene}: {own} meshes left as kinetrace's"
         );
+        let skins = world.query::<&SkinnedMesh>().iter(world).count();
+        assert_eq!(skins > 0, skinned, "{scene}: {skins} SkinnedMesh");
         assert_eq!(world.query::<&Camera3d>().iter(world).count(), 1, "{scene}");
         assert_eq!(
             world.query::<&PointLight>().iter(world).count(),
@@ -141,10 +148,15 @@ fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool) {
 
 #[test]
 fn toys_spawned_as_bevy_assets_trace_as_kinetrace_components_do() {
-    same_frames("toys.glb", &[0, 17, 45], false);
+    same_frames("toys.glb", &[0, 17, 45], false, false);
 }
 
 #[test]
-fn the_skinned_fox_with_a_bevy_camera_and_light_traces_the_same() {
-    same_frames("fox.glb", &[0, 9, 20], true);
+fn the_fox_as_a_bevy_skinned_mesh_traces_the_same() {
+    same_frames("fox.glb", &[0, 9, 20], false, true);
+}
+
+#[test]
+fn the_robot_with_bevy_skins_and_its_own_morphing_heads_traces_the_same() {
+    same_frames("robot.glb", &[0, 25, 70], true, true);
 }
