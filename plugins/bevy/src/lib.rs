@@ -6,16 +6,17 @@
 //! | `Camera3d` + perspective `Projection` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov) | new, or a changed `Projection` or `Camera` |
 //! | `SkinnedMesh` + `SkinnedMeshInverseBindposes` | kinetrace's `Skin`, `SkinWeights`, `PosedVertices`: posed on the CPU by kinetrace's skinning from the joints' transforms | new or changed |
 //! | `PointLight` | [`TracePointLight`](kinetrace_engine::TracePointLight) (lumens / 4π = candela) | new or changed |
-//! | `Transform`, `GlobalTransform`, `ChildOf` | used as they are | |
+//! | `Transform`, `GlobalTransform`, `ChildOf` | used as they are (Bevy's `AnimationPlayer` runs before kinetrace's `Stage::Animate`) | |
 //!
 //! The frame traced and shaded is copied into an `Image` asset, [`TracedImage`], which the
 //! game can show or save. The bridge runs in `PostUpdate` after Bevy's asset events and
 //! before kinetrace's `Stage::Animate`, so that a mesh spawned, changed or despawned by a game
 //! system shows in that same frame. What it does not bring in yet: spot and directional
-//! lights, morph targets and weights, clips played by Bevy's `AnimationPlayer`, Bevy's materials (`StandardMaterial` lives in
+//! lights, morph targets and weights, Bevy's materials (`StandardMaterial` lives in
 //! bevy_pbr, which this toolchain cannot build: meshes are traced with
 //! [`TraceMaterial`](kinetrace_engine::TraceMaterial)'s default unless the game adds one).
 
+mod clips;
 mod error;
 mod image;
 mod mesh;
@@ -23,6 +24,7 @@ mod skin;
 mod spawn;
 mod view;
 
+pub use clips::play_clips_with_bevy;
 pub use error::BridgeError;
 pub use image::{TracedImage, image_of};
 pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
@@ -68,6 +70,8 @@ impl Plugin for BevyBridgePlugin {
                     .chain()
                     .in_set(BridgeSystems),
             )
+            // Bevy's animation first: kinetrace's skinning poses the joints where it put them.
+            .configure_sets(PostUpdate, Stage::Animate.after(bevy_app::AnimationSystems))
             .add_systems(Startup, image::make_traced_image)
             .add_systems(PostUpdate, image::write_traced_image.in_set(Stage::Output));
     }

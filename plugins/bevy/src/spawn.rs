@@ -8,7 +8,7 @@
 //! Morphing primitives, and skinned ones with more than four influences a vertex, stay
 //! kinetrace's own (`TraceMesh` with kinetrace's skin or morph targets): Bevy's morph weights
 //! are not bridged yet. The clips stay kinetrace's (its `AnimatedNode` tracks drive the
-//! nodes' `Transform`s): Bevy's `AnimationClip`s are not made from the file yet.
+//! nodes' `Transform`s) unless [`crate::play_clips_with_bevy`] hands them to Bevy's player.
 
 use std::collections::HashMap;
 

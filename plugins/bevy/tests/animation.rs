@@ -1,0 +1,123 @@
+//! The fox's walk played by Bevy's own `AnimationPlayer` (its clip made from the file by
+//! `play_clips_with_bevy`, Bevy's `Time` stepping 1/30 s a frame), the skinned mesh posed by
+//! kinetrace's skinning from the joints Bevy moved, traced through the bridge: each frame the
+//! same as kinetrace's own components at the player's time.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use bevy_animation::{AnimationPlayer, AnimationPlugin};
+use bevy_app::{App, PluginsState, TaskPoolPlugin};
+use bevy_asset::{AssetApp, AssetPlugin};
+use bevy_image::Image;
+use bevy_mesh::Mesh;
+use bevy_mesh::skinning::SkinnedMeshInverseBindposes;
+use bevy_time::{TimePlugin, TimeUpdateStrategy};
+use bevy_transform::TransformPlugin;
+use kinetrace::prelude::*;
+use kinetrace_bevy::{BevyBridgePlugin, play_clips_with_bevy, spawn_as_bevy};
+
+fn settings() -> RenderSettings {
+    RenderSettings {
+        width: 48,
+        height: 40,
+        tile: 8,
+        ..RenderSettings::default()
+    }
+}
+
+fn fox() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/fox.glb")
+}
+
+#[test]
+fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
+    let loaded = kinetrace::gltf::load(&fox()).unwrap();
+    let mut game = App::new();
+    game.add_plugins((
+        TaskPoolPlugin::default(),
+        AssetPlugin::default(),
+        TransformPlugin,
+        TimePlugin,
+        AnimationPlugin,
+    ));
+    game.init_asset::<Mesh>()
+        .init_asset::<Image>()
+        .init_asset::<SkinnedMeshInverseBindposes>();
+    game.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
+    game.insert_resource(settings());
+    game.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_nanos(
+        1_000_000_000 / 30,
+    )));
+    while game.plugins_state() == PluginsState::Adding {}
+    game.finish();
+    game.cleanup();
+    spawn_as_bevy(&loaded, game.world_mut());
+    let player = play_clips_with_bevy(game.world_mut()).expect("the fox has clips");
+    {
+        let world = game.world_mut();
+        let left = world
+            .query::<&kinetrace::animation::AnimatedNode>()
+            .iter(world)
+            .count();
+        assert_eq!(left, 0, "every track moved to Bevy's clip");
+    }
+
+    let mut native = App::new();
+    native.add_plugins(kinetrace::KinetracePlugins);
+    native.insert_resource(settings());
+    loaded.spawn(native.world_mut());
+
+    // Bevy threads a new animation graph in the frame after it was added: its player moves
+    // the joints from the second update on.
+    game.update();
+    let mut moved = 0;
+    let mut last: Option<Vec<Option<Hit>>> = None;
+    for frame in 1..40 {
+        game.update();
+        let t = {
+            let world = game.world();
+            let p = world.get::<AnimationPlayer>(player).unwrap();
+            let (_, active) = p.playing_animations().next().expect("the clip plays");
+            f64::from(active.seek_time())
+        };
+        let mut clock = FrameClock::fixed(if t > 0.0 { 1.0 / t } else { 30.0 });
+        clock.frame = u64::from(t > 0.0);
+        *native.world_mut().resource_mut::<FrameClock>() = clock;
+        native.update();
+        let (want, got) = (
+            native.world().resource::<TraceResult>(),
+            game.world().resource::<TraceResult>(),
+        );
+        let mut hits = 0;
+        for (i, (x, y)) in want.primary.iter().zip(&got.primary).enumerate() {
+            match (x, y) {
+                (None, None) => {}
+                (Some(x), Some(y)) => {
+                    hits += 1;
+                    assert_eq!(x.prim, y.prim, "frame {frame} (t {t}) pixel {i}");
+                    assert!(
+                        (x.t - y.t).abs() <= 1e-4 * x.t,
+                        "frame {frame} (t {t}) pixel {i}: {} vs {}",
+                        x.t,
+                        y.t
+                    );
+                }
+                _ => panic!("frame {frame} (t {t}) pixel {i}: {x:?} vs {y:?}"),
+            }
+        }
+        assert!(hits > 0);
+        let flips = want
+            .occluded
+            .iter()
+            .zip(&got.occluded)
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(flips <= 1, "frame {frame}: {flips} shadow answers differ");
+        if last.as_ref().is_some_and(|l| l != &got.primary) {
+            moved += 1;
+        }
+        last = Some(got.primary.clone());
+    }
+    assert!(moved > 20, "the fox walks: {moved} of 40 frames changed");
+}
