@@ -7,15 +7,12 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use bevy_animation::{AnimationPlayer, AnimationPlugin};
-use bevy_app::{App, PluginsState, TaskPoolPlugin};
-use bevy_asset::{AssetApp, AssetPlugin};
-use bevy_image::Image;
-use bevy_mesh::Mesh;
-use bevy_mesh::skinning::SkinnedMeshInverseBindposes;
+mod common;
+
+use bevy_app::App;
 use bevy_time::{TimePlugin, TimeUpdateStrategy};
-use bevy_transform::TransformPlugin;
 use kinetrace::prelude::*;
-use kinetrace_bevy::{BevyBridgePlugin, play_clips_with_bevy, spawn_as_bevy};
+use kinetrace_bevy::{play_clips_with_bevy, spawn_as_bevy};
 
 fn settings() -> RenderSettings {
     RenderSettings {
@@ -33,25 +30,12 @@ fn fox() -> PathBuf {
 #[test]
 fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
     let loaded = kinetrace::gltf::load(&fox()).unwrap();
-    let mut game = App::new();
-    game.add_plugins((
-        TaskPoolPlugin::default(),
-        AssetPlugin::default(),
-        TransformPlugin,
-        TimePlugin,
-        AnimationPlugin,
-    ));
-    game.init_asset::<Mesh>()
-        .init_asset::<Image>()
-        .init_asset::<SkinnedMeshInverseBindposes>();
-    game.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
-    game.insert_resource(settings());
-    game.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_nanos(
-        1_000_000_000 / 30,
-    )));
-    while game.plugins_state() == PluginsState::Adding {}
-    game.finish();
-    game.cleanup();
+    let mut game = common::headless(settings(), |app| {
+        app.add_plugins((TimePlugin, AnimationPlugin));
+        app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_nanos(
+            1_000_000_000 / 30,
+        )));
+    });
     spawn_as_bevy(&loaded, game.world_mut());
     let player = play_clips_with_bevy(game.world_mut()).expect("the fox has clips");
     {

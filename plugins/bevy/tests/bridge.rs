@@ -3,20 +3,21 @@
 //! traced in that very frame, each frame checked against brute force over the triangles Bevy's
 //! own `Mesh::triangles` gives, placed by the entities' `GlobalTransform`s.
 
-use bevy_app::{App, PluginsState, Startup, TaskPoolPlugin, Update};
-use bevy_asset::{AssetApp, AssetPlugin, Assets, Handle};
+mod common;
+
+use bevy_app::{App, Startup, Update};
+use bevy_asset::{Assets, Handle};
 use bevy_camera::Camera3d;
 use bevy_ecs::prelude::*;
 use bevy_image::Image;
 use bevy_light::PointLight;
 use bevy_mesh::{Mesh, Mesh3d};
 use bevy_shape::Cuboid;
-use bevy_transform::TransformPlugin;
 use bevy_transform::components::{GlobalTransform, Transform};
 use glam::Vec3;
 use kinetrace::prelude::*;
 use kinetrace::trace::{View, shadow_ray, shadow_tnear};
-use kinetrace_bevy::{BevyBridgePlugin, TracedImage};
+use kinetrace_bevy::TracedImage;
 
 const SIZE: u32 = 32;
 
@@ -29,26 +30,16 @@ struct Cube {
 }
 
 fn game() -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        TaskPoolPlugin::default(),
-        AssetPlugin::default(),
-        TransformPlugin,
-    ));
-    app.init_asset::<Mesh>().init_asset::<Image>();
-    app.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
-    app.insert_resource(RenderSettings {
+    let settings = RenderSettings {
         width: SIZE,
         height: SIZE,
         tile: 8,
         ..RenderSettings::default()
-    });
-    app.add_systems(Startup, spawn_scene);
-    app.add_systems(Update, move_cube);
-    while app.plugins_state() == PluginsState::Adding {}
-    app.finish();
-    app.cleanup();
-    app
+    };
+    common::headless(settings, |app| {
+        app.add_systems(Startup, spawn_scene);
+        app.add_systems(Update, move_cube);
+    })
 }
 
 /// A Bevy scene as a game spawns it: camera, light, a floor and a cube.

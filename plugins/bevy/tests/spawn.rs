@@ -6,17 +6,16 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use bevy_app::{App, PluginsState, TaskPoolPlugin};
-use bevy_asset::{AssetApp, AssetPlugin};
+mod common;
+
+use bevy_app::App;
 use bevy_camera::Camera3d;
 use bevy_ecs::prelude::*;
-use bevy_image::Image;
 use bevy_light::PointLight;
-use bevy_mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
-use bevy_mesh::{Mesh, Mesh3d};
-use bevy_transform::TransformPlugin;
+use bevy_mesh::Mesh3d;
+use bevy_mesh::skinning::SkinnedMesh;
 use kinetrace::prelude::*;
-use kinetrace_bevy::{BevyBridgePlugin, spawn_as_bevy};
+use kinetrace_bevy::spawn_as_bevy;
 
 fn asset(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -51,20 +50,7 @@ fn native(scene: &str) -> (App, HashMap<Entity, usize>) {
 
 fn bridged(scene: &str) -> (App, HashMap<Entity, usize>) {
     let loaded = kinetrace::gltf::load(&asset(scene)).unwrap();
-    let mut app = App::new();
-    app.add_plugins((
-        TaskPoolPlugin::default(),
-        AssetPlugin::default(),
-        TransformPlugin,
-    ));
-    app.init_asset::<Mesh>()
-        .init_asset::<Image>()
-        .init_asset::<SkinnedMeshInverseBindposes>();
-    app.add_plugins((kinetrace::KinetracePlugins, BevyBridgePlugin));
-    app.insert_resource(settings());
-    while app.plugins_state() == PluginsState::Adding {}
-    app.finish();
-    app.cleanup();
+    let mut app = common::headless(settings(), |_| {});
     let spawned = spawn_as_bevy(&loaded, app.world_mut());
     let index = spawned
         .primitives
