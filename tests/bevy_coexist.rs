@@ -158,3 +158,25 @@ fn animation_time_follows_bevy_time_in_a_game_and_fixed_steps_otherwise() {
     let held = game.app.world().resource::<FrameClock>().seconds();
     assert_eq!(held, clock.seconds());
 }
+
+/// A clock that followed Bevy's `Time` and is switched to fixed steps takes `frame / fps`
+/// from that frame on.
+#[test]
+fn a_clock_switched_to_fixed_steps_forgets_the_time_it_played() {
+    let mut app = App::new();
+    app.add_plugins((TimePlugin, kinetrace::KinetracePlugins));
+    app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(7)));
+    finish(&mut app);
+    for _ in 0..5 {
+        app.update();
+    }
+    assert!(app.world().resource::<FrameClock>().follows_time());
+    let mut clock = app.world_mut().resource_mut::<FrameClock>();
+    clock.source = ClockSource::Fixed;
+    clock.auto_advance = false;
+    clock.frame = 12;
+    app.update();
+    let clock = app.world().resource::<FrameClock>();
+    assert!(!clock.follows_time());
+    assert_eq!(clock.seconds(), 12.0 / 30.0);
+}

@@ -133,7 +133,8 @@ impl FrameClock {
     }
 
     /// Moves the clock to this frame's time: with `time` (Bevy's, when the app has one) and
-    /// a source that follows it, by its last delta unless paused.
+    /// a source that follows it, by its last delta unless paused; otherwise back to fixed
+    /// steps (a clock switched to `Fixed` forgets the time it had played).
     fn tick(&mut self, time: Option<&bevy_time::Time>) {
         let follow = match self.source {
             ClockSource::Fixed => None,
@@ -264,9 +265,7 @@ fn begin_frame(
     time: Option<Res<bevy_time::Time>>,
 ) {
     start.0 = Instant::now();
-    if clock.source != ClockSource::Fixed {
-        clock.tick(time.as_deref());
-    }
+    clock.tick(time.as_deref());
     *stats = FrameStats {
         frame: clock.frame,
         ..FrameStats::default()
