@@ -7,24 +7,11 @@ mod common;
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::RunSystemOnce;
-use bevy_transform::components::GlobalTransform;
+use common::WorldSoup;
 use glam::Vec3;
+use kinetrace::engine::geometry::{WatertightRay, intersect_watertight};
 use kinetrace::prelude::*;
 use kinetrace::trace::{RayCast, RayFilter, RayHit};
-
-/// Every mesh entity's world-space triangles: posed as drawn, or in their bind pose.
-fn soup(world: &mut World, posed: bool) -> (BruteForce, Vec<(u32, Entity)>) {
-    let mut soup = BruteForce::default();
-    let mut owners = Vec::new();
-    let mut q = world.query::<(Entity, &TraceMesh, Option<&PosedVertices>, &GlobalTransform)>();
-    for (e, mesh, pose, g) in q.iter(world) {
-        let pose = pose.filter(|p| posed && p.positions.len() == mesh.0.positions.len());
-        let triangles = pose.map_or_else(|| mesh.0.triangles(), |p| p.triangles(&mesh.0));
-        owners.push((soup.triangles().len() as u32, e));
-        soup.push_transformed(&triangles, &g.affine());
-    }
-    (soup, owners)
-}
 
 /// Rays from a ring around the scene's box toward points inside it (seeded).
 fn rays(bounds: Aabb, n: usize) -> Vec<Ray> {
@@ -47,39 +34,31 @@ fn rays(bounds: Aabb, n: usize) -> Vec<Ray> {
 }
 
 /// The brute force's closest hit among the entities `filter` admits, as a `RayHit`.
-fn want(
-    soup: &BruteForce,
-    owners: &[(u32, Entity)],
-    ray: &Ray,
-    filter: &RayFilter,
-) -> Option<RayHit> {
+fn want(soup: &WorldSoup, ray: &Ray, filter: &RayFilter) -> Option<RayHit> {
+    let mut wr = WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar);
     let mut best: Option<(f32, u32, f32, f32)> = None;
-    for (i, tri) in soup.triangles().iter().enumerate() {
-        let k = owners.partition_point(|&(first, _)| first <= i as u32) - 1;
-        if !filter.admits(owners[k].1) {
+    for (i, tri) in soup.triangles.triangles().iter().enumerate() {
+        if !filter.admits(soup.owner(i as u32).0) {
             continue;
         }
-        let one = BruteForce::new(std::slice::from_ref(tri));
-        let mut s = TraversalStats::default();
-        if let Some(h) = one.intersect(ray, &mut s)
-            && best.is_none_or(|b| h.t < b.0)
-        {
-            best = Some((h.t, i as u32, h.u, h.v));
+        if let Some((t, u, v)) = intersect_watertight(&wr, tri) {
+            wr.tfar = t;
+            best = Some((t, i as u32, u, v));
         }
     }
     let (t, i, u, v) = best?;
-    let k = owners.partition_point(|&(first, _)| first <= i) - 1;
-    let tri = soup.triangles()[i as usize];
+    let (entity, triangle) = soup.owner(i);
+    let tri = soup.triangles.triangles()[i as usize];
     let mut normal = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
     if normal.dot(ray.dir) > 0.0 {
         normal = -normal;
     }
     Some(RayHit {
-        entity: owners[k].1,
+        entity,
         t,
         point: ray.at(t),
         normal,
-        triangle: i - owners[k].0,
+        triangle,
         barycentrics: (u, v),
     })
 }
@@ -132,9 +111,9 @@ fn check(scene: &str, frame: u64) {
     sa.app.world_mut().resource_mut::<FrameClock>().frame = frame;
     sa.app.update();
     let world = sa.app.world_mut();
-    let (posed, owners) = soup(world, true);
-    let (bind, bind_owners) = soup(world, false);
-    let bounds = Aabb::from_points(posed.triangles().iter().flatten().copied());
+    let posed = WorldSoup::of(world, true);
+    let bind = WorldSoup::of(world, false);
+    let bounds = Aabb::from_points(posed.triangles.triangles().iter().flatten().copied());
     let rays = rays(bounds, 300);
     let deforming: Vec<Entity> = world
         .query_filtered::<Entity, With<PosedVertices>>()
@@ -165,14 +144,14 @@ fn check(scene: &str, frame: u64) {
     let mut bind_differs = 0;
     for (f, (filter, (one, many, any))) in filters.iter().zip(&got).enumerate() {
         for (i, ray) in rays.iter().enumerate() {
-            let w = want(&posed, &owners, ray, filter);
+            let w = want(&posed, ray, filter);
             let what = format!("{scene} frame {frame} filter {f} ray {i}");
             same(&what, one[i], w);
             same(&format!("{what} (batch)"), many[i], w);
             assert_eq!(any[i], w.is_some(), "{what}: any");
             if f == 0 && w.is_some_and(|h| deforming.contains(&h.entity)) {
                 on_deforming += 1;
-                let b = want(&bind, &bind_owners, ray, filter);
+                let b = want(&bind, ray, filter);
                 bind_differs +=
                     usize::from(b.map(|h| (h.triangle, h.t)) != w.map(|h| (h.triangle, h.t)));
             }

@@ -21,12 +21,13 @@ use std::rc::Rc;
 use std::time::Instant;
 
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemState;
 use bevy_transform::components::{GlobalTransform, Transform};
 use clap::Parser;
 use glam::Vec3;
 use kinetrace::bvh::{UpdateMode, UpdateSettings};
 use kinetrace::prelude::*;
-use kinetrace::trace::VertexBounds;
+use kinetrace::trace::{RayCast, VertexBounds};
 use winit::application::ApplicationHandler;
 use winit::dpi::PhysicalSize;
 use winit::event::{ElementState, KeyEvent, MouseButton, MouseScrollDelta, WindowEvent};
@@ -111,6 +112,8 @@ struct Viewer {
     screenshot: Option<PathBuf>,
     /// The last frame presented, 0RGB, at window size.
     shown: Vec<u32>,
+    /// The ray query the picking asks, made once.
+    picker: SystemState<RayCast<'static, 'static>>,
     error: Option<String>,
 }
 
@@ -148,6 +151,7 @@ impl Viewer {
         // The orbit places the camera in world space: off its parent, if it had one.
         world.entity_mut(camera).remove::<ChildOf>();
         let home = Orbit::from_camera(&world_from_camera, target);
+        let picker = SystemState::new(world);
         Ok(Self {
             app: sa.app,
             name: file_name(&args.scene),
@@ -164,6 +168,7 @@ impl Viewer {
             frames_left: args.frames,
             screenshot: args.screenshot.clone(),
             shown: Vec::new(),
+            picker,
             error: None,
         })
     }
@@ -260,10 +265,9 @@ impl Viewer {
     /// What lies under the cursor, asked of this frame's structures through
     /// [`kinetrace::trace::RayCast`] (the game's ray query), as a line of text.
     fn pick(&mut self) -> Option<String> {
-        use bevy_ecs::system::RunSystemOnce;
-        use kinetrace::trace::{RayCast, RayFilter, View};
+        use kinetrace::trace::{RayFilter, View};
         let (cx, cy) = self.cursor?;
-        let world = self.app.world_mut();
+        let world = self.app.world();
         let r = world.resource::<RenderSettings>();
         let (w, h) = (r.width, r.height);
         let (x, y) = ((cx as u32) / self.scale, (cy as u32) / self.scale);
@@ -278,9 +282,7 @@ impl Viewer {
             )
         };
         let ray = View::new(&placed, yfov, w, h).ray(x, y);
-        let hit = world
-            .run_system_once(move |cast: RayCast| cast.closest(&ray, &RayFilter::All))
-            .ok()??;
+        let hit = self.picker.get(world).ok()?.closest(&ray, &RayFilter::All)?;
         let name = world
             .get::<TraceMesh>(hit.entity)
             .map_or_else(String::new, |m| m.0.name.clone());

@@ -240,6 +240,53 @@ pub fn agree(what: &str, want: &TraceResult, got: &TraceResult, shadow_slack: us
     hits
 }
 
+/// Every mesh entity's world-space triangles as one brute-force soup, with which entity each
+/// triangle comes from.
+pub struct WorldSoup {
+    /// The triangles, entity after entity.
+    pub triangles: BruteForce,
+    /// (first triangle, entity) of each entity, in soup order.
+    pub owners: Vec<(u32, Entity)>,
+    /// The box around every vertex placed (the protocol's shadow offset is taken from it).
+    pub vertex_bounds: Aabb,
+}
+
+impl WorldSoup {
+    /// The world's mesh entities placed by their `GlobalTransform`s: posed as drawn this
+    /// frame, or (`posed` false) in their meshes' own positions.
+    pub fn of(world: &mut World, posed: bool) -> Self {
+        use bevy_transform::components::GlobalTransform;
+        let mut soup = Self {
+            triangles: BruteForce::default(),
+            owners: Vec::new(),
+            vertex_bounds: Aabb::EMPTY,
+        };
+        let mut q = world.query::<(Entity, &TraceMesh, Option<&PosedVertices>, &GlobalTransform)>();
+        for (entity, mesh, pose, g) in q.iter(world) {
+            let m = &mesh.0;
+            let pose = pose.filter(|p| posed && p.positions.len() == m.positions.len());
+            let (triangles, positions) = match pose {
+                Some(p) => (p.triangles(m), &p.positions),
+                None => (m.triangles(), &m.positions),
+            };
+            let affine = g.affine();
+            soup.vertex_bounds = soup.vertex_bounds.union(Aabb::from_points(
+                positions.iter().map(|&p| affine.transform_point3(p)),
+            ));
+            soup.owners
+                .push((soup.triangles.triangles().len() as u32, entity));
+            soup.triangles.push_transformed(&triangles, &affine);
+        }
+        soup
+    }
+
+    /// The entity soup triangle `prim` comes from, and its index in that entity's mesh.
+    pub fn owner(&self, prim: u32) -> (Entity, u32) {
+        let k = self.owners.partition_point(|&(first, _)| first <= prim) - 1;
+        (self.owners[k].1, prim - self.owners[k].0)
+    }
+}
+
 /// The frame the app's trace stage saw, traced again by brute force over every mesh entity's
 /// world-space triangles (its posed ones where it deforms), with the protocol's primary and
 /// shadow rays at the app's image size. Hits name the entity and its own triangle, as the
@@ -250,30 +297,13 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
 
     let settings = app.world().resource::<RenderSettings>().clone();
     let world = app.world_mut();
-    let mut reference = BruteForce::default();
-    // (first triangle, entity) of each object in the soup, in soup order.
-    let mut owners: Vec<(u32, Entity)> = Vec::new();
-    let mut bounds = Aabb::EMPTY;
-    let mut q = world.query::<(Entity, &TraceMesh, Option<&PosedVertices>, &GlobalTransform)>();
-    for (entity, mesh, posed, g) in q.iter(world) {
-        let m = &mesh.0;
-        let posed = posed.filter(|p| p.positions.len() == m.positions.len());
-        let (triangles, positions) = match posed {
-            Some(p) => (p.triangles(m), &p.positions),
-            None => (m.triangles(), &m.positions),
-        };
-        let affine = g.affine();
-        bounds = bounds.union(Aabb::from_points(
-            positions.iter().map(|&p| affine.transform_point3(p)),
-        ));
-        owners.push((reference.triangles().len() as u32, entity));
-        reference.push_transformed(&triangles, &affine);
-    }
+    let soup = WorldSoup::of(world, true);
+    let (reference, bounds) = (&soup.triangles, soup.vertex_bounds);
     let owner = |hit: Hit| {
-        let k = owners.partition_point(|&(first, _)| first <= hit.prim) - 1;
+        let (entity, prim) = soup.owner(hit.prim);
         Hit {
-            prim: hit.prim - owners[k].0,
-            entity: owners[k].1,
+            prim,
+            entity,
             ..hit
         }
     };

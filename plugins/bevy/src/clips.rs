@@ -21,7 +21,9 @@ use bevy_ecs::name::Name;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::{Quat, Vec3, Vec4};
-use kinetrace_animation::{AnimatedNode, AnimationLibrary, Interpolation, Property, Sampler};
+use kinetrace_animation::{
+    AnimatedNode, AnimationLibrary, Interpolation, Keyframe, Property, Sampler,
+};
 
 /// Moves the node tracks of the clips that play into one Bevy `AnimationClip` played (on
 /// repeat) by a new `AnimationPlayer` entity, which it returns; `None` when nothing is
@@ -72,6 +74,15 @@ pub fn play_clips_with_bevy(world: &mut World) -> Option<Entity> {
     Some(player)
 }
 
+/// The value of a sampler with one keyframe (Bevy's keyframe curves want two): its value,
+/// the middle of the three a cubic spline keeps per key.
+fn single_key<T: Keyframe>(s: &Sampler<T>) -> Option<T> {
+    match s.interpolation() {
+        Interpolation::CubicSpline => s.values().get(1).copied(),
+        _ => s.values().first().copied(),
+    }
+}
+
 /// Adds `property`'s curve for `target` to `clip`.
 fn add_track(clip: &mut AnimationClip, target: AnimationTargetId, property: &Property) {
     match property {
@@ -106,11 +117,7 @@ fn add_vec3(
     let (times, values) = (s.times(), s.values());
     let keys = || times.iter().copied().zip(values.iter().copied());
     if times.len() < 2 {
-        let value = match s.interpolation() {
-            Interpolation::CubicSpline => values.get(1).copied(),
-            _ => values.first().copied(),
-        };
-        if let Some(v) = value {
+        if let Some(v) = single_key(s) {
             put!(ConstantCurve::new(Interval::EVERYWHERE, v));
         }
         return;
@@ -139,11 +146,7 @@ fn add_rotation(clip: &mut AnimationClip, target: AnimationTargetId, s: &Sampler
     let (times, values) = (s.times(), s.values());
     let keys = || times.iter().copied().zip(values.iter().copied());
     if times.len() < 2 {
-        let value = match s.interpolation() {
-            Interpolation::CubicSpline => values.get(1).copied(),
-            _ => values.first().copied(),
-        };
-        if let Some(v) = value {
+        if let Some(v) = single_key(s) {
             clip.add_curve_to_target(
                 target,
                 AnimatableCurve::new(field(), ConstantCurve::new(Interval::EVERYWHERE, v)),

@@ -36,7 +36,7 @@ pub(crate) fn write_traced_image(
     };
     let same_size = image.width() == frame.width && image.height() == frame.height;
     match (&mut image.data, same_size) {
-        (Some(data), true) => data.copy_from_slice(bytemuck_pixels(&frame)),
+        (Some(data), true) => data.copy_from_slice(frame_bytes(&frame)),
         _ => *image = image_of(&frame),
     }
 }
@@ -46,7 +46,7 @@ pub fn image_of(frame: &Framebuffer) -> Image {
     let (w, h, data) = if frame.width == 0 || frame.height == 0 {
         (1, 1, vec![0; 4])
     } else {
-        (frame.width, frame.height, bytemuck_pixels(frame).to_vec())
+        (frame.width, frame.height, frame_bytes(frame).to_vec())
     };
     Image::new(
         Extent3d {
@@ -61,6 +61,6 @@ pub fn image_of(frame: &Framebuffer) -> Image {
     )
 }
 
-fn bytemuck_pixels(frame: &Framebuffer) -> &[u8] {
+fn frame_bytes(frame: &Framebuffer) -> &[u8] {
     frame.pixels.as_flattened()
 }

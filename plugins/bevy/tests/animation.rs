@@ -3,7 +3,6 @@
 //! kinetrace's skinning from the joints Bevy moved, traced through the bridge: each frame the
 //! same as kinetrace's own components at the player's time.
 
-use std::path::PathBuf;
 use std::time::Duration;
 
 use bevy_animation::{AnimationPlayer, AnimationPlugin};
@@ -14,23 +13,10 @@ use bevy_time::{TimePlugin, TimeUpdateStrategy};
 use kinetrace::prelude::*;
 use kinetrace_bevy::{play_clips_with_bevy, spawn_as_bevy};
 
-fn settings() -> RenderSettings {
-    RenderSettings {
-        width: 48,
-        height: 40,
-        tile: 8,
-        ..RenderSettings::default()
-    }
-}
-
-fn fox() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/fox.glb")
-}
-
 #[test]
 fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
-    let loaded = kinetrace::gltf::load(&fox()).unwrap();
-    let mut game = common::headless(settings(), |app| {
+    let loaded = kinetrace::gltf::load(&common::asset("fox.glb")).unwrap();
+    let mut game = common::headless(common::settings(), |app| {
         app.add_plugins((TimePlugin, AnimationPlugin));
         app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_nanos(
             1_000_000_000 / 30,
@@ -49,7 +35,7 @@ fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
 
     let mut native = App::new();
     native.add_plugins(kinetrace::KinetracePlugins);
-    native.insert_resource(settings());
+    native.insert_resource(common::settings());
     loaded.spawn(native.world_mut());
 
     // Bevy threads a new animation graph in the frame after it was added: its player moves
@@ -73,23 +59,14 @@ fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
             native.world().resource::<TraceResult>(),
             game.world().resource::<TraceResult>(),
         );
-        let mut hits = 0;
-        for (i, (x, y)) in want.primary.iter().zip(&got.primary).enumerate() {
-            match (x, y) {
-                (None, None) => {}
-                (Some(x), Some(y)) => {
-                    hits += 1;
-                    assert_eq!(x.prim, y.prim, "frame {frame} (t {t}) pixel {i}");
-                    assert!(
-                        (x.t - y.t).abs() <= 1e-4 * x.t,
-                        "frame {frame} (t {t}) pixel {i}: {} vs {}",
-                        x.t,
-                        y.t
-                    );
-                }
-                _ => panic!("frame {frame} (t {t}) pixel {i}: {x:?} vs {y:?}"),
-            }
-        }
+        let hits = common::same_hits(
+            &format!("frame {frame} (t {t})"),
+            want,
+            got,
+            1e-4,
+            |h| h.prim,
+            |h| h.prim,
+        );
         assert!(hits > 0);
         let flips = want
             .occluded

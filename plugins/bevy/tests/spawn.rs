@@ -4,7 +4,6 @@
 //! skinning, the robot's skins (its morphing heads stay kinetrace's own).
 
 use std::collections::HashMap;
-use std::path::PathBuf;
 
 mod common;
 
@@ -17,48 +16,21 @@ use bevy_mesh::skinning::SkinnedMesh;
 use kinetrace::prelude::*;
 use kinetrace_bevy::spawn_as_bevy;
 
-fn asset(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../assets")
-        .join(name)
-}
-
-fn settings() -> RenderSettings {
-    RenderSettings {
-        width: 48,
-        height: 40,
-        tile: 8,
-        ..RenderSettings::default()
-    }
-}
-
 /// The app and, per mesh entity, its primitive's index in the scene.
 fn native(scene: &str) -> (App, HashMap<Entity, usize>) {
-    let loaded = kinetrace::gltf::load(&asset(scene)).unwrap();
+    let loaded = kinetrace::gltf::load(&common::asset(scene)).unwrap();
     let mut app = App::new();
     app.add_plugins(kinetrace::KinetracePlugins);
-    app.insert_resource(settings());
+    app.insert_resource(common::settings());
     let spawned = loaded.spawn(app.world_mut());
-    let index = spawned
-        .primitives
-        .iter()
-        .enumerate()
-        .map(|(i, &e)| (e, i))
-        .collect();
-    (app, index)
+    (app, common::primitive_index(&spawned))
 }
 
 fn bridged(scene: &str) -> (App, HashMap<Entity, usize>) {
-    let loaded = kinetrace::gltf::load(&asset(scene)).unwrap();
-    let mut app = common::headless(settings(), |_| {});
+    let loaded = kinetrace::gltf::load(&common::asset(scene)).unwrap();
+    let mut app = common::headless(common::settings(), |_| {});
     let spawned = spawn_as_bevy(&loaded, app.world_mut());
-    let index = spawned
-        .primitives
-        .iter()
-        .enumerate()
-        .map(|(i, &e)| (e, i))
-        .collect();
-    (app, index)
+    (app, common::primitive_index(&spawned))
 }
 
 fn frame(app: &mut App, f: u64) -> TraceResult {
@@ -98,25 +70,14 @@ fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool, skinned: bool) 
     }
     for &f in frames {
         let (want, got) = (frame(&mut a, f), frame(&mut b, f));
-        let mut hits = 0;
-        for (i, (x, y)) in want.primary.iter().zip(&got.primary).enumerate() {
-            match (x, y) {
-                (None, None) => {}
-                (Some(x), Some(y)) => {
-                    hits += 1;
-                    assert_eq!(
-                        (ia[&x.entity], x.prim),
-                        (ib[&y.entity], y.prim),
-                        "{scene} frame {f} pixel {i}"
-                    );
-                    assert!(
-                        (x.t - y.t).abs() <= 1e-5 * x.t,
-                        "{scene} frame {f} pixel {i}"
-                    );
-                }
-                _ => panic!("{scene} frame {f} pixel {i}: {x:?} vs {y:?}"),
-            }
-        }
+        let hits = common::same_hits(
+            &format!("{scene} frame {f}"),
+            &want,
+            &got,
+            1e-5,
+            |h| (ia[&h.entity], h.prim),
+            |h| (ib[&h.entity], h.prim),
+        );
         assert!(hits > 0, "{scene} frame {f}");
         assert_eq!(want.occluded, got.occluded, "{scene} frame {f}");
         let (wf, gf) = (
