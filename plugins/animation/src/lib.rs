@@ -29,7 +29,8 @@ pub use deform::{
 pub use library::{AnimationLibrary, ClipInfo, wrap_time};
 pub use plugin::{AnimatedNode, AnimationPlugin, AnimationSystems, MorphWeights, animate_nodes};
 pub use pose::{
-    MorphTargets, PoseCache, Skin, SkinWeights, has_deforming, pose_inputs_changed, pose_meshes,
+    LastPose, MorphTargets, PoseCache, Skin, SkinWeights, has_deforming, pose_inputs_changed,
+    pose_meshes,
 };
 pub use sampler::{Interpolation, Keyframe, Sampler, slerp};
 pub use world::{WorldMatrices, affine_from, local_matrix};

@@ -50,6 +50,7 @@ pub struct AnimationPlugin;
 impl Plugin for AnimationPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<AnimationLibrary>()
+            .init_resource::<crate::pose::LastPose>()
             .configure_sets(
                 PostUpdate,
                 (AnimationSystems::Sample, AnimationSystems::Pose)

@@ -25,7 +25,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use bevy_ecs::change_detection::Tick;
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemChangeTick;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, DMat4, Mat4};
 use kinetrace_engine::{Diagnostics, FrameStats, PosedVertices, TraceMesh, TriangleMesh};
@@ -92,10 +94,21 @@ pub fn has_deforming(q: Query<(), Deforming>) -> bool {
     !q.is_empty()
 }
 
-/// Run condition of [`pose_meshes`]: some pose input may have changed since it last ran.
-pub fn pose_inputs_changed(q: Query<(), PoseInputChanged>) -> bool {
-    !q.is_empty()
+/// Run condition of [`pose_meshes`]: some pose input may have changed since it last ran, or
+/// someone else wrote a deforming entity's [`PosedVertices`] (which it poses over).
+pub fn pose_inputs_changed(
+    q: Query<(), PoseInputChanged>,
+    written: Query<Ref<PosedVertices>, (Deforming, Changed<PosedVertices>)>,
+    last: Option<Res<LastPose>>,
+) -> bool {
+    let ours = |p: &Ref<PosedVertices>| last.as_ref().is_some_and(|l| l.0 == p.last_changed());
+    !q.is_empty() || written.iter().any(|p| !ours(&p))
 }
+
+/// The change tick of [`pose_meshes`]' last run: the `PosedVertices` it wrote carry it, so that
+/// [`pose_inputs_changed`] tells its own writes from someone else's.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct LastPose(pub Tick);
 
 /// Entities [`pose_meshes`] poses.
 type Deforming = Or<(With<Skin>, With<MorphTargets>)>;
@@ -112,9 +125,9 @@ type PoseInputChanged = Or<(
 
 type Posed = (
     Entity,
-    &'static TraceMesh,
-    Option<(&'static Skin, &'static SkinWeights)>,
-    Option<&'static MorphTargets>,
+    Ref<'static, TraceMesh>,
+    Option<(&'static Skin, Ref<'static, SkinWeights>)>,
+    Option<Ref<'static, MorphTargets>>,
     Option<&'static ChildOf>,
     &'static mut PoseCache,
     &'static mut PosedVertices,
@@ -165,6 +178,8 @@ fn deformation<'a>(
 /// missing joint, a singular world transform) is left as it is, with a warning in
 /// [`Diagnostics`] (once per distinct error).
 pub fn pose_meshes(
+    ticks: SystemChangeTick,
+    last: Option<ResMut<LastPose>>,
     mut stats: ResMut<FrameStats>,
     diagnostics: Option<ResMut<Diagnostics>>,
     nodes: Query<(&Transform, Option<&ChildOf>)>,
@@ -178,6 +193,18 @@ pub fn pose_meshes(
     let mut jobs = Vec::new();
     let mut warnings = Vec::new();
     for (entity, mesh, skin, targets, parent, mut cache, out) in &mut posed {
+        // What the cache does not hold: the mesh and per-vertex data it was posed over, and
+        // whether someone else wrote the pose (its own writes are not seen as changes here).
+        if mesh.is_changed()
+            || skin.as_ref().is_some_and(|(_, w)| w.is_changed())
+            || targets.as_ref().is_some_and(Ref::is_changed)
+            || out.is_changed()
+        {
+            cache.posed = false;
+        }
+        let targets = targets.map(Ref::into_inner);
+        let skin = skin.map(|(s, w)| (s, Ref::into_inner(w)));
+        let mesh = Ref::into_inner(mesh);
         let weights = targets.map_or(&[][..], |_| morph_weights(entity, parent, &weights));
         let changed = joint_matrices(
             entity,
@@ -223,6 +250,9 @@ pub fn pose_meshes(
     }
     if let (Some(mut diagnostics), false) = (diagnostics, warnings.is_empty()) {
         diagnostics.warnings.extend(warnings);
+    }
+    if let Some(mut last) = last {
+        last.0 = ticks.this_run();
     }
     stats.posed += jobs.len() as u64;
     stats.animate_ms += start.elapsed().as_secs_f64() * 1e3;

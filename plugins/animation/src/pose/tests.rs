@@ -249,3 +249,35 @@ fn scenes_without_skins_or_morphs_do_not_pose() {
     assert!(!world.run_system_cached(has_deforming).unwrap());
     assert_eq!(world.resource::<FrameStats>().posed, 0);
 }
+
+/// A new mesh, new influences or a `PosedVertices` written from outside (a bridge inserting
+/// the base positions again) pose the entity on that frame, even though its joints and weights
+/// are those of its last pose.
+#[test]
+fn a_new_mesh_or_a_replaced_pose_is_posed_again_with_unchanged_joints() {
+    let (mut app, rig) = skinned_app();
+    let e = rig.primitive;
+    at_frame(&mut app, 30);
+    let posed = |app: &App| app.world().get::<PosedVertices>(e).unwrap().positions.clone();
+    let bent = posed(&app);
+    // Moved up by one: joint 1's vertex moves with it, joint 0's too.
+    let mut higher = app.world().get::<TraceMesh>(e).unwrap().0.as_ref().clone();
+    for p in &mut higher.positions {
+        p.y += 1.0;
+    }
+    app.world_mut().entity_mut(e).insert(TraceMesh::new(higher));
+    at_frame(&mut app, 30);
+    let moved = posed(&app);
+    assert_ne!(moved, bent, "the new mesh is posed");
+    // Joint 1 turned 90° about Z at (10, 1, 0): its vertex, (0, 3, 0) in the bind pose, lands at
+    // (8, 1, 0); joint 0's, now (0, 1, 0), at (10, 1, 0).
+    let (world, _) = world_pose(&app, e);
+    assert!(world[0].abs_diff_eq(Vec3::new(8.0, 1.0, 0.0), 1e-5), "{world:?}");
+    assert!(world[1].abs_diff_eq(Vec3::new(10.0, 1.0, 0.0), 1e-5), "{world:?}");
+    app.world_mut()
+        .entity_mut(e)
+        .insert(PosedVertices::default());
+    at_frame(&mut app, 30);
+    assert_eq!(posed(&app), moved, "an outside write is posed over");
+    assert!(!writes_at(&mut app, 30, e), "then nothing changed");
+}
