@@ -178,8 +178,7 @@ fn deformation<'a>(
 /// missing joint, a singular world transform) is left as it is, with a warning in
 /// [`Diagnostics`] (once per distinct error).
 pub fn pose_meshes(
-    ticks: SystemChangeTick,
-    last: Option<ResMut<LastPose>>,
+    (ticks, last): (SystemChangeTick, Option<ResMut<LastPose>>),
     mut stats: ResMut<FrameStats>,
     diagnostics: Option<ResMut<Diagnostics>>,
     nodes: Query<(&Transform, Option<&ChildOf>)>,
