@@ -184,8 +184,7 @@ pub fn pose_meshes(
     nodes: Query<(&Transform, Option<&ChildOf>)>,
     weights: Query<&MorphWeights>,
     mut posed: Query<Posed, Deforming>,
-    mut worlds: Local<WorldMatrices>,
-    mut scratch: Local<Vec<Affine3A>>,
+    (mut worlds, mut scratch): (Local<WorldMatrices>, Local<Vec<Affine3A>>),
 ) {
     let start = Instant::now();
     worlds.clear();
