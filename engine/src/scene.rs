@@ -78,6 +78,21 @@ pub struct PosedVertices {
 }
 
 impl PosedVertices {
+    /// `posed` when it is a pose of `mesh` (one position per vertex, normals when it has any
+    /// of the same count); `None` without a pose, or for a pose left from another mesh (a new
+    /// mesh not posed yet), which every stage then ignores for the mesh's own positions.
+    #[inline]
+    pub fn of<'a>(posed: Option<&'a Self>, mesh: &TriangleMesh) -> Option<&'a Self> {
+        let n = mesh.positions.len();
+        posed.filter(|p| p.positions.len() == n && p.normals.as_ref().is_none_or(|v| v.len() == n))
+    }
+
+    /// The positions `mesh` is traced with: [`Self::of`]'s pose, else its own.
+    #[inline]
+    pub fn positions_of<'a>(posed: Option<&'a Self>, mesh: &'a TriangleMesh) -> &'a [Vec3] {
+        Self::of(posed, mesh).map_or(&mesh.positions, |p| &p.positions)
+    }
+
     /// Triangle `i` of `mesh` at these positions.
     #[inline]
     pub fn triangle(&self, mesh: &TriangleMesh, i: usize) -> Triangle {

@@ -282,7 +282,11 @@ impl Viewer {
             )
         };
         let ray = View::new(&placed, yfov, w, h).ray(x, y);
-        let hit = self.picker.get(world).ok()?.closest(&ray, &RayFilter::All)?;
+        let hit = self
+            .picker
+            .get(world)
+            .ok()?
+            .closest(&ray, &RayFilter::All)?;
         let name = world
             .get::<TraceMesh>(hit.entity)
             .map_or_else(String::new, |m| m.0.name.clone());

@@ -208,7 +208,7 @@ fn update_objects<B: ObjectBuilder>(
 /// True when `posed` holds this frame's pose of `mesh` (a deforming entity), false for an
 /// entity traced with its mesh's own positions.
 fn is_posed(mesh: &TraceMesh, posed: Option<&PosedVertices>) -> bool {
-    posed.is_some_and(|p| p.positions.len() == mesh.0.positions.len())
+    PosedVertices::of(posed, &mesh.0).is_some()
 }
 
 /// Builds one structure per item, in parallel, with each build's milliseconds.

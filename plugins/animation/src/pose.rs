@@ -100,9 +100,34 @@ pub fn pose_inputs_changed(
     q: Query<(), PoseInputChanged>,
     written: Query<Ref<PosedVertices>, (Deforming, Changed<PosedVertices>)>,
     last: Option<Res<LastPose>>,
+    mut removed: RemovedInputs,
 ) -> bool {
     let ours = |p: &Ref<PosedVertices>| last.as_ref().is_some_and(|l| l.0 == p.last_changed());
-    !q.is_empty() || written.iter().any(|p| !ours(&p))
+    // Weights, a skin or targets taken away: the entity is posed without them from this frame.
+    let removed = removed.any();
+    removed || !q.is_empty() || written.iter().any(|p| !ours(&p))
+}
+
+/// Pose inputs removed from entities since the last look.
+#[derive(bevy_ecs::system::SystemParam)]
+pub struct RemovedInputs<'w, 's> {
+    weights: RemovedComponents<'w, 's, MorphWeights>,
+    skins: RemovedComponents<'w, 's, Skin>,
+    influences: RemovedComponents<'w, 's, SkinWeights>,
+    targets: RemovedComponents<'w, 's, MorphTargets>,
+}
+
+impl RemovedInputs<'_, '_> {
+    /// Whether any was removed (reading them all, so that each is seen once).
+    fn any(&mut self) -> bool {
+        let counts = [
+            self.weights.read().count(),
+            self.skins.read().count(),
+            self.influences.read().count(),
+            self.targets.read().count(),
+        ];
+        counts.iter().any(|&c| c > 0)
+    }
 }
 
 /// The change tick of [`pose_meshes`]' last run: the `PosedVertices` it wrote carry it, so that

@@ -5,24 +5,32 @@
 //! that play together in kinetrace (all of them unless one is chosen) make one clip whose
 //! duration is kinetrace's loop, so both wrap at the same time.
 //!
-//! Nodes with morph-weight tracks keep kinetrace's own tracks (Bevy's morph weights are not
-//! bridged yet). Bevy's animation runs before kinetrace's `Stage::Animate` (the bridge orders
-//! them), so kinetrace's skinning poses the joints where Bevy put them that frame.
+//! Morph-weight tracks become `WeightsCurve`s: their node's kinetrace `MorphWeights` becomes
+//! Bevy's `MorphWeights`, and the meshes it drives get a `MeshMorphWeights` reference to it,
+//! as Bevy's glTF loader spawns them. Bevy's animation runs before the bridge and kinetrace's
+//! `Stage::Animate` (the bridge orders them), so kinetrace's skinning and morphing pose the
+//! meshes where Bevy put the joints and weights that frame.
 
+use bevy_animation::animation_curves::WeightsCurve;
 use bevy_animation::animation_curves::{AnimatableCurve, AnimatableKeyframeCurve};
-use bevy_animation::gltf_curves::{CubicKeyframeCurve, CubicRotationCurve, SteppedKeyframeCurve};
+use bevy_animation::gltf_curves::{
+    CubicKeyframeCurve, CubicRotationCurve, SteppedKeyframeCurve, WideCubicKeyframeCurve,
+    WideLinearKeyframeCurve, WideSteppedKeyframeCurve,
+};
 use bevy_animation::graph::{AnimationGraph, AnimationGraphHandle};
 use bevy_animation::{
     AnimatedBy, AnimationClip, AnimationPlayer, AnimationTargetId, animated_field,
 };
-use bevy_asset::Assets;
+use bevy_asset::{Assets, Handle};
 use bevy_curve::{ConstantCurve, Interval};
 use bevy_ecs::name::Name;
 use bevy_ecs::prelude::*;
+use bevy_mesh::morph::{MeshMorphWeights, MorphWeights as BevyMorphWeights};
+use bevy_mesh::{Mesh, Mesh3d};
 use bevy_transform::components::Transform;
 use glam::{Quat, Vec3, Vec4};
 use kinetrace_animation::{
-    AnimatedNode, AnimationLibrary, Interpolation, Keyframe, Property, Sampler,
+    AnimatedNode, AnimationLibrary, Interpolation, Keyframe, MorphWeights, Property, Sampler,
 };
 
 /// Moves the node tracks of the clips that play into one Bevy `AnimationClip` played (on
@@ -36,13 +44,6 @@ pub fn play_clips_with_bevy(world: &mut World) -> Option<Entity> {
     let mut q = world.query::<(Entity, &AnimatedNode)>();
     for (entity, node) in q.iter(world) {
         let playing = node.tracks.iter().filter(|t| library.plays(t.clip));
-        if node
-            .tracks
-            .iter()
-            .any(|t| matches!(t.property, Property::Weights(_)))
-        {
-            continue;
-        }
         let id = AnimationTargetId::from_name(&Name::new(format!("kinetrace node {entity}")));
         for track in playing {
             add_track(&mut clip, id, &track.property);
@@ -66,12 +67,42 @@ pub fn play_clips_with_bevy(world: &mut World) -> Option<Entity> {
         ))
         .id();
     for (entity, id) in targets {
-        world
-            .entity_mut(entity)
-            .remove::<AnimatedNode>()
+        let mut node = world.entity_mut(entity);
+        node.remove::<AnimatedNode>()
             .insert((id, AnimatedBy(player)));
+        if let Some(weights) = node.take::<MorphWeights>() {
+            hand_weights_to_bevy(world, entity, weights);
+        }
     }
     Some(player)
+}
+
+/// `node`'s morph weights become Bevy's `MorphWeights`, referenced by the morphing meshes it
+/// drives (itself and its children, as kinetrace's pose reads them).
+fn hand_weights_to_bevy(world: &mut World, node: Entity, weights: MorphWeights) {
+    let mut children = world.query::<(Entity, &ChildOf, &Mesh3d)>();
+    let mut meshes: Vec<(Entity, Handle<Mesh>)> = children
+        .iter(world)
+        .filter(|(_, parent, _)| parent.parent() == node)
+        .map(|(e, _, m)| (e, m.0.clone()))
+        .collect();
+    if let Some(m) = world.get::<Mesh3d>(node) {
+        meshes.push((node, m.0.clone()));
+    }
+    let assets = world.resource::<Assets<Mesh>>();
+    meshes.retain(|(_, h)| {
+        assets
+            .get(h)
+            .is_some_and(|m| m.get_morph_targets().is_some())
+    });
+    let first = meshes.first().map(|(_, h)| h.clone());
+    let bevy = BevyMorphWeights::new(weights.0, first).unwrap_or_default();
+    world.entity_mut(node).insert(bevy);
+    for (e, _) in meshes {
+        world
+            .entity_mut(e)
+            .insert(MeshMorphWeights::Reference(node));
+    }
 }
 
 /// The value of a sampler with one keyframe (Bevy's keyframe curves want two): its value,
@@ -89,7 +120,51 @@ fn add_track(clip: &mut AnimationClip, target: AnimationTargetId, property: &Pro
         Property::Translation(s) => add_vec3(clip, target, s, true),
         Property::Scale(s) => add_vec3(clip, target, s, false),
         Property::Rotation(s) => add_rotation(clip, target, s),
-        Property::Weights(_) => {}
+        Property::Weights(s) => add_weights(clip, target, s),
+    }
+}
+
+fn add_weights(clip: &mut AnimationClip, target: AnimationTargetId, s: &Sampler<f32>) {
+    let (times, values) = (s.times(), s.values());
+    if times.len() < 2 {
+        // Bevy's curves want two keys: the one key's weights held from its time on.
+        let per_key = values.len() / times.len().max(1);
+        let offset = if s.interpolation() == Interpolation::CubicSpline {
+            s.width()
+        } else {
+            0
+        };
+        let Some(w) = values
+            .get(offset..offset + s.width())
+            .filter(|_| per_key > 0)
+        else {
+            return;
+        };
+        let t = times.first().copied().unwrap_or(0.0);
+        let held = w.iter().chain(w).copied();
+        if let Ok(c) = WideSteppedKeyframeCurve::new([t, t + 1.0], held) {
+            clip.add_curve_to_target(target, WeightsCurve(c));
+        }
+        return;
+    }
+    let times = times.iter().copied();
+    let values = values.iter().copied();
+    match s.interpolation() {
+        Interpolation::Linear => {
+            if let Ok(c) = WideLinearKeyframeCurve::new(times, values) {
+                clip.add_curve_to_target(target, WeightsCurve(c));
+            }
+        }
+        Interpolation::Step => {
+            if let Ok(c) = WideSteppedKeyframeCurve::new(times, values) {
+                clip.add_curve_to_target(target, WeightsCurve(c));
+            }
+        }
+        Interpolation::CubicSpline => {
+            if let Ok(c) = WideCubicKeyframeCurve::new(times, values) {
+                clip.add_curve_to_target(target, WeightsCurve(c));
+            }
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 //! | `Mesh3d` + `Assets<Mesh>` | [`TraceMesh`](kinetrace_engine::TraceMesh), one per asset (shared by the entities of a handle) | new or changed `Mesh3d`, an asset's `Modified` event |
 //! | `Camera3d` + perspective `Projection` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov) | new, or a changed `Projection` or `Camera` |
 //! | `SkinnedMesh` + `SkinnedMeshInverseBindposes` | kinetrace's `Skin`, `SkinWeights`, `PosedVertices`: posed on the CPU by kinetrace's skinning from the joints' transforms | new or changed |
+//! | a `Mesh`'s morph targets, `MeshMorphWeights` / `MorphWeights` | kinetrace's `MorphTargets` (per asset) and `MorphWeights` (per entity): morphed on the CPU with the skin | new or changed asset; weights when they differ |
 //! | `PointLight` | [`TracePointLight`](kinetrace_engine::TracePointLight) (lumens / 4π = candela) | new or changed |
 //! | `Transform`, `GlobalTransform`, `ChildOf` | used as they are (Bevy's `AnimationPlayer` runs before kinetrace's `Stage::Animate`) | |
 //!
@@ -12,7 +13,7 @@
 //! game can show or save. The bridge runs in `PostUpdate` after Bevy's asset events and
 //! before kinetrace's `Stage::Animate`, so that a mesh spawned, changed or despawned by a game
 //! system shows in that same frame. What it does not bring in yet: spot and directional
-//! lights, morph targets and weights, Bevy's materials (`StandardMaterial` lives in
+//! lights, Bevy's materials (`StandardMaterial` lives in
 //! bevy_pbr, which this toolchain cannot build: meshes are traced with
 //! [`TraceMaterial`](kinetrace_engine::TraceMaterial)'s default unless the game adds one).
 
@@ -20,6 +21,7 @@ mod clips;
 mod error;
 mod image;
 mod mesh;
+mod morph;
 mod skin;
 mod spawn;
 mod view;
@@ -28,6 +30,7 @@ pub use clips::play_clips_with_bevy;
 pub use error::BridgeError;
 pub use image::{TracedImage, image_of};
 pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
+pub use morph::{BridgedMorphs, FromMorphTargets, bevy_morph_targets, morph_targets};
 pub use skin::{BridgedSkins, joint_influences};
 pub use spawn::{bevy_mesh, spawn_as_bevy};
 pub use view::{FromBevy, point_light};
@@ -51,12 +54,15 @@ impl Plugin for BevyBridgePlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<BridgedMeshes>()
             .init_resource::<BridgedSkins>()
+            .init_resource::<BridgedMorphs>()
             .init_resource::<Diagnostics>()
             .add_message::<AssetEvent<bevy_mesh::Mesh>>()
             .configure_sets(
                 PostUpdate,
                 BridgeSystems
                     .after(AssetEventSystems)
+                    // Bevy's morph weights as its animation left them this frame.
+                    .after(bevy_app::AnimationSystems)
                     .before(Stage::Animate),
             )
             .add_systems(
@@ -64,14 +70,14 @@ impl Plugin for BevyBridgePlugin {
                 (
                     mesh::sync_meshes,
                     skin::sync_skins,
+                    morph::sync_morph_targets,
+                    morph::sync_morph_weights,
                     view::sync_cameras,
                     view::sync_point_lights,
                 )
                     .chain()
                     .in_set(BridgeSystems),
             )
-            // Bevy's animation first: kinetrace's skinning poses the joints where it put them.
-            .configure_sets(PostUpdate, Stage::Animate.after(bevy_app::AnimationSystems))
             .add_systems(Startup, image::make_traced_image)
             .add_systems(PostUpdate, image::write_traced_image.in_set(Stage::Output));
     }

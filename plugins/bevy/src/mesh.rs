@@ -21,6 +21,10 @@ use crate::BridgeError;
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FromMesh3d(pub AssetId<Mesh>);
 
+/// What was converted from a mesh asset beside its traced mesh, by asset: a new traced mesh
+/// means a new version of the asset, to convert again.
+pub(crate) type ByVersion<T> = HashMap<AssetId<Mesh>, (Arc<TriangleMesh>, Option<Arc<T>>)>;
+
 /// The converted meshes, by asset: each converted once while it is unchanged.
 #[derive(Resource, Debug, Default)]
 pub struct BridgedMeshes {

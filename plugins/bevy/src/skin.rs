@@ -4,20 +4,23 @@
 //! kinetrace's skinning poses it on the CPU each frame from its joints' transforms, as it
 //! poses a glTF skin of its own, and the frame and the ray queries see it as drawn.
 
-use std::collections::HashMap;
 use std::sync::Arc;
 
-use bevy_asset::{AssetId, Assets};
+use bevy_asset::Assets;
 use bevy_ecs::prelude::*;
 use bevy_mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
-use bevy_mesh::{Mesh, Mesh3d, VertexAttributeValues};
-use kinetrace_animation::{JointInfluences, Skin, SkinWeights};
-use kinetrace_engine::{Diagnostics, PosedVertices};
+use bevy_mesh::{Mesh, VertexAttributeValues};
+use kinetrace_animation::{JointInfluences, MorphTargets, Skin, SkinWeights};
+use kinetrace_engine::{Diagnostics, PosedVertices, TraceMesh, TriangleMesh};
+
+use crate::FromMesh3d;
+use crate::mesh::ByVersion;
 
 /// Converted joint influences, by mesh asset.
 #[derive(Resource, Debug, Default)]
 pub struct BridgedSkins {
-    influences: HashMap<AssetId<Mesh>, Option<Arc<JointInfluences>>>,
+    /// With the traced mesh they were converted beside (a new one: a new asset version).
+    influences: ByVersion<JointInfluences>,
 }
 
 /// The per-vertex joints and weights of a Bevy mesh, `None` when it has none (or they do not
@@ -40,10 +43,17 @@ pub fn joint_influences(mesh: &Mesh) -> Result<Option<JointInfluences>, String> 
         .map_err(|e| e.to_string())
 }
 
-/// Skinned `Mesh3d`s whose skin is new or changed, or not bridged yet.
+/// Skinned `Mesh3d`s whose skin or traced mesh (a new version of the asset) is new, or that
+/// are not bridged yet.
 type NeedsSkin = (
-    With<Mesh3d>,
-    Or<(Changed<SkinnedMesh>, Changed<Mesh3d>, Without<Skin>)>,
+    With<FromMesh3d>,
+    Or<(Changed<SkinnedMesh>, Changed<TraceMesh>, Without<Skin>)>,
+);
+
+/// The assets a skin is read from: meshes (joints and weights) and inverse bind poses.
+type SkinAssets<'w> = (
+    Option<Res<'w, Assets<Mesh>>>,
+    Option<Res<'w, Assets<SkinnedMeshInverseBindposes>>>,
 );
 
 /// Gives each skinned `Mesh3d` entity kinetrace's skin (see the module).
@@ -51,43 +61,44 @@ pub(crate) fn sync_skins(
     mut commands: Commands,
     mut bridged: ResMut<BridgedSkins>,
     mut diagnostics: ResMut<Diagnostics>,
-    meshes: Option<Res<Assets<Mesh>>>,
-    binds: Option<Res<Assets<SkinnedMeshInverseBindposes>>>,
-    skinned: Query<(Entity, &Mesh3d, &SkinnedMesh), NeedsSkin>,
+    (meshes, binds): SkinAssets,
+    skinned: Query<(Entity, &FromMesh3d, &TraceMesh, &SkinnedMesh), NeedsSkin>,
     mut unskinned: RemovedComponents<SkinnedMesh>,
+    morphed: Query<(), With<MorphTargets>>,
 ) {
     for e in unskinned.read() {
         if let Ok(mut entity) = commands.get_entity(e) {
-            entity.remove::<(Skin, SkinWeights, PosedVertices)>();
+            entity.remove::<(Skin, SkinWeights)>();
+            if !morphed.contains(e) {
+                entity.remove::<PosedVertices>(); // Still posed by its morph targets else.
+            }
         }
     }
     let (Some(meshes), Some(binds)) = (meshes, binds) else {
         return;
     };
-    for (entity, handle, skin) in &skinned {
-        let (Some(mesh), Some(inverse)) = (meshes.get(handle), binds.get(&skin.inverse_bindposes))
+    for (entity, from, mesh, skin) in &skinned {
+        let (Some(asset), Some(inverse)) = (meshes.get(from.0), binds.get(&skin.inverse_bindposes))
         else {
             continue; // Still loading: tried again next frame.
         };
-        let influences = bridged
-            .influences
-            .entry(handle.id())
-            .or_insert_with(|| match joint_influences(mesh) {
+        let fresh = |(m, _): &(Arc<TriangleMesh>, _)| Arc::ptr_eq(m, &mesh.0);
+        if !bridged.influences.get(&from.0).is_some_and(fresh) {
+            let influences = match joint_influences(asset) {
                 Ok(i) => i.map(Arc::new),
                 Err(e) => {
                     diagnostics
                         .warnings
-                        .push(format!("mesh {}: not skinned: {e}", handle.id()));
+                        .push(format!("mesh {}: not skinned: {e}", from.0));
                     None
                 }
-            })
-            .clone();
-        let Some(influences) = influences else {
+            };
+            bridged
+                .influences
+                .insert(from.0, (mesh.0.clone(), influences));
+        }
+        let Some(influences) = bridged.influences[&from.0].1.clone() else {
             continue;
-        };
-        let positions: Vec<glam::Vec3> = match mesh.try_attribute_option(Mesh::ATTRIBUTE_POSITION) {
-            Ok(Some(VertexAttributeValues::Float32x3(p))) => p.iter().map(|&p| p.into()).collect(),
-            _ => continue,
         };
         commands.entity(entity).insert((
             Skin {
@@ -96,9 +107,15 @@ pub(crate) fn sync_skins(
             },
             SkinWeights(influences),
             PosedVertices {
-                positions,
-                normals: None,
+                positions: mesh.0.positions.clone(),
+                normals: mesh.0.normals.clone(),
             },
         ));
+    }
+    // Forget the versions no entity traces any more.
+    if !skinned.is_empty() {
+        bridged
+            .influences
+            .retain(|_, (m, _)| Arc::strong_count(m) > 1);
     }
 }

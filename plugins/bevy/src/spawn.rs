@@ -5,10 +5,13 @@
 //! point light a `PointLight` (candela x 4π = lumens). The bridge then traces them as it
 //! traces any Bevy scene, so a file loaded either way is traced the same.
 //!
-//! Morphing primitives, and skinned ones with more than four influences a vertex, stay
-//! kinetrace's own (`TraceMesh` with kinetrace's skin or morph targets): Bevy's morph weights
-//! are not bridged yet. The clips stay kinetrace's (its `AnimatedNode` tracks drive the
-//! nodes' `Transform`s) unless [`crate::play_clips_with_bevy`] hands them to Bevy's player.
+//! A morphing primitive's asset carries its morph targets; its weights stay kinetrace's
+//! `MorphWeights` on its node while kinetrace's clips drive them (the bridge then morphs it
+//! with those), and become Bevy's `MorphWeights` with `MeshMorphWeights` references when
+//! [`crate::play_clips_with_bevy`] hands the clips to Bevy's player. Skinned primitives with
+//! more than four influences a vertex stay kinetrace's own (`TraceMesh` with kinetrace's
+//! skin). The clips stay kinetrace's (its `AnimatedNode` tracks drive the nodes'
+//! `Transform`s and weights) unless [`crate::play_clips_with_bevy`] hands them to Bevy.
 
 use std::collections::HashMap;
 
@@ -25,61 +28,64 @@ use kinetrace_engine::{
 };
 use kinetrace_gltf::{GltfScene, SpawnedScene};
 
+use crate::bevy_morph_targets;
+
 /// Spawns `scene` into `world` as Bevy components and assets (see the module); `world` must
 /// hold `Assets<Mesh>` and `Assets<SkinnedMeshInverseBindposes>`.
 pub fn spawn_as_bevy(scene: &GltfScene, world: &mut World) -> SpawnedScene {
     let spawned = scene.spawn(world);
+    // One asset per primitive's mesh, shared by its instances (their skin data and morph
+    // targets are the primitive's, so the same too).
     let mut handles: HashMap<usize, Handle<Mesh>> = HashMap::new();
-    let mut skinned: HashMap<usize, Handle<Mesh>> = HashMap::new();
     for &entity in &spawned.primitives {
         let e = world.entity(entity);
         let Some(mesh) = e.get::<TraceMesh>().cloned() else {
             continue;
         };
-        if e.contains::<MorphTargets>() {
-            continue; // Morph targets are not bridged yet: kinetrace's own.
-        }
+        let targets = e.get::<MorphTargets>().cloned();
         let skin = match (e.get::<Skin>(), e.get::<SkinWeights>()) {
             (Some(skin), Some(w)) if w.0.sets() == 1 => Some((skin.clone(), w.0.clone())),
-            (None, None) if !e.contains::<PosedVertices>() => None,
+            (None, None) if targets.is_some() || !e.contains::<PosedVertices>() => None,
             _ => continue, // More than four influences a vertex: kinetrace's own.
         };
-        let Some((skin, influences)) = skin else {
-            let handle = handles
-                .entry(mesh.key())
-                .or_insert_with(|| world.resource_mut::<Assets<Mesh>>().add(bevy_mesh(&mesh.0)))
-                .clone();
-            world
-                .entity_mut(entity)
-                .remove::<TraceMesh>()
-                .insert(Mesh3d(handle));
-            continue;
-        };
-        let handle = skinned
+        let handle = handles
             .entry(mesh.key())
             .or_insert_with(|| {
                 let mut m = bevy_mesh(&mesh.0);
-                m.insert_attribute(
-                    Mesh::ATTRIBUTE_JOINT_INDEX,
-                    VertexAttributeValues::Uint16x4(influences.joints().to_vec()),
-                );
-                m.insert_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, influences.weights().to_vec());
+                if let Some((_, influences)) = &skin {
+                    m.insert_attribute(
+                        Mesh::ATTRIBUTE_JOINT_INDEX,
+                        VertexAttributeValues::Uint16x4(influences.joints().to_vec()),
+                    );
+                    m.insert_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, influences.weights().to_vec());
+                }
+                if let Some(targets) = &targets {
+                    m.set_morph_targets(bevy_morph_targets(&targets.0, mesh.0.positions.len()));
+                }
                 world.resource_mut::<Assets<Mesh>>().add(m)
             })
             .clone();
-        let inverse_bindposes = world
-            .resource_mut::<Assets<SkinnedMeshInverseBindposes>>()
-            .add(SkinnedMeshInverseBindposes::from(skin.inverse_bind.clone()));
-        world
-            .entity_mut(entity)
-            .remove::<(TraceMesh, Skin, SkinWeights, PosedVertices, PoseCache)>()
-            .insert((
-                Mesh3d(handle),
-                SkinnedMesh {
-                    inverse_bindposes,
-                    joints: skin.joints,
-                },
-            ));
+        let mut e = world.entity_mut(entity);
+        e.remove::<(
+            TraceMesh,
+            Skin,
+            SkinWeights,
+            MorphTargets,
+            PosedVertices,
+            PoseCache,
+        )>()
+        .insert(Mesh3d(handle));
+        if let Some((skin, _)) = skin {
+            let inverse_bindposes = e.world_scope(|world| {
+                world
+                    .resource_mut::<Assets<SkinnedMeshInverseBindposes>>()
+                    .add(SkinnedMeshInverseBindposes::from(skin.inverse_bind.clone()))
+            });
+            e.insert(SkinnedMesh {
+                inverse_bindposes,
+                joints: skin.joints,
+            });
+        }
     }
     let camera = world.entity_mut(spawned.camera).take::<TraceCamera>();
     if let Some(camera) = camera {

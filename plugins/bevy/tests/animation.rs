@@ -1,7 +1,8 @@
-//! The fox's walk played by Bevy's own `AnimationPlayer` (its clip made from the file by
-//! `play_clips_with_bevy`, Bevy's `Time` stepping 1/30 s a frame), the skinned mesh posed by
-//! kinetrace's skinning from the joints Bevy moved, traced through the bridge: each frame the
-//! same as kinetrace's own components at the player's time.
+//! A file's clips played by Bevy's own `AnimationPlayer` (made from the file by
+//! `play_clips_with_bevy`, Bevy's `Time` stepping 1/30 s a frame), the meshes posed by
+//! kinetrace's skinning and morphing from the joints and morph weights Bevy animated, traced
+//! through the bridge: each frame the same as kinetrace's own components at the player's
+//! time. The fox walks (a skin), explode and marbles morph (weights), the robot does both.
 
 use std::time::Duration;
 
@@ -15,7 +16,24 @@ use kinetrace_bevy::{play_clips_with_bevy, spawn_as_bevy};
 
 #[test]
 fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
-    let loaded = kinetrace::gltf::load(&common::asset("fox.glb")).unwrap();
+    played_by_bevy("fox.glb", 40, 20);
+}
+
+#[test]
+fn morph_weights_animated_by_bevys_player_morph_as_kinetraces_clips_do() {
+    played_by_bevy("explode.glb", 40, 20);
+    played_by_bevy("marbles.glb", 30, 15);
+}
+
+#[test]
+fn the_robot_skinned_and_morphed_by_bevys_player_traces_the_same() {
+    played_by_bevy("robot.glb", 30, 15);
+}
+
+/// Plays `scene`'s clips with Bevy's player for `frames` frames, each traced as kinetrace's
+/// own components trace it at the player's time; at least `moving` frames differ from the last.
+fn played_by_bevy(scene: &str, frames: u64, moving: usize) {
+    let loaded = kinetrace::gltf::load(&common::asset(scene)).unwrap();
     let mut game = common::headless(common::settings(), |app| {
         app.add_plugins((TimePlugin, AnimationPlugin));
         app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_nanos(
@@ -23,14 +41,19 @@ fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
         )));
     });
     spawn_as_bevy(&loaded, game.world_mut());
-    let player = play_clips_with_bevy(game.world_mut()).expect("the fox has clips");
+    let player = play_clips_with_bevy(game.world_mut()).expect("the scene has clips");
     {
         let world = game.world_mut();
         let left = world
             .query::<&kinetrace::animation::AnimatedNode>()
             .iter(world)
             .count();
-        assert_eq!(left, 0, "every track moved to Bevy's clip");
+        assert_eq!(left, 0, "{scene}: every track moved to Bevy's clip");
+        let weights = world
+            .query::<&kinetrace::animation::MorphWeights>()
+            .iter(world)
+            .count();
+        assert_eq!(weights, 0, "{scene}: every node's weights are Bevy's");
     }
 
     let mut native = App::new();
@@ -43,7 +66,7 @@ fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
     game.update();
     let mut moved = 0;
     let mut last: Option<Vec<Option<Hit>>> = None;
-    for frame in 1..40 {
+    for frame in 1..frames {
         game.update();
         let t = {
             let world = game.world();
@@ -60,7 +83,7 @@ fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
             game.world().resource::<TraceResult>(),
         );
         let hits = common::same_hits(
-            &format!("frame {frame} (t {t})"),
+            &format!("{scene} frame {frame} (t {t})"),
             want,
             got,
             1e-4,
@@ -74,11 +97,17 @@ fn the_fox_walks_under_bevys_animation_player_as_under_kinetraces_clock() {
             .zip(&got.occluded)
             .filter(|(a, b)| a != b)
             .count();
-        assert!(flips <= 1, "frame {frame}: {flips} shadow answers differ");
+        assert!(
+            flips <= 1,
+            "{scene} frame {frame}: {flips} shadow answers differ"
+        );
         if last.as_ref().is_some_and(|l| l != &got.primary) {
             moved += 1;
         }
         last = Some(got.primary.clone());
     }
-    assert!(moved > 20, "the fox walks: {moved} of 40 frames changed");
+    assert!(
+        moved >= moving,
+        "{scene}: {moved} of {frames} frames changed"
+    );
 }

@@ -13,10 +13,9 @@ use bevy_image::Image;
 use bevy_light::PointLight;
 use bevy_mesh::{Mesh, Mesh3d};
 use bevy_shape::Cuboid;
-use bevy_transform::components::{GlobalTransform, Transform};
+use bevy_transform::components::Transform;
 use glam::Vec3;
 use kinetrace::prelude::*;
-use kinetrace::trace::{View, shadow_ray, shadow_tnear};
 use kinetrace_bevy::TracedImage;
 
 const SIZE: u32 = 32;
@@ -78,67 +77,10 @@ fn move_cube(cube: Option<Res<Cube>>, mut q: Query<&mut Transform>) {
     }
 }
 
-/// Brute force over Bevy's own triangles of every `Mesh3d`, the protocol's rays.
-fn reference(app: &mut App) -> (Vec<Option<(Entity, f32)>>, Vec<bool>) {
-    let world = app.world_mut();
-    let mut soup = BruteForce::default();
-    let mut owners: Vec<(u32, Entity)> = Vec::new();
-    let mut q = world.query::<(Entity, &Mesh3d, &GlobalTransform)>();
-    let rows: Vec<(Entity, Handle<Mesh>, GlobalTransform)> = q
-        .iter(world)
-        .map(|(e, m, g)| (e, m.0.clone(), *g))
-        .collect();
-    let meshes = world.resource::<Assets<Mesh>>();
-    let mut points = Vec::new();
-    for (entity, handle, g) in rows {
-        let mesh = meshes.get(&handle).expect("the mesh asset");
-        let triangles: Vec<[Vec3; 3]> = mesh
-            .triangles()
-            .expect("a triangle mesh")
-            .map(|t| t.vertices)
-            .collect();
-        owners.push((soup.triangles().len() as u32, entity));
-        soup.push_transformed(&triangles, &g.affine());
-        points.extend(
-            triangles
-                .iter()
-                .flatten()
-                .map(|&p| g.affine().transform_point3(p)),
-        );
-    }
-    let tnear = shadow_tnear(&Aabb::from_points(points));
-    let mut cams = world.query_filtered::<&GlobalTransform, With<Camera3d>>();
-    let cam = cams.single(world).unwrap().affine();
-    let view = View::new(
-        &cam,
-        bevy_camera::PerspectiveProjection::default().fov,
-        SIZE,
-        SIZE,
-    );
-    let mut lights = world.query_filtered::<&GlobalTransform, With<PointLight>>();
-    let light = lights.single(world).unwrap().translation();
-    let mut stats = TraversalStats::default();
-    let mut primary = Vec::new();
-    let mut occluded = Vec::new();
-    for y in 0..SIZE {
-        for x in 0..SIZE {
-            let hit = soup.intersect(&view.ray(x, y), &mut stats);
-            primary.push(hit.map(|h| {
-                let k = owners.partition_point(|&(first, _)| first <= h.prim) - 1;
-                (owners[k].1, h.t)
-            }));
-            occluded.push(hit.is_some_and(|h| {
-                soup.occluded(&shadow_ray(&view, x, y, h.t, light, tnear), &mut stats)
-            }));
-        }
-    }
-    (primary, occluded)
-}
-
 /// This frame against the reference: same entity and distance per pixel, shadows on all but
 /// a pixel. Returns the pixels the cube covers.
 fn check(app: &mut App, what: &str) -> usize {
-    let (want, want_occ) = reference(app);
+    let (want, want_occ) = common::reference(app, SIZE);
     let got = app.world().resource::<TraceResult>().clone();
     let cube = app.world().get_resource::<Cube>().map(|c| c.entity);
     let mut on_cube = 0;

@@ -1,7 +1,8 @@
 //! A glTF file spawned as Bevy components and assets (`spawn_as_bevy`) and traced through the
 //! bridge gives the frames the same file gives through kinetrace's own components, frame by
 //! frame, pixel by pixel: the rigid toys, the fox as a Bevy `SkinnedMesh` posed by kinetrace's
-//! skinning, the robot's skins (its morphing heads stay kinetrace's own).
+//! skinning, the robot's skins and morphing heads, explode's and marbles' morph targets on
+//! Bevy meshes morphed by kinetrace (their weights driven by kinetrace's clips).
 
 use std::collections::HashMap;
 
@@ -14,7 +15,7 @@ use bevy_light::PointLight;
 use bevy_mesh::Mesh3d;
 use bevy_mesh::skinning::SkinnedMesh;
 use kinetrace::prelude::*;
-use kinetrace_bevy::spawn_as_bevy;
+use kinetrace_bevy::{FromMorphTargets, spawn_as_bevy};
 
 /// The app and, per mesh entity, its primitive's index in the scene.
 fn native(scene: &str) -> (App, HashMap<Entity, usize>) {
@@ -41,9 +42,8 @@ fn frame(app: &mut App, f: u64) -> TraceResult {
     app.world().resource::<TraceResult>().clone()
 }
 
-/// `kinetrace_own`: mesh entities left as kinetrace's own (the morphing ones); `skinned`:
-/// Bevy `SkinnedMesh`es expected.
-fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool, skinned: bool) {
+/// `skinned`: Bevy `SkinnedMesh`es expected; `morphed`: Bevy meshes with morph targets.
+fn same_frames(scene: &str, frames: &[u64], skinned: bool, morphed: bool) {
     let (mut a, ia) = native(scene);
     let (mut b, ib) = bridged(scene);
     {
@@ -54,11 +54,7 @@ fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool, skinned: bool) 
             .query_filtered::<(), (With<TraceMesh>, Without<Mesh3d>)>()
             .iter(world)
             .count();
-        assert_eq!(
-            own > 0,
-            kinetrace_own,
-            "{scene}: {own} meshes left as kinetrace's"
-        );
+        assert_eq!(own, 0, "{scene}: {own} meshes left as kinetrace's");
         let skins = world.query::<&SkinnedMesh>().iter(world).count();
         assert_eq!(skins > 0, skinned, "{scene}: {skins} SkinnedMesh");
         assert_eq!(world.query::<&Camera3d>().iter(world).count(), 1, "{scene}");
@@ -70,6 +66,12 @@ fn same_frames(scene: &str, frames: &[u64], kinetrace_own: bool, skinned: bool) 
     }
     for &f in frames {
         let (want, got) = (frame(&mut a, f), frame(&mut b, f));
+        let world = b.world_mut();
+        let morphs = world
+            .query_filtered::<(), (With<Mesh3d>, With<FromMorphTargets>)>()
+            .iter(world)
+            .count();
+        assert_eq!(morphs > 0, morphed, "{scene}: {morphs} morphing Mesh3d");
         let hits = common::same_hits(
             &format!("{scene} frame {f}"),
             &want,
@@ -100,10 +102,16 @@ fn toys_spawned_as_bevy_assets_trace_as_kinetrace_components_do() {
 
 #[test]
 fn the_fox_as_a_bevy_skinned_mesh_traces_the_same() {
-    same_frames("fox.glb", &[0, 9, 20], false, true);
+    same_frames("fox.glb", &[0, 9, 20], true, false);
 }
 
 #[test]
-fn the_robot_with_bevy_skins_and_its_own_morphing_heads_traces_the_same() {
+fn the_robot_with_bevy_skins_and_morph_targets_traces_the_same() {
     same_frames("robot.glb", &[0, 25, 70], true, true);
+}
+
+#[test]
+fn morph_targets_on_bevy_meshes_trace_the_same() {
+    same_frames("explode.glb", &[0, 8, 21, 40], false, true);
+    same_frames("marbles.glb", &[0, 13, 37], false, true);
 }

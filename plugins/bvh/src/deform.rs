@@ -130,10 +130,7 @@ impl Job<'_> {
 /// The posed positions, or the mesh's own when there is no pose or it does not fit the
 /// topology (a new mesh whose pose was not written yet).
 fn positions<'a>(mesh: &'a TriangleMesh, posed: Option<&'a PosedVertices>) -> &'a [Vec3] {
-    match posed {
-        Some(p) if p.positions.len() == mesh.positions.len() => &p.positions,
-        _ => &mesh.positions,
-    }
+    PosedVertices::positions_of(posed, mesh)
 }
 
 /// Builds, refits or rebuilds the BVH of every deforming entity whose posed vertices or

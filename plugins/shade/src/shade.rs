@@ -32,7 +32,7 @@ impl<'a> ShadeObject<'a> {
         base_color: Vec4,
     ) -> Self {
         let normal_matrix = Mat3::from(world_from_object.matrix3).inverse().transpose();
-        let (positions, normals) = match posed {
+        let (positions, normals) = match PosedVertices::of(posed, mesh) {
             Some(p) => (&p.positions[..], p.normals.as_deref()),
             None => (&mesh.positions[..], mesh.normals.as_deref()),
         };

@@ -24,11 +24,7 @@ pub(crate) fn world_vertex_bounds(
     world: &GlobalTransform,
 ) -> Aabb {
     let m = world.affine();
-    // A pose of another topology (a new mesh not posed yet) is not this mesh's.
-    let positions = match posed {
-        Some(p) if p.positions.len() == mesh.0.positions.len() => &p.positions,
-        _ => &mesh.0.positions,
-    };
+    let positions = PosedVertices::positions_of(posed, &mesh.0);
     positions
         .par_chunks(4096)
         .map(|c| Aabb::from_points(c.iter().map(|&p| m.transform_point3(p))))

@@ -148,7 +148,7 @@ impl RayCast<'_, '_> {
     fn describe(&self, ray: &Ray, hit: &Hit) -> Option<RayHit> {
         let (mesh, posed, placed) = self.meshes.get(hit.entity).ok()?;
         let m = &mesh.0;
-        let posed = posed.filter(|p| p.positions.len() == m.positions.len());
+        let posed = PosedVertices::of(posed, m);
         let corners = m.indices.get(hit.prim as usize)?.map(|k| {
             let p = posed.map_or(m.positions[k as usize], |p| p.positions[k as usize]);
             placed.affine().transform_point3(p)

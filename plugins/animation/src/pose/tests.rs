@@ -258,7 +258,13 @@ fn a_new_mesh_or_a_replaced_pose_is_posed_again_with_unchanged_joints() {
     let (mut app, rig) = skinned_app();
     let e = rig.primitive;
     at_frame(&mut app, 30);
-    let posed = |app: &App| app.world().get::<PosedVertices>(e).unwrap().positions.clone();
+    let posed = |app: &App| {
+        app.world()
+            .get::<PosedVertices>(e)
+            .unwrap()
+            .positions
+            .clone()
+    };
     let bent = posed(&app);
     // Moved up by one: joint 1's vertex moves with it, joint 0's too.
     let mut higher = app.world().get::<TraceMesh>(e).unwrap().0.as_ref().clone();
@@ -272,12 +278,79 @@ fn a_new_mesh_or_a_replaced_pose_is_posed_again_with_unchanged_joints() {
     // Joint 1 turned 90° about Z at (10, 1, 0): its vertex, (0, 3, 0) in the bind pose, lands at
     // (8, 1, 0); joint 0's, now (0, 1, 0), at (10, 1, 0).
     let (world, _) = world_pose(&app, e);
-    assert!(world[0].abs_diff_eq(Vec3::new(8.0, 1.0, 0.0), 1e-5), "{world:?}");
-    assert!(world[1].abs_diff_eq(Vec3::new(10.0, 1.0, 0.0), 1e-5), "{world:?}");
+    assert!(
+        world[0].abs_diff_eq(Vec3::new(8.0, 1.0, 0.0), 1e-5),
+        "{world:?}"
+    );
+    assert!(
+        world[1].abs_diff_eq(Vec3::new(10.0, 1.0, 0.0), 1e-5),
+        "{world:?}"
+    );
     app.world_mut()
         .entity_mut(e)
         .insert(PosedVertices::default());
     at_frame(&mut app, 30);
     assert_eq!(posed(&app), moved, "an outside write is posed over");
     assert!(!writes_at(&mut app, 30, e), "then nothing changed");
+}
+
+/// Weights of the primitive's own win over its node's; taken away, the node's apply again on
+/// that frame.
+#[test]
+fn removing_the_own_weights_poses_with_the_parents_that_frame() {
+    let (mut app, rig) = skinned_app();
+    let world = app.world_mut();
+    let mut primitive = world.entity_mut(rig.primitive);
+    primitive.remove::<(Skin, SkinWeights)>();
+    primitive.insert(MorphTargets(Arc::new([MorphTarget {
+        positions: Some(vec![Vec3::X, Vec3::X]),
+        normals: None,
+    }])));
+    primitive.insert(MorphWeights(vec![1.0]));
+    let node = primitive.get::<ChildOf>().unwrap().parent();
+    world.entity_mut(node).insert(MorphWeights(vec![0.25]));
+    at_frame(&mut app, 0);
+    let x = |app: &App| {
+        app.world()
+            .get::<PosedVertices>(rig.primitive)
+            .unwrap()
+            .positions[1]
+            .x
+    };
+    assert_eq!(x(&app), 1.0, "its own weights");
+    app.world_mut()
+        .entity_mut(rig.primitive)
+        .remove::<MorphWeights>();
+    at_frame(&mut app, 0);
+    assert_eq!(x(&app), 0.25, "its node's");
+}
+
+/// A skinned and morphed primitive that loses its skin is morphed alone on that frame.
+#[test]
+fn removing_the_skin_poses_the_morph_alone_that_frame() {
+    let (mut app, rig) = skinned_app();
+    let e = rig.primitive;
+    app.world_mut().entity_mut(e).insert((
+        MorphTargets(Arc::new([MorphTarget {
+            positions: Some(vec![Vec3::Z, Vec3::Z]),
+            normals: None,
+        }])),
+        MorphWeights(vec![1.0]),
+    ));
+    at_frame(&mut app, 30);
+    let skinned = app
+        .world()
+        .get::<PosedVertices>(e)
+        .unwrap()
+        .positions
+        .clone();
+    app.world_mut().entity_mut(e).remove::<Skin>();
+    at_frame(&mut app, 30);
+    let posed = &app.world().get::<PosedVertices>(e).unwrap().positions;
+    assert_ne!(posed, &skinned);
+    assert_eq!(
+        posed,
+        &[Vec3::new(0.0, 2.0, 1.0), Vec3::Z],
+        "the bind pose, morphed"
+    );
 }
