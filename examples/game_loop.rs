@@ -58,10 +58,8 @@ fn main() {
             Transform::from_xyz(0.0, 4.0, 9.0).looking_at(Vec3::ZERO, Vec3::Y),
         ))
         .id();
-    world.spawn((
-        TracePointLight::default(),
-        Transform::from_xyz(3.0, 8.0, 4.0),
-    ));
+    // 89 cd from √89 away: irradiance 1 at the origin.
+    world.spawn((TraceLight::point(89.0), Transform::from_xyz(3.0, 8.0, 4.0)));
     let floor = TraceMesh::new(TriangleMesh {
         name: "floor".into(),
         positions: vec![

@@ -27,10 +27,7 @@ fn populate(app: &mut App, x: f32) -> Entity {
         TraceCamera { yfov: 0.9 },
         Transform::from_xyz(0.0, 0.0, 5.0),
     ));
-    world.spawn((
-        TracePointLight::default(),
-        Transform::from_xyz(1.0, 2.0, 5.0),
-    ));
+    world.spawn((TraceLight::default(), Transform::from_xyz(1.0, 2.0, 5.0)));
     let parent = world.spawn(Transform::from_xyz(x, 0.0, 0.0)).id();
     world
         .spawn((

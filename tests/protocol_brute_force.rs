@@ -34,8 +34,7 @@ fn check(scene: &str, frame: u64, every: usize) {
     let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
     let (cam, g) = cams.iter(world).next().expect("camera");
     let view = View::new(&g.affine(), cam.yfov, 1024, 1024);
-    let mut lights =
-        world.query_filtered::<&GlobalTransform, bevy_ecs::query::With<TracePointLight>>();
+    let mut lights = world.query_filtered::<&GlobalTransform, bevy_ecs::query::With<TraceLight>>();
     let light = lights.iter(world).next().expect("light").translation();
     let tnear = shadow_tnear(&bounds);
     let mut s = TraversalStats::default();

@@ -101,7 +101,7 @@ fn every_pixel_holds_its_own_rays_answer() {
             let world = sa.app.world_mut();
             let accel = world.resource::<SceneAccel>().0.clone().expect("published");
             let r = world.resource::<TraceResult>().clone();
-            let light = r.light.expect("a light");
+            let light = r.lights.first().expect("a light").position;
             let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
             let (cam, g) = cams.iter(world).next().expect("camera");
             let view = View::new(&g.affine(), cam.yfov, r.width, r.height);

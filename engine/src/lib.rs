@@ -5,6 +5,7 @@
 
 pub mod accel;
 pub mod geometry;
+pub mod light;
 pub mod scene;
 pub mod schedule;
 pub mod simd;
@@ -14,6 +15,7 @@ pub use accel::{
     ObjectBuilder, ObjectStructurePlugin, RebuildHistory, SceneAccel, Structure, TraversalStats,
 };
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
+pub use light::{LightKind, PlacedLight, TraceLight};
 pub use scene::*;
 pub use schedule::{
     ClockSource, EnginePlugin, EngineSystems, FrameClock, ObjectsOf, OwnPropagation, Stage,
@@ -28,6 +30,7 @@ pub mod prelude {
         TraversalStats,
     };
     pub use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
+    pub use crate::light::{LightKind, PlacedLight, TraceLight};
     pub use crate::scene::*;
     pub use crate::schedule::{
         ClockSource, EnginePlugin, EngineSystems, FrameClock, ObjectsOf, OwnPropagation, Stage,

@@ -7,6 +7,8 @@ use std::sync::Arc;
 use bevy_ecs::prelude::*;
 use glam::{Vec3, Vec4};
 
+use crate::light::PlacedLight;
+
 use crate::accel::TraversalStats;
 use crate::geometry::{Aabb, Hit, Triangle};
 
@@ -184,27 +186,6 @@ impl Default for TraceCamera {
     }
 }
 
-/// A point light at its entity's world position (`KHR_lights_punctual` `point`).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct TracePointLight {
-    /// Linear RGB colour.
-    pub color: Vec3,
-    /// Intensity in candela.
-    pub intensity: f32,
-    /// Range beyond which the light has no effect, if any.
-    pub range: Option<f32>,
-}
-
-impl Default for TracePointLight {
-    fn default() -> Self {
-        Self {
-            color: Vec3::ONE,
-            intensity: 1.0,
-            range: None,
-        }
-    }
-}
-
 /// Marks a light that kinetrace added because the scene had none: it follows the camera.
 #[derive(Component, Debug, Clone, Copy, Default)]
 pub struct Headlight;
@@ -284,12 +265,26 @@ pub struct TraceResult {
     pub height: u32,
     /// Primary hit per pixel.
     pub primary: Vec<Option<Hit>>,
-    /// Shadow-ray answer per pixel (false where the primary ray missed).
+    /// Shadow-ray answer per pixel toward the first light, `lights[0]` (the protocol's point
+    /// light in its one-light scenes); false where the primary ray missed, and everywhere
+    /// without a light.
     pub occluded: Vec<bool>,
-    /// World position of the light the shadow rays aimed at.
-    pub light: Option<Vec3>,
+    /// The lights of this frame, placed, in entity order.
+    pub lights: Vec<PlacedLight>,
+    /// Shadow-ray answers per pixel toward `lights[1..]`, one list per light.
+    pub occluded_more: Vec<Vec<bool>>,
     /// Camera position of the primary rays.
     pub eye: Vec3,
+}
+
+impl TraceResult {
+    /// The shadow answers toward light `i` of [`Self::lights`] (empty past the last).
+    pub fn occluded_by(&self, i: usize) -> &[bool] {
+        match i {
+            0 => &self.occluded,
+            i => self.occluded_more.get(i - 1).map_or(&[], Vec::as_slice),
+        }
+    }
 }
 
 /// The shaded image, RGBA8, row 0 at the top.

@@ -84,10 +84,8 @@ pub fn small_app(size: u32) -> App {
         TraceCamera { yfov: 0.9 },
         Transform::from_xyz(0.0, 0.0, 5.0),
     ));
-    app.world_mut().spawn((
-        TracePointLight::default(),
-        Transform::from_xyz(1.0, 2.0, 5.0),
-    ));
+    app.world_mut()
+        .spawn((TraceLight::default(), Transform::from_xyz(1.0, 2.0, 5.0)));
     app
 }
 
@@ -195,8 +193,8 @@ pub fn triangle_glb(
     glb(&json, &bin)
 }
 
-/// Same triangle and entity per pixel, distances within 1e-4 relative, and shadow answers on
-/// all but `shadow_slack` pixels (a shadow ray starts where its primary hit is, so a last-bit
+/// Same triangle and entity per pixel, distances within 1e-4 relative, the same lights and
+/// each light's shadow answers on all but `shadow_slack` pixels (a shadow ray starts where its primary hit is, so a last-bit
 /// difference in `t` can flip a grazing one). Panics naming `what` and the first pixel that
 /// differs; returns the pixels hit.
 pub fn agree(what: &str, want: &TraceResult, got: &TraceResult, shadow_slack: usize) -> usize {
@@ -226,17 +224,17 @@ pub fn agree(what: &str, want: &TraceResult, got: &TraceResult, shadow_slack: us
             _ => panic!("{what}: pixel {i}: {x:?} vs {y:?}"),
         }
     }
-    let flips = want
-        .occluded
-        .iter()
-        .zip(&got.occluded)
-        .filter(|(x, y)| x != y)
-        .count();
-    assert!(
-        flips <= shadow_slack,
-        "{what}: {flips} shadow answers differ (of {} occluded)",
-        want.occluded.iter().filter(|&&o| o).count()
-    );
+    assert_eq!(want.lights.len(), got.lights.len(), "{what}: lights");
+    for k in 0..want.lights.len().max(1) {
+        let (w, g) = (want.occluded_by(k), got.occluded_by(k));
+        assert_eq!(w.len(), g.len(), "{what}: light {k}: shadow answers");
+        let flips = w.iter().zip(g).filter(|(x, y)| x != y).count();
+        assert!(
+            flips <= shadow_slack,
+            "{what}: light {k}: {flips} shadow answers differ (of {} occluded)",
+            w.iter().filter(|&&o| o).count()
+        );
+    }
     hits
 }
 
@@ -293,7 +291,7 @@ impl WorldSoup {
 /// structures' do. Call it after `app.update()`: it reads the world as that frame left it.
 pub fn brute_force_frame(app: &mut App) -> TraceResult {
     use bevy_transform::components::GlobalTransform;
-    use kinetrace::trace::{View, shadow_ray, shadow_tnear};
+    use kinetrace::trace::{ShadowSource, View, shadow_tnear};
 
     let settings = app.world().resource::<RenderSettings>().clone();
     let world = app.world_mut();
@@ -313,7 +311,8 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
         height: h,
         primary: vec![None; (w * h) as usize],
         occluded: vec![false; (w * h) as usize],
-        light: None,
+        lights: Vec::new(),
+        occluded_more: Vec::new(),
         eye: Vec3::ZERO,
     };
     let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
@@ -322,8 +321,20 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
     };
     let view = View::new(&g.affine(), cam.yfov, w, h);
     out.eye = view.origin;
-    let mut lights = world.query_filtered::<&GlobalTransform, With<TracePointLight>>();
-    out.light = lights.iter(world).next().map(GlobalTransform::translation);
+    let mut lights = world.query::<(Entity, &TraceLight, &GlobalTransform)>();
+    let mut placed: Vec<_> = lights
+        .iter(world)
+        .map(|(e, l, g)| (e, l.placed(&g.affine())))
+        .collect();
+    placed.sort_by_key(|&(e, _)| e);
+    out.lights = placed.into_iter().map(|(_, l)| l).collect();
+    let more = out.lights.len().saturating_sub(1);
+    out.occluded_more = vec![vec![false; (w * h) as usize]; more];
+    let sources: Vec<ShadowSource> = out
+        .lights
+        .iter()
+        .map(|l| ShadowSource::of(l, &bounds))
+        .collect();
     let tnear = shadow_tnear(&bounds);
     let mut stats = TraversalStats::default();
     for y in 0..h {
@@ -333,9 +344,16 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
                 continue;
             };
             out.primary[i] = Some(owner(hit));
-            if let (true, Some(light)) = (settings.shadows, out.light) {
-                let ray = shadow_ray(&view, x, y, hit.t, light, tnear);
-                out.occluded[i] = reference.occluded(&ray, &mut stats);
+            if !settings.shadows {
+                continue;
+            }
+            for (k, source) in sources.iter().enumerate() {
+                let ray = source.ray(view.origin, view.dir(x, y), hit.t, tnear);
+                let o = reference.occluded(&ray, &mut stats);
+                match k {
+                    0 => out.occluded[i] = o,
+                    k => out.occluded_more[k - 1][i] = o,
+                }
             }
         }
     }

@@ -4,16 +4,16 @@
 //! | --- | --- | --- |
 //! | `Mesh3d` + `Assets<Mesh>` | [`TraceMesh`](kinetrace_engine::TraceMesh), one per asset (shared by the entities of a handle) | new or changed `Mesh3d`, an asset's `Modified` event |
 //! | `Camera3d` + perspective `Projection` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov) | new, or a changed `Projection` or `Camera` |
+//! | the traced `Camera3d`'s `Exposure` (Bevy's default without one) | the shading's exposure (`2^-ev100 / 1.2 / π`) | every frame |
 //! | `SkinnedMesh` + `SkinnedMeshInverseBindposes` | kinetrace's `Skin`, `SkinWeights`, `PosedVertices`: posed on the CPU by kinetrace's skinning from the joints' transforms | new or changed |
 //! | a `Mesh`'s morph targets, `MeshMorphWeights` / `MorphWeights` | kinetrace's `MorphTargets` (per asset) and `MorphWeights` (per entity): morphed on the CPU with the skin | new or changed asset; weights when they differ |
-//! | `PointLight` | [`TracePointLight`](kinetrace_engine::TracePointLight) (lumens / 4π = candela) | new or changed |
+//! | `PointLight`, `SpotLight`, `DirectionalLight` | [`TraceLight`](kinetrace_engine::TraceLight) (lumens / 4π = candela; lux) | new or changed |
 //! | `Transform`, `GlobalTransform`, `ChildOf` | used as they are (Bevy's `AnimationPlayer` runs before kinetrace's `Stage::Animate`) | |
 //!
 //! The frame traced and shaded is copied into an `Image` asset, [`TracedImage`], which the
 //! game can show or save. The bridge runs in `PostUpdate` after Bevy's asset events and
 //! before kinetrace's `Stage::Animate`, so that a mesh spawned, changed or despawned by a game
-//! system shows in that same frame. What it does not bring in yet: spot and directional
-//! lights, Bevy's materials (`StandardMaterial` lives in
+//! system shows in that same frame. What it does not bring in yet: Bevy's materials (`StandardMaterial` lives in
 //! bevy_pbr, which this toolchain cannot build: meshes are traced with
 //! [`TraceMaterial`](kinetrace_engine::TraceMaterial)'s default unless the game adds one).
 
@@ -33,7 +33,7 @@ pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
 pub use morph::{BridgedMorphs, FromMorphTargets, bevy_morph_targets, morph_targets};
 pub use skin::{BridgedSkins, joint_influences};
 pub use spawn::{bevy_mesh, spawn_as_bevy};
-pub use view::{FromBevy, point_light};
+pub use view::{FromBevy, directional_light, exposure, point_light, spot_light};
 
 use bevy_app::prelude::*;
 use bevy_asset::{AssetEvent, AssetEventSystems};
@@ -45,7 +45,7 @@ use kinetrace_engine::{Diagnostics, Stage};
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct BridgeSystems;
 
-/// Traces the `Mesh3d`s, `Camera3d` and `PointLight`s of a Bevy app and writes the frame into
+/// Traces the `Mesh3d`s, `Camera3d` and lights of a Bevy app and writes the frame into
 /// [`TracedImage`]. Add it beside kinetrace's plugins; it adds no Bevy plugin (the app's
 /// `AssetPlugin` and its mesh and image assets are the game's).
 pub struct BevyBridgePlugin;
@@ -73,7 +73,8 @@ impl Plugin for BevyBridgePlugin {
                     morph::sync_morph_targets,
                     morph::sync_morph_weights,
                     view::sync_cameras,
-                    view::sync_point_lights,
+                    view::sync_exposure,
+                    view::sync_lights,
                 )
                     .chain()
                     .in_set(BridgeSystems),

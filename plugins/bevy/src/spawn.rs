@@ -2,7 +2,8 @@
 //! nodes (hierarchy, `Transform`s, kinetrace's animation tracks), then each mesh primitive
 //! becomes a `Mesh3d` of a Bevy `Mesh` asset (one asset per glTF mesh primitive, shared by
 //! its instances; a skinned one with its joint attributes and a `SkinnedMesh`), the camera a `Camera3d` with its perspective `Projection`, the
-//! point light a `PointLight` (candela x 4π = lumens). The bridge then traces them as it
+//! lights `PointLight`, `SpotLight` or `DirectionalLight` (candela x 4π = lumens; lux), the
+//! camera's `Exposure` the one that shades as kinetrace does ([`UNIT_EXPOSURE`]). The bridge then traces them as it
 //! traces any Bevy scene, so a file loaded either way is traced the same.
 //!
 //! A morphing primitive's asset carries its morph targets; its weights stay kinetrace's
@@ -16,15 +17,15 @@
 use std::collections::HashMap;
 
 use bevy_asset::{Assets, Handle, RenderAssetUsages};
-use bevy_camera::{Camera3d, PerspectiveProjection, Projection};
+use bevy_camera::{Camera3d, Exposure, PerspectiveProjection, Projection};
 use bevy_color::{Color, LinearRgba};
 use bevy_ecs::prelude::*;
-use bevy_light::PointLight;
+use bevy_light::{DirectionalLight, PointLight, SpotLight};
 use bevy_mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy_mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 use kinetrace_animation::{MorphTargets, PoseCache, Skin, SkinWeights};
 use kinetrace_engine::{
-    Headlight, PosedVertices, TraceCamera, TraceMesh, TracePointLight, TriangleMesh,
+    Headlight, LightKind, PosedVertices, TraceCamera, TraceLight, TraceMesh, TriangleMesh,
 };
 use kinetrace_gltf::{GltfScene, SpawnedScene};
 
@@ -95,19 +96,55 @@ pub fn spawn_as_bevy(scene: &GltfScene, world: &mut World) -> SpawnedScene {
                 fov: camera.yfov,
                 ..PerspectiveProjection::default()
             }),
+            UNIT_EXPOSURE,
         ));
     }
-    if !world.entity(spawned.light).contains::<Headlight>()
-        && let Some(light) = world.entity_mut(spawned.light).take::<TracePointLight>()
-    {
-        world.entity_mut(spawned.light).insert(PointLight {
-            color: Color::LinearRgba(LinearRgba::rgb(light.color.x, light.color.y, light.color.z)),
-            intensity: light.intensity * 4.0 * std::f32::consts::PI,
-            range: light.range.unwrap_or(f32::INFINITY),
-            ..PointLight::default()
-        });
+    for &entity in &spawned.lights {
+        if world.entity(entity).contains::<Headlight>() {
+            continue; // Made up by kinetrace: stays its own.
+        }
+        if let Some(light) = world.entity_mut(entity).take::<TraceLight>() {
+            insert_bevy_light(&mut world.entity_mut(entity), &light);
+        }
     }
     spawned
+}
+
+/// The `Exposure` that shades as kinetrace's own components do (exposure 1): Bevy's
+/// `2^-ev100 / 1.2 / π` (see [`crate::exposure`]) is 1 at `ev100 = -log2(1.2 π)`.
+pub const UNIT_EXPOSURE: Exposure = Exposure {
+    ev100: -1.914_530_5,
+};
+
+/// Bevy's light for kinetrace's `light` (candela x 4π = lumens; lux as it is), on `entity`.
+fn insert_bevy_light(entity: &mut EntityWorldMut, light: &TraceLight) {
+    let color = Color::LinearRgba(LinearRgba::rgb(light.color.x, light.color.y, light.color.z));
+    let lumens = light.intensity * 4.0 * std::f32::consts::PI;
+    let range = light.range.unwrap_or(f32::INFINITY);
+    match light.kind {
+        LightKind::Point => entity.insert(PointLight {
+            color,
+            intensity: lumens,
+            range,
+            ..PointLight::default()
+        }),
+        LightKind::Spot {
+            inner_cone,
+            outer_cone,
+        } => entity.insert(SpotLight {
+            color,
+            intensity: lumens,
+            range,
+            inner_angle: inner_cone,
+            outer_angle: outer_cone,
+            ..SpotLight::default()
+        }),
+        LightKind::Directional => entity.insert(DirectionalLight {
+            color,
+            illuminance: light.intensity,
+            ..DirectionalLight::default()
+        }),
+    };
 }
 
 /// A Bevy triangle-list mesh of `mesh` (positions, normals when it has them, u32 indices).
@@ -126,4 +163,39 @@ pub fn bevy_mesh(mesh: &TriangleMesh) -> Mesh {
         mesh.indices.iter().flatten().copied().collect(),
     ));
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{directional_light, point_light, spot_light};
+
+    /// Each kind of kinetrace light, given to Bevy and read back by the bridge, is itself.
+    #[test]
+    fn lights_go_to_bevy_and_come_back_the_same() {
+        let mut world = World::new();
+        let mut spot = TraceLight::spot(25.0, 0.1, 0.4);
+        spot.color = glam::Vec3::new(1.0, 0.5, 0.25);
+        spot.range = Some(9.0);
+        for light in [TraceLight::point(40.0), spot, TraceLight::directional(3.5)] {
+            let mut e = world.spawn_empty();
+            insert_bevy_light(&mut e, &light);
+            let back = if let Some(p) = e.get::<PointLight>() {
+                point_light(p)
+            } else if let Some(s) = e.get::<SpotLight>() {
+                spot_light(s)
+            } else {
+                directional_light(e.get::<DirectionalLight>().unwrap())
+            };
+            assert_eq!(back.kind, light.kind);
+            assert_eq!((back.color, back.range), (light.color, light.range));
+            assert!((back.intensity - light.intensity).abs() <= 1e-6 * light.intensity);
+        }
+    }
+
+    /// Bevy's exposure of [`UNIT_EXPOSURE`] is kinetrace's own, 1.
+    #[test]
+    fn the_unit_exposure_shades_as_kinetrace_does() {
+        assert!((crate::exposure(Some(&UNIT_EXPOSURE)) - 1.0).abs() < 1e-6);
+    }
 }

@@ -225,7 +225,8 @@ fn the_light_and_camera_come_from_bevy() {
     let mut app = game();
     app.update();
     let world = app.world_mut();
-    let light = world.query::<&TracePointLight>().single(world).unwrap();
+    let light = world.query::<&TraceLight>().single(world).unwrap();
+    assert_eq!(light.kind, LightKind::Point);
     assert!((light.intensity - 4.0e5 / (4.0 * std::f32::consts::PI)).abs() < 1.0);
     let cam = world.query::<&TraceCamera>().single(world).unwrap();
     assert_eq!(cam.yfov, bevy_camera::PerspectiveProjection::default().fov);
@@ -251,4 +252,70 @@ fn the_light_and_camera_come_from_bevy() {
     assert!(app.world().get::<TraceCamera>(camera).is_none());
     let r = app.world().resource::<TraceResult>();
     assert!(r.primary.iter().all(Option::is_none), "no camera, no hits");
+}
+
+/// Bevy's spot and directional lights become kinetrace's of the same kind, colour, cone and
+/// units (lumens / 4π; lux), traced and shaded that frame; the camera's `Exposure` sets the
+/// shading's (Bevy's default without one).
+#[test]
+fn spot_and_directional_lights_and_the_exposure_come_from_bevy() {
+    use bevy_camera::Exposure;
+    use bevy_light::{DirectionalLight, SpotLight};
+    let mut app = game();
+    app.update();
+    let world = app.world_mut();
+    let default = kinetrace::shade::ShadingSettings::default();
+    let shading = world.resource::<kinetrace::shade::ShadingSettings>().0;
+    assert_ne!(shading.exposure, default.0.exposure);
+    let bevy = Exposure::default().exposure() / std::f32::consts::PI;
+    assert!((shading.exposure - bevy).abs() <= 1e-6 * bevy);
+    let spot = world
+        .spawn((
+            SpotLight {
+                intensity: 8.0e5,
+                inner_angle: 0.2,
+                outer_angle: 0.45,
+                ..SpotLight::default()
+            },
+            Transform::from_xyz(-1.0, 4.0, 1.0).looking_at(Vec3::ZERO, Vec3::Z),
+        ))
+        .id();
+    let sun = world
+        .spawn((
+            DirectionalLight {
+                illuminance: 2.0e3,
+                ..DirectionalLight::default()
+            },
+            Transform::default().looking_to(Vec3::new(0.4, -1.0, -0.3), Vec3::Y),
+        ))
+        .id();
+    let camera = world
+        .query_filtered::<Entity, With<Camera3d>>()
+        .single(world)
+        .unwrap();
+    world.entity_mut(camera).insert(Exposure { ev100: 11.0 });
+    app.update();
+    let world = app.world();
+    let l = world.get::<TraceLight>(spot).unwrap();
+    let candela = 8.0e5 / (4.0 * std::f32::consts::PI);
+    assert_eq!(
+        l.kind,
+        LightKind::Spot {
+            inner_cone: 0.2,
+            outer_cone: 0.45
+        }
+    );
+    assert!((l.intensity - candela).abs() < 1e-2 * candela);
+    let s = world.get::<TraceLight>(sun).unwrap();
+    assert_eq!((s.kind, s.intensity), (LightKind::Directional, 2.0e3));
+    let r = world.resource::<TraceResult>();
+    assert_eq!(r.lights.len(), 3, "the point light, the spot and the sun");
+    let exposure = Exposure { ev100: 11.0 }.exposure() / std::f32::consts::PI;
+    let shading = world.resource::<kinetrace::shade::ShadingSettings>().0;
+    assert_eq!(shading.exposure, exposure);
+    // Removed from Bevy: gone from the trace that frame.
+    app.world_mut().entity_mut(spot).remove::<SpotLight>();
+    app.update();
+    assert!(app.world().get::<TraceLight>(spot).is_none());
+    assert_eq!(app.world().resource::<TraceResult>().lights.len(), 2);
 }

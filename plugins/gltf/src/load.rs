@@ -9,7 +9,7 @@ use glam::{Mat4, Quat, Vec3};
 use gltf::camera::Projection;
 use gltf::khr_lights_punctual::Kind;
 use gltf::{Document, Node};
-use kinetrace_engine::{Aabb, TracePointLight};
+use kinetrace_engine::{Aabb, LightKind, TraceLight};
 
 use crate::accessor::Reader;
 use crate::animation::load_animations;
@@ -90,7 +90,7 @@ fn load_node(
             Projection::Perspective(p) => Some(p.yfov()),
             Projection::Orthographic(_) => None,
         }),
-        light: point_light(node),
+        light: light(node),
         skin: node.skin().map(|s| s.index()),
         tracks: Vec::new(),
         weights: initial_weights(node, mesh.and_then(|m| meshes.get(m))),
@@ -116,17 +116,26 @@ fn node_transform(node: &Node<'_>) -> (Transform, bool) {
     }
 }
 
-/// The node's `KHR_lights_punctual` light when it is a point light.
-fn point_light(node: &Node<'_>) -> Option<TracePointLight> {
+/// The node's `KHR_lights_punctual` light.
+fn light(node: &Node<'_>) -> Option<TraceLight> {
     let light = node.light()?;
-    match light.kind() {
-        Kind::Point => Some(TracePointLight {
-            color: Vec3::from(light.color()),
-            intensity: light.intensity(),
-            range: light.range(),
-        }),
-        _ => None,
-    }
+    let kind = match light.kind() {
+        Kind::Point => LightKind::Point,
+        Kind::Spot {
+            inner_cone_angle,
+            outer_cone_angle,
+        } => LightKind::Spot {
+            inner_cone: inner_cone_angle,
+            outer_cone: outer_cone_angle,
+        },
+        Kind::Directional => LightKind::Directional,
+    };
+    Some(TraceLight {
+        kind,
+        color: Vec3::from(light.color()),
+        intensity: light.intensity(),
+        range: light.range().filter(|_| kind != LightKind::Directional),
+    })
 }
 
 /// A glTF matrix as TRS (a shear, which TRS cannot hold, is lost). A zero scale leaves no

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, Mat4};
 use kinetrace_animation::{AnimationLibrary, ClipInfo, Track};
-use kinetrace_engine::{Aabb, TracePointLight};
+use kinetrace_engine::{Aabb, TraceLight};
 
 use crate::PrimitiveData;
 
@@ -25,8 +25,8 @@ pub struct NodeData {
     pub mesh: Option<usize>,
     /// Vertical field of view of the node's perspective camera.
     pub camera: Option<f32>,
-    /// The node's `KHR_lights_punctual` point light.
-    pub light: Option<TracePointLight>,
+    /// The node's `KHR_lights_punctual` light.
+    pub light: Option<TraceLight>,
     /// Index into [`GltfScene::skins`] of the node's skin: its mesh's primitives with joint
     /// influences are skinned by it (and the node's own transform is then ignored for them).
     pub skin: Option<usize>,
@@ -106,9 +106,14 @@ impl GltfScene {
         self.first(|n| n.camera.is_some())
     }
 
-    /// The first node, depth-first, with a point light.
-    pub fn light_node(&self) -> Option<usize> {
-        self.first(|n| n.light.is_some())
+    /// The nodes with a light, depth-first.
+    pub fn light_nodes(&self) -> Vec<usize> {
+        let lit = |&(n, _): &(usize, _)| self.nodes[n].light.is_some();
+        self.depth_first()
+            .into_iter()
+            .filter(lit)
+            .map(|(n, _)| n)
+            .collect()
     }
 
     /// The file name without its folders, for messages.

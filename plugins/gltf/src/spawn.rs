@@ -9,9 +9,7 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use glam::{Affine3A, Vec3};
 use kinetrace_animation::{AnimatedNode, MorphTargets, MorphWeights, Skin, SkinWeights};
-use kinetrace_engine::{
-    Diagnostics, Headlight, PosedVertices, TraceCamera, TraceMesh, TracePointLight,
-};
+use kinetrace_engine::{Diagnostics, Headlight, PosedVertices, TraceCamera, TraceLight, TraceMesh};
 
 use crate::{GltfScene, PrimitiveData};
 
@@ -27,8 +25,8 @@ pub struct NodeName(pub String);
 pub struct SpawnedScene {
     /// The entity with the `TraceCamera`.
     pub camera: Entity,
-    /// The entity with the `TracePointLight`.
-    pub light: Entity,
+    /// The entities with a `TraceLight`, depth-first, or the made-up headlight alone.
+    pub lights: Vec<Entity>,
     /// The scene's root nodes.
     pub roots: Vec<Entity>,
     /// Per glTF node, its entity (`None` for nodes outside the scene).
@@ -56,29 +54,28 @@ impl GltfScene {
                 .get::<Transform>(camera)
                 .map_or(Affine3A::IDENTITY, Transform::compute_affine)
         });
-        let light_node = self.light_node().and_then(|n| Some((n, nodes[n]?)));
-        let (light, headlight) = match light_node {
-            Some((n, entity)) => {
-                world
-                    .entity_mut(entity)
-                    .insert(self.nodes[n].light.unwrap_or_default());
-                (entity, false)
+        let mut lights = Vec::new();
+        for n in self.light_nodes() {
+            if let (Some(entity), Some(light)) = (nodes[n], self.nodes[n].light) {
+                world.entity_mut(entity).insert(light);
+                lights.push(entity);
             }
-            None => {
-                warnings.push(format!(
-                    "{}: no point light; a headlight follows the camera",
-                    self.file_name()
-                ));
-                (self.spawn_headlight(world, camera, &camera_world), true)
-            }
-        };
+        }
+        let headlight = lights.is_empty();
+        if headlight {
+            warnings.push(format!(
+                "{}: no light; a headlight follows the camera",
+                self.file_name()
+            ));
+            lights.push(self.spawn_headlight(world, camera, &camera_world));
+        }
         world.insert_resource(self.animation_library());
         if let Some(mut diagnostics) = world.get_resource_mut::<Diagnostics>() {
             diagnostics.warnings.extend(warnings);
         }
         SpawnedScene {
             camera,
-            light,
+            lights,
             roots,
             nodes,
             primitives,
@@ -270,10 +267,7 @@ impl GltfScene {
             .max(1e-3);
         world
             .spawn((
-                TracePointLight {
-                    intensity: distance * distance,
-                    ..TracePointLight::default()
-                },
+                TraceLight::point(distance * distance),
                 Headlight,
                 Transform::IDENTITY,
                 NodeName("headlight".to_owned()),

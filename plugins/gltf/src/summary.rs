@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 use std::fmt;
 
 use kinetrace_animation::ClipInfo;
-use kinetrace_engine::{Aabb, TracePointLight};
+use kinetrace_engine::{Aabb, LightKind, TraceLight};
 
 use crate::GltfScene;
 
@@ -33,10 +33,9 @@ pub struct SceneSummary {
     /// The camera used: its node's name and vertical field of view, or `None` when a default
     /// camera is made.
     pub camera: Option<(String, f32)>,
-    /// The point light used: its node's name and the light, or `None` for a headlight.
-    pub light: Option<(String, TracePointLight)>,
-    /// Point lights in the scene.
-    pub point_lights: usize,
+    /// The lights, depth-first: each node's name and its light; none means a headlight is
+    /// made.
+    pub lights: Vec<(String, TraceLight)>,
     /// World box at rest.
     pub bounds: Aabb,
 }
@@ -71,13 +70,11 @@ impl GltfScene {
             camera: self
                 .camera_node()
                 .and_then(|n| Some((named(n), self.nodes[n].camera?))),
-            light: self
-                .light_node()
-                .and_then(|n| Some((named(n), self.nodes[n].light?))),
-            point_lights: order
-                .iter()
-                .filter(|&&(n, _)| self.nodes[n].light.is_some())
-                .count(),
+            lights: self
+                .light_nodes()
+                .into_iter()
+                .filter_map(|n| Some((named(n), self.nodes[n].light?)))
+                .collect(),
             bounds: self.bounds,
         }
     }
@@ -121,13 +118,38 @@ impl fmt::Display for SceneSummary {
                 "  camera:        none (a default camera frames the scene)"
             )?,
         }
-        match &self.light {
-            Some((node, light)) => writeln!(
+        if self.lights.is_empty() {
+            writeln!(f, "  lights:        none (a headlight follows the camera)")?;
+        }
+        for (k, (node, light)) in self.lights.iter().enumerate() {
+            let head = if k == 0 {
+                "  lights:       "
+            } else {
+                "               "
+            };
+            let (what, unit) = match light.kind {
+                LightKind::Point => ("point light".to_owned(), "cd"),
+                LightKind::Spot {
+                    inner_cone,
+                    outer_cone,
+                } => (
+                    format!(
+                        "spot light ({:.1}°..{:.1}°)",
+                        inner_cone.to_degrees(),
+                        outer_cone.to_degrees()
+                    ),
+                    "cd",
+                ),
+                LightKind::Directional => ("directional light".to_owned(), "lux"),
+            };
+            let range = light
+                .range
+                .map_or(String::new(), |r| format!(", range {r:.3}"));
+            writeln!(
                 f,
-                "  light:         point light at node {node:?}, intensity {:.1} cd ({} in the scene)",
-                light.intensity, self.point_lights
-            )?,
-            None => writeln!(f, "  light:         none (a headlight follows the camera)")?,
+                "{head} {what} at node {node:?}, {:.1} {unit}{range}",
+                light.intensity
+            )?;
         }
         if self.bounds.is_empty() {
             write!(f, "  bounds:        empty")

@@ -11,7 +11,7 @@ use common::handmade::{self, SPIN_TANGENT, with};
 use glam::{Quat, Vec3, Vec4};
 use kinetrace_animation::{AnimatedNode, Interpolation, Property};
 use kinetrace_engine::{
-    Diagnostics, FrameClock, Headlight, TraceCamera, TraceMaterial, TracePointLight,
+    Diagnostics, FrameClock, Headlight, TraceCamera, TraceLight, TraceMaterial,
 };
 use kinetrace_gltf::{GltfError, GltfScene, load};
 use serde_json::json;
@@ -57,7 +57,7 @@ fn nodes_meshes_and_matrix() {
         (s.clips[0].name.as_str(), s.clips[0].duration),
         ("moves", 2.0)
     );
-    assert!(s.camera.is_none() && s.light.is_none());
+    assert!(s.camera.is_none() && s.lights.is_empty());
     let text = s.to_string();
     assert!(
         text.contains("handmade.gltf") && text.contains("3 unique, 4 drawn"),
@@ -176,10 +176,10 @@ fn missing_camera_and_light_are_made_up_with_warnings() {
         (distance * 0.4f32.sin() - radius).abs() < 1e-4,
         "the sphere fills yfov"
     );
-    assert!(world.get::<TracePointLight>(spawned.light).is_some());
-    assert!(world.get::<Headlight>(spawned.light).is_some());
+    assert!(world.get::<TraceLight>(spawned.lights[0]).is_some());
+    assert!(world.get::<Headlight>(spawned.lights[0]).is_some());
     let light_at = world
-        .get::<GlobalTransform>(spawned.light)
+        .get::<GlobalTransform>(spawned.lights[0])
         .unwrap()
         .translation();
     assert!(
@@ -464,4 +464,72 @@ fn matrix_nodes_are_not_animated() {
         "{:?}",
         scene.warnings
     );
+}
+
+/// Every `KHR_lights_punctual` kind loads (spot cones, a directional light's range ignored),
+/// each light node gets its light in depth-first order, and `info` lists them.
+#[test]
+fn point_spot_and_directional_lights_load_and_spawn_in_order() {
+    use kinetrace_engine::LightKind;
+    let mut json = handmade::json("handmade.bin");
+    json = with(json, "/extensionsUsed", json!(["KHR_lights_punctual"]));
+    json = with(
+        json,
+        "/extensions",
+        json!({ "KHR_lights_punctual": { "lights": [
+            { "type": "point", "intensity": 30.0, "range": 12.0 },
+            { "type": "spot", "intensity": 80.0, "color": [1.0, 0.5, 0.25],
+              "spot": { "innerConeAngle": 0.2, "outerConeAngle": 0.5 } },
+            { "type": "directional", "intensity": 3.0 }
+        ] } }),
+    );
+    for (node, light) in [(1, 1), (2, 0), (3, 2)] {
+        json = with(
+            json,
+            &format!("/nodes/{node}/extensions"),
+            json!({ "KHR_lights_punctual": { "light": light } }),
+        );
+    }
+    let scene = load_json(&json).unwrap();
+    assert_eq!(scene.light_nodes(), vec![1, 2, 3], "depth-first");
+    let kinds: Vec<LightKind> = scene
+        .light_nodes()
+        .iter()
+        .map(|&n| scene.nodes[n].light.unwrap().kind)
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            LightKind::Spot {
+                inner_cone: 0.2,
+                outer_cone: 0.5
+            },
+            LightKind::Point,
+            LightKind::Directional
+        ]
+    );
+    let spot = scene.nodes[1].light.unwrap();
+    assert_eq!(
+        (spot.intensity, spot.color),
+        (80.0, Vec3::new(1.0, 0.5, 0.25))
+    );
+    assert_eq!(scene.nodes[2].light.unwrap().range, Some(12.0));
+    let (app, spawned) = app_with(&scene);
+    assert!(!spawned.headlight);
+    let world = app.world();
+    let got: Vec<TraceLight> = spawned
+        .lights
+        .iter()
+        .map(|&e| *world.get::<TraceLight>(e).unwrap())
+        .collect();
+    let want: Vec<TraceLight> = [1, 2, 3].map(|n| scene.nodes[n].light.unwrap()).to_vec();
+    assert_eq!(got, want);
+    let info = scene.summary().to_string();
+    for line in [
+        "spot light (11.5°..28.6°) at node \"stepper\", 80.0 cd",
+        "point light at node \"spinner\", 30.0 cd, range 12.000",
+        "directional light at node \"instance\", 3.0 lux",
+    ] {
+        assert!(info.contains(line), "{line} in\n{info}");
+    }
 }

@@ -6,7 +6,7 @@ mod common;
 use std::collections::HashSet;
 
 use common::{app_with, asset};
-use kinetrace_engine::{Diagnostics, TraceCamera, TraceMesh, TracePointLight};
+use kinetrace_engine::{Diagnostics, TraceCamera, TraceLight, TraceMesh};
 use kinetrace_gltf::{SceneSummary, load};
 
 fn summary(name: &str) -> SceneSummary {
@@ -22,7 +22,7 @@ fn bunny_counts() {
     assert!(s.clips.is_empty());
     assert_eq!((s.skins, s.morph_targets), (0, 0));
     assert_eq!(s.camera.as_ref().map(|c| c.0.as_str()), Some("camera"));
-    assert_eq!(s.light.as_ref().map(|l| l.0.as_str()), Some("light"));
+    assert_eq!(s.lights.first().map(|l| l.0.as_str()), Some("light"));
 }
 
 #[test]
@@ -57,7 +57,7 @@ fn simple_skin_counts() {
     let scene = load(&asset("SimpleSkin.gltf")).unwrap();
     let s = scene.summary();
     assert_eq!((s.unique_triangles, s.skins, s.clips.len()), (8, 1, 1));
-    assert!(s.camera.is_none() && s.light.is_none());
+    assert!(s.camera.is_none() && s.lights.is_empty());
     assert!(scene.meshes[0][0].is_skinned());
 }
 
@@ -85,7 +85,7 @@ fn toys_spawns_its_camera_and_light_without_warnings() {
     assert!((camera.yfov - std::f32::consts::FRAC_PI_4).abs() < 1e-6);
     assert!(
         world
-            .get::<TracePointLight>(spawned.light)
+            .get::<TraceLight>(spawned.lights[0])
             .unwrap()
             .intensity
             > 0.0

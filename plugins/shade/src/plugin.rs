@@ -9,7 +9,7 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
     FrameClock, FrameStats, Framebuffer, PosedVertices, Stage, TraceMaterial, TraceMesh,
-    TracePointLight, TraceResult,
+    TraceResult,
 };
 
 use crate::{ShadeError, ShadeObject, ShadingParams, shade_pixels, write_png};
@@ -75,7 +75,6 @@ type ShadeRow = (
 fn shade_frame(
     result: Res<TraceResult>,
     objects: Query<ShadeRow>,
-    lights: Query<&TracePointLight>,
     settings: Res<ShadingSettings>,
     mut fb: ResMut<Framebuffer>,
     mut stats: ResMut<FrameStats>,
@@ -88,10 +87,7 @@ fn shade_frame(
             (e, ShadeObject::new(&m.0, posed, g.affine(), base))
         })
         .collect();
-    let mut params = settings.0;
-    if let Some(l) = lights.iter().next() {
-        params.light_color = l.color;
-    }
+    let params = settings.0;
     let fb = &mut *fb;
     fb.width = result.width;
     fb.height = result.height;

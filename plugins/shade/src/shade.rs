@@ -71,8 +71,10 @@ impl<'a> ShadeObject<'a> {
 pub struct ShadingParams {
     /// Fraction of the base colour seen without direct light.
     pub ambient: f32,
-    /// Linear RGB of the light.
-    pub light_color: Vec3,
+    /// What the lights' summed irradiance is multiplied by: 1 shows a white surface facing
+    /// a light of irradiance 1 (the protocol scenes' lights give about that at their centres)
+    /// at full brightness.
+    pub exposure: f32,
     /// Sky colour at the top of the image.
     pub sky_top: Vec3,
     /// Sky colour at the bottom of the image.
@@ -83,7 +85,7 @@ impl Default for ShadingParams {
     fn default() -> Self {
         Self {
             ambient: 0.12,
-            light_color: Vec3::ONE,
+            exposure: 1.0,
             sky_top: Vec3::new(0.25, 0.45, 0.8),
             sky_bottom: Vec3::new(0.8, 0.85, 0.9),
         }
@@ -125,7 +127,7 @@ pub fn shade_pixels(
                 let rgb = match result.primary[i]
                     .and_then(|hit| objects.get(&hit.entity).map(|o| (hit, o)))
                 {
-                    Some((hit, obj)) => shade_hit(result, &hit, obj, result.occluded[i], params),
+                    Some((hit, obj)) => shade_hit(result, &hit, obj, i, params),
                     None => sky,
                 };
                 *px = [
@@ -138,23 +140,30 @@ pub fn shade_pixels(
         });
 }
 
+/// The colour of pixel `i`, which hit `hit` on `obj`: the base colour lit by the ambient
+/// fraction and, scaled by the exposure, each light's irradiance times the cosine where its
+/// shadow ray got through (the normal turned toward the eye).
 fn shade_hit(
     result: &TraceResult,
     hit: &Hit,
     obj: &ShadeObject<'_>,
-    occluded: bool,
+    i: usize,
     params: &ShadingParams,
 ) -> Vec3 {
     let (p, mut n) = obj.surface(hit);
     if n.dot(result.eye - p) < 0.0 {
         n = -n;
     }
-    let direct = match (result.light, occluded) {
-        (Some(light), false) => n.dot((light - p).normalize_or_zero()).max(0.0),
-        _ => 0.0,
-    };
+    let mut direct = Vec3::ZERO;
+    for (k, light) in result.lights.iter().enumerate() {
+        if result.occluded_by(k).get(i).copied().unwrap_or(false) {
+            continue;
+        }
+        let (to, e) = light.toward(p);
+        direct += e * n.dot(to).max(0.0);
+    }
     let base = obj.base_color.truncate();
-    base * (params.ambient + (1.0 - params.ambient) * direct * params.light_color)
+    base * (params.ambient + (1.0 - params.ambient) * params.exposure * direct)
 }
 
 /// A map from entity to its shading record.

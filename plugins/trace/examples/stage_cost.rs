@@ -61,7 +61,7 @@ fn main() {
             &Nothing,
             &view,
             &prim,
-            Vec3::new(1.0, 5.0, 1.0),
+            kinetrace_trace::ShadowSource::Point(Vec3::new(1.0, 5.0, 1.0)),
             1e-4,
             &settings,
             &mut occ,

@@ -17,7 +17,7 @@ pub use bounds::{VertexBounds, shadow_tnear};
 pub use choice::{AutoTrial, Candidate, TrialState, decide, is_candidate};
 pub use plugin::TracePlugin;
 pub use raycast::{RayCast, RayFilter, RayHit};
-pub use shadow::{shadow_ray, shadow_ray_from, trace_shadow};
+pub use shadow::{ShadowSource, shadow_ray, shadow_ray_from, trace_shadow};
 pub use tiles::{Tile, tiles, trace_primary};
 pub use view::View;
 

@@ -1,6 +1,8 @@
 //! Shadow rays: for each pixel whose primary ray hit, one occlusion test of the segment
 //! between the hit point and the point light (`bench/PROTOCOL.md` step 3: from `tnear` off
-//! the surface to `1e-4` of the distance short of the light).
+//! the surface to `1e-4` of the distance short of the light). Spot lights are points too; a
+//! directional light's segment runs against its light from beyond the scene (a scene
+//! diagonal away) to `tnear` off the surface.
 //!
 //! The segment is traced **from the light end**: the ray starts at the light and runs
 //! toward the hit point over the same stretch (`tnear = 1e-4 * distance`, `tfar = distance -
@@ -17,7 +19,8 @@
 use glam::{Vec3, Vec4};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{
-    Hit, Intersector, Ray, RayPacket, RenderSettings, TraceMode, TraversalStats,
+    Aabb, Hit, Intersector, LightKind, PlacedLight, Ray, RayPacket, RenderSettings, TraceMode,
+    TraversalStats,
 };
 use rayon::prelude::*;
 
@@ -42,6 +45,53 @@ pub fn shadow_ray_from(eye: Vec3, dir: Vec3, t: f32, light: Vec3, tnear: f32) ->
     Ray::new(light, -(l / dist), dist * 1e-4, dist - tnear)
 }
 
+/// Where a light's shadow rays go.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ShadowSource {
+    /// To a point (point and spot lights): traced from the light (see the module).
+    Point(Vec3),
+    /// Against parallel light travelling along the unit `dir`, from `reach` away from the
+    /// surface (beyond the scene), so that the rays share a direction as a point light's
+    /// share an origin.
+    Parallel {
+        /// Unit direction the light travels.
+        dir: Vec3,
+        /// Length of the segment, at least the scene's diagonal.
+        reach: f32,
+    },
+}
+
+impl ShadowSource {
+    /// The shadow source of `light` in a scene of bounds `scene`.
+    pub fn of(light: &PlacedLight, scene: &Aabb) -> Self {
+        match light.light.kind {
+            LightKind::Directional => {
+                let reach = if scene.is_empty() {
+                    1.0
+                } else {
+                    scene.diagonal().max(1e-3)
+                };
+                Self::Parallel {
+                    dir: light.direction,
+                    reach,
+                }
+            }
+            LightKind::Point | LightKind::Spot { .. } => Self::Point(light.position),
+        }
+    }
+
+    /// The shadow ray of a primary ray from `eye` along `dir` that hit at `t`.
+    #[inline]
+    pub fn ray(&self, eye: Vec3, dir: Vec3, t: f32, tnear: f32) -> Ray {
+        match *self {
+            Self::Point(light) => shadow_ray_from(eye, dir, t, light, tnear),
+            Self::Parallel { dir: l, reach } => {
+                Ray::new(eye + t * dir - l * reach, l, 0.0, reach - tnear)
+            }
+        }
+    }
+}
+
 /// Traces the shadow rays of all hit pixels into `out` (false where the primary ray missed)
 /// and returns the summed counters: one band of `settings.tile` rows per rayon task, the
 /// hit pixels of each `settings.packet` x `settings.packet` block as one packet
@@ -51,7 +101,7 @@ pub fn trace_shadow(
     accel: &dyn Intersector,
     view: &View,
     primary: &[Option<Hit>],
-    light: Vec3,
+    source: ShadowSource,
     tnear: f32,
     settings: &RenderSettings,
     out: &mut [bool],
@@ -73,7 +123,7 @@ pub fn trace_shadow(
                 y0: b as u32 * tile,
                 hits,
                 occ,
-                light,
+                source,
                 tnear,
                 edge,
                 trace: settings.trace,
@@ -121,6 +171,21 @@ fn shadow_lanes(
     r
 }
 
+/// [`ShadowSource::ray`]'s origins of parallel light along `l` for `ROW_LANES` primary rays
+/// from `eye` along `d` that hit at `t` (the directions, `tnear` and `tfar` are the same for
+/// every lane).
+#[inline(always)]
+fn parallel_lanes(
+    eye: Vec3,
+    l: Vec3,
+    reach: f32,
+    t: &[f32; ROW_LANES],
+    d: &[[f32; ROW_LANES]; 3],
+) -> [[f32; ROW_LANES]; 3] {
+    let (e, back) = (eye.to_array(), (-l * reach).to_array());
+    core::array::from_fn(|a| core::array::from_fn(|k| e[a] + t[k] * d[a][k] + back[a]))
+}
+
 /// One band of rows of the shadow pass, compiled for the dispatched SIMD level.
 struct ShadowBand<'a> {
     accel: &'a dyn Intersector,
@@ -133,7 +198,7 @@ struct ShadowBand<'a> {
     hits: &'a [Option<Hit>],
     /// The band's answers.
     occ: &'a mut [bool],
-    light: Vec3,
+    source: ShadowSource,
     tnear: f32,
     edge: u32,
     trace: TraceMode,
@@ -152,7 +217,7 @@ impl SimdTask for ShadowBand<'_> {
             y0,
             hits,
             occ,
-            light,
+            source,
             tnear,
             edge,
             trace,
@@ -161,9 +226,21 @@ impl SimdTask for ShadowBand<'_> {
         let mut stats = TraversalStats::default();
         let y1 = y0 + (occ.len() / width) as u32;
         let mut packet = RayPacket::boxed();
-        // Every shadow ray starts at the light: the origins are written once.
-        for (origin, l) in packet.origin.iter_mut().zip(light.to_array()) {
-            origin.fill(l);
+        // Toward a point every shadow ray starts at the light: the origins are written once;
+        // against parallel light the directions and the span are.
+        match source {
+            ShadowSource::Point(light) => {
+                for (origin, l) in packet.origin.iter_mut().zip(light.to_array()) {
+                    origin.fill(l);
+                }
+            }
+            ShadowSource::Parallel { dir, reach } => {
+                for (d, l) in packet.dir.iter_mut().zip(dir.to_array()) {
+                    d.fill(l);
+                }
+                packet.tnear.fill(0.0);
+                packet.tfar.fill(reach - tnear);
+            }
         }
         let mut rays = Vec::new();
         let mut pix = vec![0usize; (edge * edge) as usize];
@@ -191,15 +268,31 @@ impl SimdTask for ShadowBand<'_> {
                         continue;
                     }
                     let d = view.row_dirs(&us[cols.clone()], vs[y as usize]);
-                    let r = shadow_lanes(view.origin, light, &t, &d, tnear);
+                    // The rows that vary by lane: directions and span toward a point,
+                    // origins against parallel light.
+                    let (r, rows) = match source {
+                        ShadowSource::Point(light) => {
+                            (shadow_lanes(view.origin, light, &t, &d, tnear), 5)
+                        }
+                        ShadowSource::Parallel { dir, reach } => {
+                            let o = parallel_lanes(view.origin, dir, reach, &t, &d);
+                            ([o[0], o[1], o[2], [0.0; ROW_LANES], [0.0; ROW_LANES]], 3)
+                        }
+                    };
+                    let vary = match source {
+                        ShadowSource::Point(_) => &mut packet.dir,
+                        ShadowSource::Parallel { .. } => &mut packet.origin,
+                    };
                     if lit == ROW_LANES {
                         // Every lane hit: whole-row copies (most rows of a lit surface).
                         let at = n..n + ROW_LANES;
-                        for (dir, r) in packet.dir.iter_mut().zip(&r[..3]) {
-                            dir[at.clone()].copy_from_slice(r);
+                        for (v, r) in vary.iter_mut().zip(&r[..3]) {
+                            v[at.clone()].copy_from_slice(r);
                         }
-                        packet.tnear[at.clone()].copy_from_slice(&r[3]);
-                        packet.tfar[at.clone()].copy_from_slice(&r[4]);
+                        if rows == 5 {
+                            packet.tnear[at.clone()].copy_from_slice(&r[3]);
+                            packet.tfar[at.clone()].copy_from_slice(&r[4]);
+                        }
                         for (l, p) in pix[at].iter_mut().enumerate() {
                             *p = row + c0 as usize + l;
                         }
@@ -210,11 +303,13 @@ impl SimdTask for ShadowBand<'_> {
                     // advances past the lanes that hit (`n` stays below the block's
                     // pixel count, at most the packet's capacity).
                     for (l, x) in cols.enumerate() {
-                        for (dir, r) in packet.dir.iter_mut().zip(&r[..3]) {
-                            dir[n] = r[l];
+                        for (v, r) in vary.iter_mut().zip(&r[..3]) {
+                            v[n] = r[l];
                         }
-                        packet.tnear[n] = r[3][l];
-                        packet.tfar[n] = r[4][l];
+                        if rows == 5 {
+                            packet.tnear[n] = r[3][l];
+                            packet.tfar[n] = r[4][l];
+                        }
                         pix[n] = row + x;
                         n += usize::from(hits[row + x].is_some());
                     }
@@ -294,5 +389,61 @@ mod tests {
             assert!((r.dir.length() - 1.0).abs() < 1e-6);
             assert!(r.dir.dot(p - light) > 0.0);
         }
+    }
+
+    #[test]
+    fn parallel_lanes_equal_the_sources_ray_bit_for_bit() {
+        let eye = Vec3::new(0.3, -1.7, 12.5);
+        let l = Vec3::new(0.3, -0.9, 0.2).normalize();
+        let source = ShadowSource::Parallel {
+            dir: l,
+            reach: 37.5,
+        };
+        let d: [[f32; ROW_LANES]; 3] =
+            core::array::from_fn(|a| core::array::from_fn(|k| (k as f32 * 0.37 + a as f32).sin()));
+        let t: [f32; ROW_LANES] = core::array::from_fn(|k| 0.5 + 1.7 * k as f32);
+        let o = parallel_lanes(eye, l, 37.5, &t, &d);
+        for k in 0..ROW_LANES {
+            let dir = Vec3::new(d[0][k], d[1][k], d[2][k]);
+            let want = source.ray(eye, dir, t[k], 1e-3);
+            let got = Vec3::new(o[0][k], o[1][k], o[2][k]);
+            assert_eq!(
+                got.to_array().map(f32::to_bits),
+                want.origin.to_array().map(f32::to_bits)
+            );
+            assert_eq!((want.dir, want.tnear, want.tfar), (l, 0.0, 37.5 - 1e-3));
+        }
+    }
+
+    /// Against parallel light the ray comes from a scene diagonal away, along the light, and
+    /// stops `tnear` off the surface; a directional light's source is that, a spot's a point.
+    #[test]
+    fn a_directional_lights_shadow_ray_comes_from_beyond_the_scene() {
+        let scene = Aabb {
+            min: Vec3::splat(-2.0),
+            max: Vec3::splat(2.0),
+        };
+        let sun = kinetrace_engine::TraceLight::directional(2.0)
+            .placed(&glam::Affine3A::from_rotation_x(-1.0));
+        let source = ShadowSource::of(&sun, &scene);
+        let reach = scene.diagonal();
+        assert_eq!(
+            source,
+            ShadowSource::Parallel {
+                dir: sun.direction,
+                reach
+            }
+        );
+        let (eye, dir, t) = (Vec3::new(0.0, 1.0, 9.0), Vec3::NEG_Z, 9.5);
+        let p = eye + t * dir;
+        let r = source.ray(eye, dir, t, 1e-3);
+        assert!(!scene.contains(r.origin), "{:?}", r.origin);
+        assert!((r.at(r.tfar) - (p - sun.direction * 1e-3)).length() < 1e-5);
+        let spot = kinetrace_engine::TraceLight::spot(1.0, 0.1, 0.2)
+            .placed(&glam::Affine3A::from_translation(Vec3::Y));
+        assert_eq!(
+            ShadowSource::of(&spot, &scene),
+            ShadowSource::Point(Vec3::Y)
+        );
     }
 }
