@@ -54,7 +54,10 @@ fn main() {
     let world = app.world_mut();
     let camera = world
         .spawn((
-            TraceCamera { yfov: 0.9 },
+            TraceCamera {
+                yfov: 0.9,
+                ..TraceCamera::default()
+            },
             Transform::from_xyz(0.0, 4.0, 9.0).looking_at(Vec3::ZERO, Vec3::Y),
         ))
         .id();

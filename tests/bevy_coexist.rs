@@ -24,7 +24,10 @@ fn populate(app: &mut App, x: f32) -> Entity {
     });
     let world = app.world_mut();
     world.spawn((
-        TraceCamera { yfov: 0.9 },
+        TraceCamera {
+            yfov: 0.9,
+            ..TraceCamera::default()
+        },
         Transform::from_xyz(0.0, 0.0, 5.0),
     ));
     world.spawn((TraceLight::default(), Transform::from_xyz(1.0, 2.0, 5.0)));

@@ -91,12 +91,16 @@ fn every_lights_shadow_rays_agree_with_brute_force_under_each_structure_and_mode
 }
 
 /// The colour of each hit pixel from the formula: base × (ambient + (1 − ambient) ×
-/// exposure × Σ over the lights whose shadow ray got through of irradiance × cosine), with
+/// the camera's exposure × Σ over the lights whose shadow ray got through of irradiance × cosine), with
 /// the normal of the square (facing the eye) and the light placed by hand.
 #[test]
 fn shaded_pixels_sum_the_lights_that_reach_them() {
     let (mut app, [_, spot, sun]) = lit_app(AccelKind::Bvh, TraceMode::Packet);
-    app.world_mut().resource_mut::<ShadingSettings>().0.exposure = 0.8;
+    {
+        let world = app.world_mut();
+        let mut cams = world.query::<&mut TraceCamera>();
+        cams.single_mut(world).unwrap().exposure = 0.8;
+    }
     app.update();
     let world = app.world();
     let r = world.resource::<TraceResult>().clone();
@@ -146,7 +150,7 @@ fn shaded_pixels_sum_the_lights_that_reach_them() {
                 lit_by[k] += usize::from(e[k].max_element() > 0.0);
             }
         }
-        let rgb = Vec3::splat(params.ambient) + (1.0 - params.ambient) * params.exposure * direct;
+        let rgb = Vec3::splat(params.ambient) + (1.0 - params.ambient) * 0.8 * direct;
         let want = [rgb.x, rgb.y, rgb.z].map(linear_to_srgb8);
         let got = &fb[i][..3];
         for (c, (&w, &g)) in want.iter().zip(got).enumerate() {

@@ -178,11 +178,19 @@ impl Default for TraceMaterial {
 pub struct TraceCamera {
     /// Vertical field of view in radians.
     pub yfov: f32,
+    /// What the lights' irradiance is multiplied by for display: at 1, a white surface facing
+    /// a light of irradiance 1 is full white. kinetrace's glTF loader sets it from the file's
+    /// lights at rest (1 / their irradiance at the scene's centre), Bevy's bridge from the
+    /// camera's `Exposure`.
+    pub exposure: f32,
 }
 
 impl Default for TraceCamera {
     fn default() -> Self {
-        Self { yfov: 0.8 }
+        Self {
+            yfov: 0.8,
+            exposure: 1.0,
+        }
     }
 }
 
@@ -275,6 +283,8 @@ pub struct TraceResult {
     pub occluded_more: Vec<Vec<bool>>,
     /// Camera position of the primary rays.
     pub eye: Vec3,
+    /// The camera's [`TraceCamera::exposure`].
+    pub exposure: f32,
 }
 
 impl TraceResult {

@@ -81,7 +81,10 @@ pub fn small_app(size: u32) -> App {
         ..RenderSettings::default()
     });
     app.world_mut().spawn((
-        TraceCamera { yfov: 0.9 },
+        TraceCamera {
+            yfov: 0.9,
+            ..TraceCamera::default()
+        },
         Transform::from_xyz(0.0, 0.0, 5.0),
     ));
     app.world_mut()
@@ -314,6 +317,7 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
         lights: Vec::new(),
         occluded_more: Vec::new(),
         eye: Vec3::ZERO,
+        exposure: 1.0,
     };
     let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
     let Some((cam, g)) = cams.iter(world).next() else {
@@ -321,6 +325,7 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
     };
     let view = View::new(&g.affine(), cam.yfov, w, h);
     out.eye = view.origin;
+    out.exposure = cam.exposure;
     let mut lights = world.query::<(Entity, &TraceLight, &GlobalTransform)>();
     let mut placed: Vec<_> = lights
         .iter(world)

@@ -3,8 +3,7 @@
 //! | Bevy | kinetrace | when |
 //! | --- | --- | --- |
 //! | `Mesh3d` + `Assets<Mesh>` | [`TraceMesh`](kinetrace_engine::TraceMesh), one per asset (shared by the entities of a handle) | new or changed `Mesh3d`, an asset's `Modified` event |
-//! | `Camera3d` + perspective `Projection` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov) | new, or a changed `Projection` or `Camera` |
-//! | the traced `Camera3d`'s `Exposure` (Bevy's default without one) | the shading's exposure (`2^-ev100 / 1.2 / π`) | every frame |
+//! | `Camera3d` + perspective `Projection` + `Exposure` | [`TraceCamera`](kinetrace_engine::TraceCamera) (same vertical fov; exposure `2^-ev100 / 1.2 / π`, Bevy's default without one) | new, or a changed `Projection`, `Camera` or `Exposure` |
 //! | `SkinnedMesh` + `SkinnedMeshInverseBindposes` | kinetrace's `Skin`, `SkinWeights`, `PosedVertices`: posed on the CPU by kinetrace's skinning from the joints' transforms | new or changed |
 //! | a `Mesh`'s morph targets, `MeshMorphWeights` / `MorphWeights` | kinetrace's `MorphTargets` (per asset) and `MorphWeights` (per entity): morphed on the CPU with the skin | new or changed asset; weights when they differ |
 //! | `PointLight`, `SpotLight`, `DirectionalLight` | [`TraceLight`](kinetrace_engine::TraceLight) (lumens / 4π = candela; lux) | new or changed |
@@ -32,7 +31,7 @@ pub use image::{TracedImage, image_of};
 pub use mesh::{BridgedMeshes, FromMesh3d, triangle_mesh};
 pub use morph::{BridgedMorphs, FromMorphTargets, bevy_morph_targets, morph_targets};
 pub use skin::{BridgedSkins, joint_influences};
-pub use spawn::{bevy_mesh, spawn_as_bevy};
+pub use spawn::{bevy_exposure, bevy_mesh, spawn_as_bevy};
 pub use view::{FromBevy, directional_light, exposure, point_light, spot_light};
 
 use bevy_app::prelude::*;
@@ -73,7 +72,6 @@ impl Plugin for BevyBridgePlugin {
                     morph::sync_morph_targets,
                     morph::sync_morph_weights,
                     view::sync_cameras,
-                    view::sync_exposure,
                     view::sync_lights,
                 )
                     .chain()

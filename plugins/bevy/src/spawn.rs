@@ -3,7 +3,8 @@
 //! becomes a `Mesh3d` of a Bevy `Mesh` asset (one asset per glTF mesh primitive, shared by
 //! its instances; a skinned one with its joint attributes and a `SkinnedMesh`), the camera a `Camera3d` with its perspective `Projection`, the
 //! lights `PointLight`, `SpotLight` or `DirectionalLight` (candela x 4π = lumens; lux), the
-//! camera's `Exposure` the one that shades as kinetrace does ([`UNIT_EXPOSURE`]). The bridge then traces them as it
+//! camera's exposure an `Exposure` ([`bevy_exposure`]), so that Bevy's renderer would expose
+//! the file as kinetrace does. The bridge then traces them as it
 //! traces any Bevy scene, so a file loaded either way is traced the same.
 //!
 //! A morphing primitive's asset carries its morph targets; its weights stay kinetrace's
@@ -96,7 +97,7 @@ pub fn spawn_as_bevy(scene: &GltfScene, world: &mut World) -> SpawnedScene {
                 fov: camera.yfov,
                 ..PerspectiveProjection::default()
             }),
-            UNIT_EXPOSURE,
+            bevy_exposure(camera.exposure),
         ));
     }
     for &entity in &spawned.lights {
@@ -110,11 +111,13 @@ pub fn spawn_as_bevy(scene: &GltfScene, world: &mut World) -> SpawnedScene {
     spawned
 }
 
-/// The `Exposure` that shades as kinetrace's own components do (exposure 1): Bevy's
-/// `2^-ev100 / 1.2 / π` (see [`crate::exposure`]) is 1 at `ev100 = -log2(1.2 π)`.
-pub const UNIT_EXPOSURE: Exposure = Exposure {
-    ev100: -1.914_530_5,
-};
+/// Bevy's `Exposure` for kinetrace's `exposure`: the `ev100` at which Bevy's
+/// `2^-ev100 / 1.2 / π` (see [`crate::exposure`]) is `exposure`.
+pub fn bevy_exposure(exposure: f32) -> Exposure {
+    Exposure {
+        ev100: -(1.2 * std::f32::consts::PI * exposure).log2(),
+    }
+}
 
 /// Bevy's light for kinetrace's `light` (candela x 4π = lumens; lux as it is), on `entity`.
 fn insert_bevy_light(entity: &mut EntityWorldMut, light: &TraceLight) {
@@ -193,9 +196,12 @@ mod tests {
         }
     }
 
-    /// Bevy's exposure of [`UNIT_EXPOSURE`] is kinetrace's own, 1.
+    /// kinetrace's exposure, as Bevy's and back, is itself.
     #[test]
-    fn the_unit_exposure_shades_as_kinetrace_does() {
-        assert!((crate::exposure(Some(&UNIT_EXPOSURE)) - 1.0).abs() < 1e-6);
+    fn exposures_go_to_bevy_and_come_back_the_same() {
+        for e in [1.0, 0.086, 3.5e-4, 20.0] {
+            let back = crate::exposure(Some(&bevy_exposure(e)));
+            assert!((back - e).abs() <= 1e-5 * e, "{e}: {back}");
+        }
     }
 }

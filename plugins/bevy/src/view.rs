@@ -1,6 +1,6 @@
 //! Bevy's cameras and lights in: a `Camera3d` with a perspective `Projection` gets a
 //! [`TraceCamera`] of the same vertical field of view (both look down their local -Z with +Y
-//! up), and its `Exposure` sets the shading's; a `PointLight`, `SpotLight` or
+//! up) and the exposure of its `Exposure` (Bevy's default without one); a `PointLight`, `SpotLight` or
 //! `DirectionalLight` gets a [`TraceLight`] of the same colour, range and cone, its luminous
 //! power (lumens) turned into the intensity (candela) kinetrace's shading takes, a
 //! directional light's illuminance (lux) kept. (kinetrace windows a range as
@@ -11,20 +11,25 @@ use bevy_ecs::prelude::*;
 use bevy_light::{DirectionalLight, PointLight, SpotLight};
 use glam::Vec3;
 use kinetrace_engine::{Diagnostics, TraceCamera, TraceLight};
-use kinetrace_shade::ShadingSettings;
 
 /// Marks a component the bridge made from one of Bevy's (so that it removes only its own).
 #[derive(Component, Debug, Clone, Copy, Default)]
 pub struct FromBevy;
 
 /// Cameras whose projection or activity may have changed, or that have no trace camera yet.
-type CameraChanged = Or<(Changed<Projection>, Changed<Camera>, Without<TraceCamera>)>;
+type CameraChanged = Or<(
+    Changed<Projection>,
+    Changed<Camera>,
+    Changed<Exposure>,
+    Without<TraceCamera>,
+)>;
 
 /// What [`sync_cameras`] reads of a camera.
 type CameraRow = (
     Entity,
     Option<&'static Projection>,
     Option<&'static Camera>,
+    Option<&'static Exposure>,
     Has<FromBevy>,
 );
 
@@ -39,7 +44,7 @@ pub(crate) fn sync_cameras(
     for e in removed.read().filter(|&e| ours.contains(e)) {
         commands.entity(e).remove::<(TraceCamera, FromBevy)>();
     }
-    for (entity, projection, camera, ours) in &cameras {
+    for (entity, projection, camera, bevy_exposure, ours) in &cameras {
         let active = camera.is_none_or(|c| c.is_active);
         let yfov = match projection {
             None => Some(bevy_camera::PerspectiveProjection::default().fov),
@@ -56,7 +61,8 @@ pub(crate) fn sync_cameras(
         let mut e = commands.entity(entity);
         match (active, yfov) {
             (true, Some(yfov)) => {
-                e.insert((TraceCamera { yfov }, FromBevy));
+                let exposure = exposure(bevy_exposure);
+                e.insert((TraceCamera { yfov, exposure }, FromBevy));
             }
             _ => {
                 e.remove::<TraceCamera>().insert(FromBevy);
@@ -158,19 +164,4 @@ pub fn directional_light(light: &DirectionalLight) -> TraceLight {
 /// Lambertian `albedo / π` (kinetrace's shading leaves the π out).
 pub fn exposure(exposure: Option<&Exposure>) -> f32 {
     exposure.copied().unwrap_or_default().exposure() / std::f32::consts::PI
-}
-
-/// Shades with the exposure of the first traced Bevy camera (Bevy's default without an
-/// `Exposure`), so that Bevy's light units give the brightness Bevy gives them.
-pub(crate) fn sync_exposure(
-    cameras: Query<Option<&Exposure>, (With<Camera3d>, With<TraceCamera>)>,
-    settings: Option<ResMut<ShadingSettings>>,
-) {
-    let (Some(mut settings), Some(e)) = (settings, cameras.iter().next()) else {
-        return;
-    };
-    let e = exposure(e);
-    if settings.0.exposure != e {
-        settings.0.exposure = e;
-    }
 }

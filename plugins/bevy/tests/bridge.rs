@@ -255,8 +255,8 @@ fn the_light_and_camera_come_from_bevy() {
 }
 
 /// Bevy's spot and directional lights become kinetrace's of the same kind, colour, cone and
-/// units (lumens / 4π; lux), traced and shaded that frame; the camera's `Exposure` sets the
-/// shading's (Bevy's default without one).
+/// units (lumens / 4π; lux), traced and shaded that frame; the camera's `Exposure` (Bevy's
+/// default without one) is the traced camera's.
 #[test]
 fn spot_and_directional_lights_and_the_exposure_come_from_bevy() {
     use bevy_camera::Exposure;
@@ -264,11 +264,18 @@ fn spot_and_directional_lights_and_the_exposure_come_from_bevy() {
     let mut app = game();
     app.update();
     let world = app.world_mut();
-    let default = kinetrace::shade::ShadingSettings::default();
-    let shading = world.resource::<kinetrace::shade::ShadingSettings>().0;
-    assert_ne!(shading.exposure, default.0.exposure);
+    let camera_exposure = |world: &mut World| {
+        let cam = world.query::<&TraceCamera>().single(world).unwrap();
+        cam.exposure
+    };
     let bevy = Exposure::default().exposure() / std::f32::consts::PI;
-    assert!((shading.exposure - bevy).abs() <= 1e-6 * bevy);
+    assert!((camera_exposure(world) - bevy).abs() <= 1e-6 * bevy);
+    let traced = world.resource::<TraceResult>().exposure;
+    assert_eq!(
+        traced,
+        camera_exposure(world),
+        "the frame was shaded with it"
+    );
     let spot = world
         .spawn((
             SpotLight {
@@ -311,8 +318,7 @@ fn spot_and_directional_lights_and_the_exposure_come_from_bevy() {
     let r = world.resource::<TraceResult>();
     assert_eq!(r.lights.len(), 3, "the point light, the spot and the sun");
     let exposure = Exposure { ev100: 11.0 }.exposure() / std::f32::consts::PI;
-    let shading = world.resource::<kinetrace::shade::ShadingSettings>().0;
-    assert_eq!(shading.exposure, exposure);
+    assert_eq!(r.exposure, exposure, "a new Exposure that frame");
     // Removed from Bevy: gone from the trace that frame.
     app.world_mut().entity_mut(spot).remove::<SpotLight>();
     app.update();

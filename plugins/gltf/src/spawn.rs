@@ -68,6 +68,8 @@ impl GltfScene {
                 self.file_name()
             ));
             lights.push(self.spawn_headlight(world, camera, &camera_world));
+        } else if let Some(mut cam) = world.get_mut::<TraceCamera>(camera) {
+            cam.exposure = self.rest_exposure();
         }
         world.insert_resource(self.animation_library());
         if let Some(mut diagnostics) = world.get_resource_mut::<Diagnostics>() {
@@ -94,7 +96,10 @@ impl GltfScene {
     ) -> (Entity, Option<Affine3A>) {
         if let Some((n, entity)) = self.camera_node().and_then(|n| Some((n, nodes[n]?))) {
             let yfov = self.nodes[n].camera.unwrap_or(DEFAULT_YFOV);
-            world.entity_mut(entity).insert(TraceCamera { yfov });
+            world.entity_mut(entity).insert(TraceCamera {
+                yfov,
+                ..TraceCamera::default()
+            });
             let rest = self.rest_world()[n].unwrap_or_default();
             return (entity, Some(rest));
         }
@@ -243,10 +248,36 @@ impl GltfScene {
         world
             .spawn((
                 transform,
-                TraceCamera { yfov: DEFAULT_YFOV },
+                TraceCamera {
+                    yfov: DEFAULT_YFOV,
+                    ..TraceCamera::default()
+                },
                 NodeName("default camera".to_owned()),
             ))
             .id()
+    }
+
+    /// The exposure that shows the scene's centre, lit by every light at rest, as a light of
+    /// irradiance 1 is shown: 1 / that irradiance (its mean over red, green and blue), or 1
+    /// when nothing lights it.
+    pub fn rest_exposure(&self) -> f32 {
+        let center = if self.bounds.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.bounds.center()
+        };
+        let rest = self.rest_world();
+        let e: Vec3 = self
+            .light_nodes()
+            .into_iter()
+            .filter_map(|n| Some(self.nodes[n].light?.placed(&rest[n]?).toward(center).1))
+            .sum();
+        let mean = (e.x + e.y + e.z) / 3.0;
+        if mean.is_finite() && mean > 0.0 {
+            1.0 / mean
+        } else {
+            1.0
+        }
     }
 
     /// A white point light at the camera, as its child, bright enough to give irradiance 1 at

@@ -125,7 +125,7 @@ impl fmt::Display for SceneSummary {
             let head = if k == 0 {
                 "  lights:       "
             } else {
-                "               "
+                "                "
             };
             let (what, unit) = match light.kind {
                 LightKind::Point => ("point light".to_owned(), "cd"),

@@ -93,3 +93,21 @@ fn toys_spawns_its_camera_and_light_without_warnings() {
     assert!(world.resource::<Diagnostics>().warnings.is_empty());
     assert_eq!(spawned.nodes.iter().flatten().count(), scene.nodes.len());
 }
+
+/// The camera's exposure shows the scene's centre as irradiance 1 is shown: for toys' one
+/// white point light, 1 / (candela / squared distance to the centre of the bounds).
+#[test]
+fn the_camera_is_exposed_for_the_lights_at_the_scene_centre() {
+    let scene = load(&asset("toys.glb")).unwrap();
+    let (mut app, spawned) = app_with(&scene);
+    app.update();
+    let world = app.world();
+    let light_at = world
+        .get::<bevy_transform::components::GlobalTransform>(spawned.lights[0])
+        .unwrap()
+        .translation();
+    let light = world.get::<TraceLight>(spawned.lights[0]).unwrap();
+    let e = light.intensity / light_at.distance_squared(scene.bounds.center());
+    let exposure = world.get::<TraceCamera>(spawned.camera).unwrap().exposure;
+    assert!((exposure * e - 1.0).abs() < 1e-5, "{exposure} vs 1 / {e}");
+}

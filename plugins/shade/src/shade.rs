@@ -71,10 +71,6 @@ impl<'a> ShadeObject<'a> {
 pub struct ShadingParams {
     /// Fraction of the base colour seen without direct light.
     pub ambient: f32,
-    /// What the lights' summed irradiance is multiplied by: 1 shows a white surface facing
-    /// a light of irradiance 1 (the protocol scenes' lights give about that at their centres)
-    /// at full brightness.
-    pub exposure: f32,
     /// Sky colour at the top of the image.
     pub sky_top: Vec3,
     /// Sky colour at the bottom of the image.
@@ -85,7 +81,6 @@ impl Default for ShadingParams {
     fn default() -> Self {
         Self {
             ambient: 0.12,
-            exposure: 1.0,
             sky_top: Vec3::new(0.25, 0.45, 0.8),
             sky_bottom: Vec3::new(0.8, 0.85, 0.9),
         }
@@ -141,7 +136,7 @@ pub fn shade_pixels(
 }
 
 /// The colour of pixel `i`, which hit `hit` on `obj`: the base colour lit by the ambient
-/// fraction and, scaled by the exposure, each light's irradiance times the cosine where its
+/// fraction and, scaled by the camera's exposure, each light's irradiance times the cosine where its
 /// shadow ray got through (the normal turned toward the eye).
 fn shade_hit(
     result: &TraceResult,
@@ -163,7 +158,7 @@ fn shade_hit(
         direct += e * n.dot(to).max(0.0);
     }
     let base = obj.base_color.truncate();
-    base * (params.ambient + (1.0 - params.ambient) * params.exposure * direct)
+    base * (params.ambient + (1.0 - params.ambient) * result.exposure * direct)
 }
 
 /// A map from entity to its shading record.

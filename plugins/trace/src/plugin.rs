@@ -65,6 +65,7 @@ fn trace_frame(
     };
     let view = View::new(&cam_world.affine(), camera.yfov, w, h);
     result.eye = view.origin;
+    result.exposure = camera.exposure;
 
     let start = Instant::now();
     stats.primary = trace_primary(accel, &view, &settings, &mut result.primary);
