@@ -3,7 +3,7 @@
 
 use bevy_ecs::entity::EntityHashMap;
 use glam::{Affine3A, Mat3, Vec3, Vec4};
-use kinetrace_engine::{Hit, PosedVertices, TraceResult, TriangleMesh};
+use kinetrace_engine::{Hit, PlacedLight, PosedVertices, TraceResult, TriangleMesh};
 use rayon::prelude::*;
 
 /// What shading needs to know of a hit entity, borrowed from the world for one frame.
@@ -106,6 +106,11 @@ pub fn shade_pixels(
     out: &mut Vec<[u8; 4]>,
 ) {
     let (w, h) = (result.width as usize, result.height as usize);
+    // Each light with its shadow answers, looked up once.
+    let lights: Vec<(&PlacedLight, &[bool])> = (0..result.lights.len())
+        .map(|k| (&result.lights[k], result.occluded_by(k)))
+        .filter(|(_, occ)| occ.len() == w * h)
+        .collect();
     out.clear();
     out.resize(w * h, [0, 0, 0, 255]);
     out.par_chunks_mut(w.max(1))
@@ -122,7 +127,7 @@ pub fn shade_pixels(
                 let rgb = match result.primary[i]
                     .and_then(|hit| objects.get(&hit.entity).map(|o| (hit, o)))
                 {
-                    Some((hit, obj)) => shade_hit(result, &hit, obj, i, params),
+                    Some((hit, obj)) => shade_hit(result, &lights, &hit, obj, i, params),
                     None => sky,
                 };
                 *px = [
@@ -140,6 +145,7 @@ pub fn shade_pixels(
 /// shadow ray got through (the normal turned toward the eye).
 fn shade_hit(
     result: &TraceResult,
+    lights: &[(&PlacedLight, &[bool])],
     hit: &Hit,
     obj: &ShadeObject<'_>,
     i: usize,
@@ -150,12 +156,11 @@ fn shade_hit(
         n = -n;
     }
     let mut direct = Vec3::ZERO;
-    for (k, light) in result.lights.iter().enumerate() {
-        if result.occluded_by(k).get(i).copied().unwrap_or(false) {
-            continue;
+    for &(light, occluded) in lights {
+        if !occluded[i] {
+            let (to, e) = light.toward(p);
+            direct += e * n.dot(to).max(0.0);
         }
-        let (to, e) = light.toward(p);
-        direct += e * n.dot(to).max(0.0);
     }
     let base = obj.base_color.truncate();
     base * (params.ambient + (1.0 - params.ambient) * result.exposure * direct)
