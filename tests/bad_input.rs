@@ -138,37 +138,70 @@ fn a_scene_without_camera_or_light_renders_with_defaults_and_warnings() {
 
 #[test]
 fn bad_arguments_are_refused_without_panic() {
-    for args in [
-        &["render", "x.glb", "--size", "0x5", "--out", "a.png"][..],
-        &["render", "x.glb", "--frames", "3..1", "--out", "a.png"],
-        &["tradeoff", "assets/toys.glb", "--repeat", "0"],
-        &["tradeoff", "assets/toys.glb", "--thresholds", "-0.1"],
-        &["bench", "assets/toys.glb", "--accel", "octree"],
-        &["bench", "assets/toys.glb", "--triangle", "pluecker"],
-        &["bench", "assets/toys.glb", "--restructure", "-0.5"],
-        &[
-            "bench",
-            "assets/toys.glb",
-            "--accel",
-            "grid",
-            "--grid-density",
-            "0",
-        ],
-        &[
-            "bench",
-            "assets/toys.glb",
-            "--accel",
-            "grid",
-            "--grid-mailbox",
-            "maybe",
-        ],
-    ] {
+    // Each bad argument, and words its message must hold (naming the option and the problem;
+    // a negative number is given as `--flag=-x`, else clap refuses it as an unknown flag).
+    let cases: [(&[&str], &[&str]); 9] = [
+        (
+            &["render", "x.glb", "--size", "0x5", "--out", "a.png"],
+            &["--size", "0x5", "1 to 16384"],
+        ),
+        (
+            &["render", "x.glb", "--frames", "3..1", "--out", "a.png"],
+            &["--frames", "3..1", "empty"],
+        ),
+        (
+            &["tradeoff", "assets/toys.glb", "--repeat", "0"],
+            &["--repeat", "at least 1"],
+        ),
+        (
+            &["tradeoff", "assets/toys.glb", "--thresholds=-0.1"],
+            &["--thresholds", "-0.1", "positive fraction"],
+        ),
+        (
+            &["bench", "assets/toys.glb", "--accel", "octree"],
+            &["--accel", "octree", "bvh, grid or kdtree"],
+        ),
+        (
+            &["bench", "assets/toys.glb", "--triangle", "pluecker"],
+            &["--triangle", "pluecker", "watertight"],
+        ),
+        (
+            &["bench", "assets/toys.glb", "--restructure=-0.5"],
+            &["--restructure", "-0.5", "0 or more"],
+        ),
+        (
+            &[
+                "bench",
+                "assets/toys.glb",
+                "--accel",
+                "grid",
+                "--grid-density",
+                "0",
+            ],
+            &["--grid-density", "positive"],
+        ),
+        (
+            &[
+                "bench",
+                "assets/toys.glb",
+                "--accel",
+                "grid",
+                "--grid-mailbox",
+                "maybe",
+            ],
+            &["--grid-mailbox", "maybe", "on or off"],
+        ),
+    ];
+    for (args, words) in cases {
         let o = kinetrace(args);
+        let t = text(&o);
         assert!(
-            !o.status.success() && !text(&o).contains("panicked"),
-            "{}",
-            text(&o)
+            !o.status.success() && !t.contains("panicked"),
+            "{args:?}: {t}"
         );
+        for w in words {
+            assert!(t.contains(w), "{args:?}: {w:?} not in: {t}");
+        }
     }
     let o = kinetrace(&["render", "assets/toys.glb", "--out", "/no/such/dir/a.png"]);
     assert!(

@@ -1136,6 +1136,11 @@ fn every_simd_level_reports_the_same_hits() {
     for level in [SimdLevel::Baseline, SimdLevel::Avx2, SimdLevel::Avx512] {
         let now = set_simd_level(Some(level));
         assert!(now <= level, "{level:?} capped to {now:?}");
+        if now != level {
+            eprintln!(
+                "{level:?} is not available on this CPU: its copy is not tested here (capped to {now:?})"
+            );
+        }
         assert_eq!(simd_level(), now);
         used.push(now);
         // At every level: the packet path against single rays and brute force...

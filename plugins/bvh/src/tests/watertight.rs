@@ -150,18 +150,10 @@ fn no_ray_slips_through_a_cube_grid() {
 
 #[test]
 fn no_ray_slips_through_the_bunny() {
-    let Some(path) = [
-        "../../assets/bunny.glb",
-        "../../../shared/bench/scenes/bunny.glb",
-    ]
-    .iter()
-    .map(|p| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(p))
-    .find(|p| p.exists()) else {
-        return; // the asset is optional
-    };
-    let Ok((doc, buffers, _)) = gltf::import(&path) else {
-        return;
-    };
+    // The bunny is bundled: a missing or unreadable file is a failure, not a skip.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/bunny.glb");
+    let (doc, buffers, _) =
+        gltf::import(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut best: (Vec<Vec3>, Vec<[u32; 3]>) = (Vec::new(), Vec::new());
     for mesh in doc.meshes() {
         let (mut v, mut f) = (Vec::new(), Vec::new());
@@ -181,9 +173,11 @@ fn no_ray_slips_through_the_bunny() {
             best = (v, f);
         }
     }
-    if best.1.is_empty() {
-        return;
-    }
+    assert!(
+        best.1.len() > 20_000,
+        "the bunny's mesh: {} faces",
+        best.1.len()
+    );
     let adj = adjacency(&best.0, &best.1);
     eprintln!(
         "bunny: {} faces, {} rim vertices",

@@ -312,6 +312,11 @@ fn every_simd_level_reports_the_same_hits() {
     for level in [SimdLevel::Baseline, SimdLevel::Avx2, SimdLevel::Avx512] {
         let now = set_simd_level(Some(level));
         assert_eq!(simd_level(), now);
+        if now != level {
+            eprintln!(
+                "{level:?} is not available on this CPU: its copy is not tested here (capped to {now:?})"
+            );
+        }
         let mut run = Vec::new();
         for grid in &grids {
             for rays in &batches {

@@ -211,6 +211,11 @@ fn every_simd_level_reports_the_same_hits() {
     let mut answers = Vec::new();
     for level in [SimdLevel::Baseline, SimdLevel::Avx2, SimdLevel::Avx512] {
         let now = set_simd_level(Some(level));
+        if now != level {
+            eprintln!(
+                "{level:?} is not available on this CPU: its copy is not tested here (capped to {now:?})"
+            );
+        }
         let (hits, occ) = check_packets(&tris, &kd, &rays).unwrap();
         let bits: Vec<_> = hits
             .iter()
