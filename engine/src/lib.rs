@@ -1,7 +1,8 @@
 //! kinetrace's contract: the geometry every structure speaks (rays, hits, boxes, triangle
 //! tests), the scene components and resources, the ordered frame schedule, and the traits an
-//! acceleration structure implements. Every plugin crate depends on this one and on nothing
-//! else of the workspace.
+//! acceleration structure implements. Every plugin crate depends on this one; none depends on
+//! another structure's crate. The glTF loader also depends on the animation crate (its clips,
+//! skins and morph targets), the Bevy bridge on both.
 
 pub mod accel;
 pub mod geometry;

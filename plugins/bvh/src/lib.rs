@@ -13,11 +13,16 @@
 //! drifted past a threshold ([`Bvh::update_indexed`], [`UpdateSettings`]).
 //!
 //! One file per operation: `node.rs` (the binary node), `build_binned.rs` (the build),
-//! `wide.rs` (the wide traversal copy) and `tri4.rs` (its four-triangle leaf test),
-//! `traverse.rs` / `traverse_wide.rs` (the single-ray walks), `packet/` (packets of rays,
-//! SIMD over rays, run-time instruction-set dispatch), `refit.rs`, `quality.rs` (the refit's
-//! quality monitor), `update.rs` (the per-object refit-or-rebuild choice), `tlas.rs`,
-//! `validate.rs`, `plugin.rs` and `deform.rs` (the systems). The core knows nothing of the
+//! `settings.rs` (its settings and presets), `wide.rs` (the wide traversal copy) and
+//! `tri4.rs` (its four-triangle leaf test), `traverse.rs` / `traverse_wide.rs` (the
+//! single-ray walks), `packet/` (packets of rays, SIMD over rays, run-time instruction-set
+//! dispatch: `walk.rs` the walk, `frustum.rs` its culling, `kernels.rs` the lane tests,
+//! `bvh.rs` / `tlas.rs` the two levels, `single.rs` the rays a packet leaves alone),
+//! `refit.rs`, `quality.rs` (the refit's quality monitor), `restructure/` (the rebuild that
+//! keeps intact subtrees), `update.rs` (the per-object refit-or-rebuild choice), `tlas/` (the
+//! top level; `open.rs` opens instances into it), `bake.rs` (which small objects are traced
+//! in world space), `validate.rs`, and the systems: `plugin.rs` (shared meshes and the top
+//! level) and `deform.rs` (deforming objects). The core knows nothing of the
 //! ECS (it takes slices and returns data); [`BvhPlugin`] keeps it up to date with the
 //! `World`.
 //!

@@ -50,10 +50,10 @@
 //! - **a low threshold**: a node's ratio cannot fall below 0.5 (each child fits in its
 //!   parent), so when everything overlaps (explode) each node's relative change saturates
 //!   near `1 - 0.5 / r0`, about 0.25, while the cost compounds over the depth of the tree
-//!   (8 times a fresh build's). Hence [`crate::UpdateSettings`]' default of 0.1, not the
-//!   0.3–0.4 Lauterbach et al. used with their measure: it never rebuilds fox or robot, and
-//!   rebuilds explode 4 times in 60 frames (mean SAH cost 1.11 times a fresh build's, 0.35
-//!   would never rebuild it) and marbles 22 times (1.03).
+//!   (8 times a fresh build's). Hence a low threshold, not the 0.3–0.4 Lauterbach et al. used
+//!   with their measure: 0.35 would never rebuild explode. [`crate::UpdateSettings`]' default
+//!   is lower still since selective restructuring made a rebuild cheap (see its docs and
+//!   BENCHMARKS.md for the measurements behind it).
 //!
 //! The same pass recomputes the tree's SAH cost ([`Bvh::sah_cost`]), which says what a
 //! degraded tree costs rays but needs a fresh build to compare with; the degradation needs
