@@ -67,6 +67,24 @@ pub enum Error {
     /// An argument is wrong.
     #[error("{0}")]
     Usage(String),
+    /// A file or folder could not be written (what, where, why).
+    #[error("{what} {}: {source}", path.display())]
+    Io {
+        /// What was being done.
+        what: &'static str,
+        /// The file or folder.
+        path: std::path::PathBuf,
+        /// The system's error.
+        source: std::io::Error,
+    },
+    /// A plot could not be drawn.
+    #[error("{}: drawing the plot: {reason}", path.display())]
+    Plot {
+        /// The plot's file.
+        path: std::path::PathBuf,
+        /// The plotting library's message.
+        reason: String,
+    },
 }
 
 /// An [`App`] with a scene spawned into it, and what was loaded.

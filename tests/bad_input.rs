@@ -140,7 +140,7 @@ fn a_scene_without_camera_or_light_renders_with_defaults_and_warnings() {
 fn bad_arguments_are_refused_without_panic() {
     // Each bad argument, and words its message must hold (naming the option and the problem;
     // a negative number is given as `--flag=-x`, else clap refuses it as an unknown flag).
-    let cases: [(&[&str], &[&str]); 9] = [
+    let cases: [(&[&str], &[&str]); 11] = [
         (
             &["render", "x.glb", "--size", "0x5", "--out", "a.png"],
             &["--size", "0x5", "1 to 16384"],
@@ -150,8 +150,16 @@ fn bad_arguments_are_refused_without_panic() {
             &["--frames", "3..1", "empty"],
         ),
         (
+            &["bench", "assets/toys.glb", "--frames", "0"],
+            &["--frames", "empty"],
+        ),
+        (
+            &["bench", "assets/toys.glb", "--packet", "5"],
+            &["--packet", "4, 8 or 16"],
+        ),
+        (
             &["tradeoff", "assets/toys.glb", "--repeat", "0"],
-            &["--repeat", "at least 1"],
+            &["--repeat", "0", "at least 1"],
         ),
         (
             &["tradeoff", "assets/toys.glb", "--thresholds=-0.1"],
@@ -159,11 +167,11 @@ fn bad_arguments_are_refused_without_panic() {
         ),
         (
             &["bench", "assets/toys.glb", "--accel", "octree"],
-            &["--accel", "octree", "bvh, grid or kdtree"],
+            &["--accel", "octree", "auto, bvh, grid, kdtree"],
         ),
         (
             &["bench", "assets/toys.glb", "--triangle", "pluecker"],
-            &["--triangle", "pluecker", "watertight"],
+            &["--triangle", "pluecker", "watertight, moller-trumbore"],
         ),
         (
             &["bench", "assets/toys.glb", "--restructure=-0.5"],
@@ -189,7 +197,7 @@ fn bad_arguments_are_refused_without_panic() {
                 "--grid-mailbox",
                 "maybe",
             ],
-            &["--grid-mailbox", "maybe", "on or off"],
+            &["--grid-mailbox", "maybe", "on, off"],
         ),
     ];
     for (args, words) in cases {

@@ -15,12 +15,12 @@ use serde::Serialize;
 pub struct BenchArgs {
     /// The glTF 2.0 file (.glb or .gltf).
     pub scene: PathBuf,
-    /// Frames 0..N-1 (default: 60 for an animated scene, else 1).
-    #[arg(long)]
-    pub frames: Option<u64>,
-    /// Image edge in pixels (the protocol's is 1024; others are for quick checks).
-    #[arg(long, default_value_t = 1024)]
-    pub size: u32,
+    /// Frames N (0..N), A..B (B excluded) or A..=B (default: 60 for an animated scene, else 1).
+    #[arg(long, value_parser = super::parse_frames)]
+    pub frames: Option<std::ops::Range<u64>>,
+    /// Image size, N or WxH (the protocol's is 1024; others are for quick checks).
+    #[arg(long, default_value = "1024", value_parser = super::parse_size)]
+    pub size: (u32, u32),
     /// Screen tile edge per parallel task.
     #[arg(long, default_value_t = 16)]
     pub tile: u32,
@@ -97,7 +97,8 @@ struct Summary {
     tri_tests_per_ray: f64,
     nodes_per_ray: f64,
     threads: usize,
-    size: u32,
+    /// The image's width and height.
+    size: [u32; 2],
     tile: u32,
     trace: &'static str,
     packet: u32,
@@ -164,9 +165,9 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
     }
 }
 
-/// Runs frames `0..frames` once and returns each frame's stats.
-pub fn pass(sa: &mut kinetrace::SceneApp, frames: u64) -> Vec<FrameStats> {
-    (0..frames)
+/// Runs `frames` once and returns each frame's stats.
+pub fn pass(sa: &mut kinetrace::SceneApp, frames: std::ops::Range<u64>) -> Vec<FrameStats> {
+    frames
         .map(|f| {
             sa.app.world_mut().resource_mut::<FrameClock>().frame = f;
             sa.app.update();
@@ -177,19 +178,13 @@ pub fn pass(sa: &mut kinetrace::SceneApp, frames: u64) -> Vec<FrameStats> {
 
 /// Runs the protocol.
 pub fn run(args: &BenchArgs) -> Result<(), Error> {
-    if args.size == 0 || args.size > 16384 {
-        return Err(Error::Usage(format!(
-            "--size {}: must be 1 to 16384",
-            args.size
-        )));
-    }
     let name = args
         .scene
         .file_stem()
         .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
     let settings = RenderSettings {
-        width: args.size,
-        height: args.size,
+        width: args.size.0,
+        height: args.size.1,
         tile: args.tile,
         shadows: true,
         ..RenderSettings::default()
@@ -199,21 +194,20 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
     options.apply(&mut sa, &args.scene)?;
     let (trace, packet) = (options.trace, options.packet);
     super::render::print_warnings(&sa);
-    let frames = args
+    let range = args
         .frames
-        .unwrap_or(if sa.scene.is_animated() { 60 } else { 1 });
-    if frames == 0 {
-        return Err(Error::Usage("--frames must be at least 1".into()));
-    }
-    let pixels = u64::from(args.size) * u64::from(args.size);
+        .clone()
+        .unwrap_or(0..if sa.scene.is_animated() { 60 } else { 1 });
+    let frames = range.end - range.start;
+    let pixels = u64::from(args.size.0) * u64::from(args.size.1);
     let fps = sa.app.world().resource::<FrameClock>().fps;
-    let first = pass(&mut sa, frames);
+    let first = pass(&mut sa, range.clone());
     let initial_build_ms = first.first().map(|s| s.accel_ms);
 
     let timed = if args.no_warmup {
         first
     } else {
-        pass(&mut sa, frames)
+        pass(&mut sa, range)
     };
     // Auto's trial ran in the warm-up pass (when there was one).
     let trial = sa
@@ -244,7 +238,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         tri_tests_per_ray: median(rows.iter().map(|r| r.tri_tests_per_ray).collect()),
         nodes_per_ray: median(rows.iter().map(|r| r.nodes_per_ray).collect()),
         threads: rayon::current_num_threads(),
-        size: args.size,
+        size: [args.size.0, args.size.1],
         tile: args.tile,
         trace: trace.name(),
         packet,

@@ -1,6 +1,7 @@
 //! Argument parsing and the subcommands.
 
 mod bench;
+mod choices;
 mod info;
 mod plot;
 mod render;
@@ -83,7 +84,11 @@ impl UpdateChoice {
         }
     }
 
-    fn parse(mode: &str, threshold: Option<f32>, restructure: Option<f32>) -> Result<Self, String> {
+    fn parse(
+        mode: choices::Update,
+        threshold: Option<f32>,
+        restructure: Option<f32>,
+    ) -> Result<Self, String> {
         let auto = kinetrace::bvh::UpdateSettings::auto();
         let t = threshold.unwrap_or(auto.rebuild_threshold);
         if !(t > 0.0 && t.is_finite()) {
@@ -97,17 +102,14 @@ impl UpdateChoice {
                 "--restructure {r}: must be a fraction, 0 or more (0 = rebuild from scratch)"
             ));
         }
-        match mode {
-            "auto" => Ok(Self::Auto {
+        Ok(match mode {
+            choices::Update::Auto => Self::Auto {
                 threshold: t,
                 restructure: r,
-            }),
-            "refit" => Ok(Self::Refit),
-            "rebuild" => Ok(Self::Rebuild),
-            _ => Err(format!(
-                "--update {mode:?}: expected auto, refit or rebuild"
-            )),
-        }
+            },
+            choices::Update::Refit => Self::Refit,
+            choices::Update::Rebuild => Self::Rebuild,
+        })
     }
 
     /// Sets the BVH plugin's settings to this choice.
@@ -130,103 +132,81 @@ impl UpdateChoice {
 }
 
 /// Options about how a scene plays, shared by `render` and `bench`.
-#[derive(clap::Args, Debug, Default, Clone)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct SceneArgs {
     /// Play only this clip (by name or index; default: all clips play together).
     #[arg(long)]
     pub clip: Option<String>,
-    /// How deforming objects are updated: auto (refit, rebuild past --threshold), refit, rebuild.
-    #[arg(long, default_value = "auto")]
-    pub update: String,
+    /// How deforming objects are updated: refit and rebuild past --threshold (auto), always
+    /// refit, or rebuild every frame.
+    #[arg(
+        long,
+        value_enum,
+        default_value_t,
+        help_heading = "Updating deforming objects"
+    )]
+    pub update: choices::Update,
     /// Degradation past which auto rebuilds, as a fraction (default: the BVH plugin's).
-    #[arg(long)]
+    #[arg(long, help_heading = "Updating deforming objects")]
     pub threshold: Option<f32>,
     /// When auto rebuilds, keep the subtrees whose nodes' SAH ratios moved less than this
     /// fraction since their build and rebuild only above them; 0 rebuilds from scratch
     /// (default: the BVH plugin's).
-    #[arg(long)]
+    #[arg(long, help_heading = "Updating deforming objects")]
     pub restructure: Option<f32>,
     /// Meshes of at most this many triangles that no other entity shares, placed off the
     /// identity (and deforming ones that small), are traced through a BVH over their
     /// world-space triangles, refitted when they move, instead of moving rays into their
     /// object space; 0 keeps every BVH in object space (default: the BVH plugin's, 4096).
-    #[arg(long, value_name = "TRIANGLES")]
+    #[arg(
+        long,
+        value_name = "TRIANGLES",
+        help_heading = "Updating deforming objects"
+    )]
     pub bake: Option<usize>,
-    /// Ray packets or single rays: auto (packets for coherent rays), single, packet.
-    #[arg(long, default_value = "auto")]
-    pub trace: String,
+    /// Ray packets or single rays (auto: packets for coherent rays).
+    #[arg(long, value_enum, default_value_t, help_heading = "Tracing")]
+    pub trace: choices::Trace,
     /// Packet edge in pixels: 4, 8 or 16 (16, 64 or 256 rays).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = packet_edge, help_heading = "Tracing")]
     pub packet: u32,
-    /// Instruction set of the packet kernels: auto (the best the CPU has), baseline, avx2,
-    /// avx512 (capped at what the CPU has).
-    #[arg(long, default_value = "auto")]
-    pub simd: String,
-    /// Acceleration structure: bvh, grid or kdtree for every object, or auto (the BVH; deforming
-    /// objects whose BVH keeps being rebuilt try each kind for a few frames and keep the
-    /// fastest, the BVH unless another is 10 % faster).
-    #[arg(long, default_value = "auto")]
-    pub accel: String,
+    /// Instruction set of the packet kernels (auto: the best the CPU has; capped at what the
+    /// CPU has).
+    #[arg(long, value_enum, default_value_t, help_heading = "Tracing")]
+    pub simd: choices::Simd,
+    /// Acceleration structure for every object, or auto (the BVH; deforming objects whose BVH
+    /// keeps being rebuilt try each kind for a few frames and keep the fastest, the BVH unless
+    /// another is 10 % faster).
+    #[arg(long, value_enum, default_value_t, help_heading = "Structures")]
+    pub accel: choices::Accel,
     /// Grid cells per triangle, λ (default: the grid plugin's).
-    #[arg(long)]
+    #[arg(long, help_heading = "Structures")]
     pub grid_density: Option<f32>,
-    /// Grids test each triangle once per ray or packet (mailboxing): on, off.
-    #[arg(long, default_value = "on")]
-    pub grid_mailbox: String,
-    /// Grid packets skip triangles outside their frustum: on, off.
-    #[arg(long, default_value = "on")]
-    pub grid_cull: String,
-    /// kd-tree builds: exact (Wald and Havran 2006), approximate (sampled SAH) or lazy
-    /// (approximate, subtrees built when a ray first reaches them; Hunt et al. 2006).
-    #[arg(long, default_value = "exact")]
-    pub kd_build: String,
-    /// The BVH's ray–triangle test: watertight (Woop, Benthin and Wald 2013: no ray slips
-    /// between triangles sharing an edge) or moller-trumbore (faster, not watertight, as
-    /// Embree's default).
-    #[arg(long, default_value = "watertight")]
-    pub triangle: String,
+    /// Grids test each triangle once per ray or packet (mailboxing).
+    #[arg(long, value_enum, default_value = "on", help_heading = "Structures")]
+    pub grid_mailbox: choices::OnOff,
+    /// Grid packets skip triangles outside their frustum.
+    #[arg(long, value_enum, default_value = "on", help_heading = "Structures")]
+    pub grid_cull: choices::OnOff,
+    /// How kd-trees are built.
+    #[arg(long, value_enum, default_value_t, help_heading = "Structures")]
+    pub kd_build: choices::KdBuild,
+    /// The BVH's ray–triangle test.
+    #[arg(long, value_enum, default_value_t, help_heading = "Structures")]
+    pub triangle: choices::Triangle,
 }
 
-/// `on` or `off`.
-fn on_off(flag: &str, value: &str) -> Result<bool, Error> {
-    match value {
-        "on" => Ok(true),
-        "off" => Ok(false),
-        _ => Err(Error::Usage(format!(
-            "--{flag} {value}: expected on or off"
-        ))),
+/// `--packet`: 4, 8 or 16.
+fn packet_edge(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(n @ (4 | 8 | 16)) => Ok(n),
+        _ => Err(format!("{s:?}: expected 4, 8 or 16")),
     }
 }
 
 impl SceneArgs {
     /// The checked options.
     pub fn options(&self) -> Result<SceneOptions, Error> {
-        let trace = kinetrace::engine::TraceMode::from_name(&self.trace).ok_or_else(|| {
-            Error::Usage(format!(
-                "--trace {}: expected auto, single or packet",
-                self.trace
-            ))
-        })?;
-        if ![4, 8, 16].contains(&self.packet) {
-            return Err(Error::Usage(format!(
-                "--packet {}: expected 4, 8 or 16",
-                self.packet
-            )));
-        }
-        let simd = match self.simd.as_str() {
-            "auto" => None,
-            name => Some(kinetrace::bvh::SimdLevel::from_name(name).ok_or_else(|| {
-                Error::Usage(format!(
-                    "--simd {name}: expected auto, baseline, avx2 or avx512"
-                ))
-            })?),
-        };
-        let accel = kinetrace::engine::AccelMode::from_name(&self.accel).ok_or_else(|| {
-            Error::Usage(format!(
-                "--accel {}: expected auto, bvh, grid or kdtree",
-                self.accel
-            ))
-        })?;
         let mut grid = kinetrace::grid::GridSettings::default();
         if let Some(d) = self.grid_density {
             if !(d.is_finite() && d > 0.0) {
@@ -236,37 +216,20 @@ impl SceneArgs {
             }
             grid.density = d;
         }
-        grid.mailbox = on_off("grid-mailbox", &self.grid_mailbox)?;
-        grid.frustum_cull = on_off("grid-cull", &self.grid_cull)?;
-        let kd = match self.kd_build.as_str() {
-            "exact" => kinetrace::kdtree::KdSettings::exact(),
-            "approximate" => kinetrace::kdtree::KdSettings::approximate(),
-            "lazy" => kinetrace::kdtree::KdSettings::lazy(),
-            other => {
-                return Err(Error::Usage(format!(
-                    "--kd-build {other}: expected exact, approximate or lazy"
-                )));
-            }
-        };
-        let triangle =
-            kinetrace::bvh::TriangleTest::from_name(&self.triangle).ok_or_else(|| {
-                Error::Usage(format!(
-                    "--triangle {}: expected watertight or moller-trumbore",
-                    self.triangle
-                ))
-            })?;
+        grid.mailbox = self.grid_mailbox.into();
+        grid.frustum_cull = self.grid_cull.into();
         Ok(SceneOptions {
-            accel,
-            triangle,
+            accel: self.accel.into(),
+            triangle: self.triangle.into(),
             grid,
-            kd,
+            kd: self.kd_build.into(),
             clip: self.clip.clone(),
-            update: UpdateChoice::parse(&self.update, self.threshold, self.restructure)
+            update: UpdateChoice::parse(self.update, self.threshold, self.restructure)
                 .map_err(Error::Usage)?,
             bake: self.bake,
-            trace,
+            trace: self.trace.into(),
             packet: self.packet,
-            simd,
+            simd: self.simd.level(),
         })
     }
 }
@@ -402,11 +365,9 @@ pub fn run(cli: Cli) -> Result<(), Error> {
     }
 }
 
-/// Parses `WxH`.
+/// Parses `--size` as every subcommand takes it: `N` (N x N) or `WxH`.
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("size {s:?} is not WxH"))?;
+    let (w, h) = s.split_once(['x', 'X']).unwrap_or((s, s));
     let w: u32 = w
         .trim()
         .parse()
@@ -421,7 +382,8 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
-/// Parses `A..B` (B excluded) or `A..=B` (B included) into `[A, B)`.
+/// Parses `--frames` as every subcommand takes it: `N` (frames 0..N), `A..B` (B excluded) or
+/// `A..=B` (B included), into `[A, B)`.
 pub fn parse_frames(s: &str) -> Result<std::ops::Range<u64>, String> {
     let num = |t: &str| {
         t.trim()
@@ -433,7 +395,7 @@ pub fn parse_frames(s: &str) -> Result<std::ops::Range<u64>, String> {
     } else if let Some((a, b)) = s.split_once("..") {
         num(a)?..num(b)?
     } else {
-        return Err(format!("frames {s:?} is not A..B"));
+        0..num(s)?
     };
     if range.is_empty() {
         return Err(format!("frames {s:?} is empty"));
@@ -448,15 +410,21 @@ mod tests {
     #[test]
     fn sizes_and_ranges_parse_and_reject_nonsense() {
         assert_eq!(parse_size("640x480"), Ok((640, 480)));
+        assert_eq!(parse_size("512"), Ok((512, 512)));
         assert!(
-            parse_size("0x10").is_err() && parse_size("ax3").is_err() && parse_size("12").is_err()
+            parse_size("0x10").is_err()
+                && parse_size("ax3").is_err()
+                && parse_size("0").is_err()
+                && parse_size("20000").is_err()
         );
         assert_eq!(parse_frames("3..7"), Ok(3..7));
         assert_eq!(parse_frames("0..=59"), Ok(0..60));
+        assert_eq!(parse_frames("4"), Ok(0..4));
         assert!(
             parse_frames("5..5").is_err()
                 && parse_frames("x..2").is_err()
-                && parse_frames("4").is_err()
+                && parse_frames("0").is_err()
+                && parse_frames("-1").is_err()
         );
     }
 }

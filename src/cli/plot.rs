@@ -26,7 +26,10 @@ pub fn line_plot(
     y_label: &str,
     series: &[Series],
 ) -> Result<(), Error> {
-    let fail = |e: String| Error::Usage(format!("{}: drawing the plot: {e}", path.display()));
+    let fail = |reason: String| Error::Plot {
+        path: path.to_owned(),
+        reason,
+    };
     let _ = register_font("sans-serif", FontStyle::Normal, FONT);
     let (mut x_max, mut y_max) = (1.0f64, 0.0f64);
     for s in series {

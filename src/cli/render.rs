@@ -54,7 +54,11 @@ pub fn demo() -> Result<(), Error> {
         "no command given: rendering the demo {} to out/ (see `kinetrace --help`)",
         scene.display()
     );
-    std::fs::create_dir_all("out").map_err(|e| Error::Usage(format!("creating out/: {e}")))?;
+    std::fs::create_dir_all("out").map_err(|source| Error::Io {
+        what: "creating",
+        path: "out/".into(),
+        source,
+    })?;
     let options = super::SceneOptions::default();
     let written = render(
         scene,

@@ -20,15 +20,15 @@ use super::{SceneOptions, UpdateChoice};
 pub struct TradeoffArgs {
     /// The glTF 2.0 file (.glb or .gltf).
     pub scene: PathBuf,
-    /// Frames 0..N-1 (default 60).
-    #[arg(long, default_value_t = 60)]
-    pub frames: u64,
+    /// Frames N (0..N), A..B (B excluded) or A..=B.
+    #[arg(long, default_value = "60", value_parser = super::parse_frames)]
+    pub frames: std::ops::Range<u64>,
     /// Rebuild thresholds of the auto configurations, as fractions.
     #[arg(long, value_delimiter = ',', default_values_t = [0.10, 0.20, 0.35, 0.50])]
     pub thresholds: Vec<f32>,
-    /// Image edge in pixels.
-    #[arg(long, default_value_t = 1024)]
-    pub size: u32,
+    /// Image size, N or WxH.
+    #[arg(long, default_value = "1024", value_parser = super::parse_size)]
+    pub size: (u32, u32),
     /// Write a plot of per-frame total time to this PNG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
@@ -56,8 +56,8 @@ struct Outcome {
 
 fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> {
     let settings = RenderSettings {
-        width: args.size,
-        height: args.size,
+        width: args.size.0,
+        height: args.size.1,
         tile: 16,
         shadows: true,
         ..RenderSettings::default()
@@ -71,14 +71,14 @@ fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> 
         ..SceneOptions::default()
     };
     options.apply(&mut sa, &args.scene)?;
-    super::bench::pass(&mut sa, args.frames);
-    let timed = super::bench::pass(&mut sa, args.frames);
+    super::bench::pass(&mut sa, args.frames.clone());
+    let timed = super::bench::pass(&mut sa, args.frames.clone());
     let per_frame: Vec<f64> = timed
         .iter()
         .map(|s| s.update_ms + s.primary_ms + s.shadow_ms)
         .collect();
     let primary_ms: f64 = timed.iter().map(|s| s.primary_ms).sum();
-    let pixels = f64::from(args.size) * f64::from(args.size);
+    let pixels = f64::from(args.size.0) * f64::from(args.size.1);
     let rebuilds = timed
         .iter()
         .flat_map(|s| &s.objects)
@@ -102,10 +102,8 @@ fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> 
 
 /// Runs `tradeoff`.
 pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
-    if args.frames == 0 || args.size == 0 || args.repeat == 0 {
-        return Err(Error::Usage(
-            "--frames, --size and --repeat must be at least 1".into(),
-        ));
+    if args.repeat == 0 {
+        return Err(Error::Usage("--repeat 0: must be at least 1".into()));
     }
     if let Some(t) = args
         .thresholds
@@ -160,7 +158,9 @@ pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
         .expect("at least two configurations");
     println!(
         "fastest: {} ({:.1} ms over {} frames)",
-        best.label, best.total_ms, args.frames
+        best.label,
+        best.total_ms,
+        args.frames.end - args.frames.start
     );
     if let Some(path) = &args.plot {
         let series: Vec<Series> = outcomes
