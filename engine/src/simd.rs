@@ -186,14 +186,11 @@ fn prefetch_lines<const HINT: i32>(p: *const i8, bytes: usize, tail: bool) {
 /// bit `l`: the step from a vector compare to a ray mask in the structures' packet kernels.
 ///
 /// PERF: on x86-64, the flags sign-extended to bytes (0 or `0xFF`) and gathered by one SSE2
-/// `pmovmskb`. In the copies compiled for AVX-512 LLVM then moves the compare's mask register
-/// straight into the result (`kmovw`); the earlier form, the bytes 0 or 1 shifted to their sign
-/// bit before `pmovmskb`, made it put the mask back into a byte vector, shift it and test it
-/// (`vmovdqu8`, `vpsllw`, `vptestmb`) at every box and triangle test of sixteen rays:
-/// primary rays bunny 10.3-11.4 -> 9.3-9.5 ms, forest 23.8-25.5 -> 22.9-24.6 (alternating
-/// with Embree, three rounds). Elsewhere the bytes (0 or 1) are gathered by one multiplication
-/// per eight lanes, each lane's bit landing in the top byte without carries (`8 i - 7 j` is
-/// distinct for every `i, j < 8`).
+/// `pmovmskb`, which the AVX-512 copies turn into one `kmovw` of the compare's mask; bytes
+/// 0 or 1 made LLVM rebuild and test a byte vector at every 16-ray test (measured in a0f9025).
+/// Elsewhere the bytes (0 or 1) are gathered by one multiplication per eight lanes, each
+/// lane's bit landing in the top byte without carries (`8 i - 7 j` is distinct for every
+/// `i, j < 8`).
 #[inline(always)]
 #[cfg_attr(
     target_arch = "x86_64",

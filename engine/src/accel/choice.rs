@@ -91,8 +91,8 @@ pub struct AccelSettings {
     /// How much faster than the BVH (a fraction of its median frame time) another kind must
     /// be in the trial to take the candidates over: the BVH is kept within that margin, so
     /// that noise between medians of a few frames does not decide (forest's trial, whose
-    /// one deforming object is 578 of 1.4 M triangles, measured bvh / grid / kd-tree 74.6 /
-    /// 77.8 / 69.8 ms in one run and 62.5 / 64.4 / 69.2 in the next). Default 0.1.
+    /// one deforming object is 578 of 1.4 M triangles, ranked the kinds differently from
+    /// one run to the next; measured in 4c4d01b). Default 0.1.
     pub switch_margin: f64,
     /// The kinds some plugin of the app builds.
     pub available: BTreeSet<AccelKind>,

@@ -22,12 +22,10 @@ use rayon::prelude::*;
 use crate::AnimationError;
 
 /// Vertices per parallel chunk; meshes with no more are posed on the calling thread.
-// PERF: posing costs ~3 ns per vertex (explode: 17,568 vertices in ~0.05 ms on one core),
-// while handing work to rayon's sleeping workers from the (non-rayon) schedule thread costs
-// tens of microseconds. With 4096 (the reference harness's threshold) marbles (5,184
-// vertices, 2 chunks) and explode (5 chunks) were slower in parallel than serially on the
-// 2-core machine (marbles 0.05-0.06 ms vs 0.02-0.05 ms); 16,384 keeps the benchmark meshes
-// serial and splits only meshes where a chunk is worth ~50 µs.
+// PERF: handing work to rayon's sleeping workers from the (non-rayon) schedule thread costs
+// more than posing a benchmark mesh (with the reference harness's 4096, marbles and explode
+// were slower in parallel); 16,384 keeps them serial and splits only meshes where a chunk
+// is worth the hand-off (measured in ee60ba2).
 pub const POSE_CHUNK: usize = 16_384;
 
 /// One `JOINTS_n`/`WEIGHTS_n` pair: four joint indices and four weights per vertex.

@@ -264,7 +264,7 @@ pub fn pose_meshes(
         }
     }
     // PERF: as for vertex chunks (`POSE_CHUNK`), spreading a few small meshes over threads
-    // costs more than posing them (robot: four hands of ~150 vertices).
+    // costs more than posing them (robot: four hands of ~150 vertices; measured in ee60ba2).
     let vertices: usize = jobs.iter().map(|job| job.mesh.positions.len()).sum();
     if jobs.len() > 1 && vertices > POSE_CHUNK {
         jobs.par_iter_mut().for_each(Job::run);

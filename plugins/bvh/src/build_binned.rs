@@ -367,10 +367,9 @@ fn choose_split(ctx: &Ctx, task: &Task<'_>) -> Option<Split> {
 /// the primitive with the largest box, the other at least the one with the smallest, so
 /// `A_L + A_R >= a_max + a_min`: when `C_t + C_i (a_max + a_min) / A >= C_i` no split pays.
 /// That holds for the leaves of a dense mesh (neighbouring triangles fill their leaf's box),
-/// so only sparse leaves are binned. PERF: skipping the binning took the recursive build of
-/// dragon from about 29 to 24 ms on one thread; sparse leaves (the fragments of
-/// explode.glb, 4 tiny triangles in a box 100 times their size) need it: held in leaves of
-/// four, they cost 8.5 triangle tests per ray, split, 3.2.
+/// so only sparse leaves are binned. PERF: skipping the binning shortens the build; sparse
+/// leaves (explode.glb's fragments, tiny triangles in a box far larger) need it, as leaves
+/// of four they cost many more triangle tests per ray (measured in 0d3fb83 and a658dcc).
 #[inline]
 fn one_block_stays(ctx: &Ctx, task: &Task<'_>) -> bool {
     let (lo, hi) = task
@@ -542,9 +541,8 @@ fn bin_on_axis(c: f32, origin: f32, scale: f32, last: f32) -> usize {
 }
 
 /// Leaves are tested four triangles at a time ([`crate::Tri4`]), so the SAH counts
-/// primitives in blocks of `1 << LEAF_BLOCK_SHIFT` (Embree's `logBlockSize`). PERF: on
-/// dragon this gave 56 k nodes instead of 111 k, a faster build, and 6 % (primary) to 8 %
-/// (shadow) more rays per second than counting single triangles.
+/// primitives in blocks of `1 << LEAF_BLOCK_SHIFT` (Embree's `logBlockSize`). PERF: fewer
+/// nodes, a faster build and faster rays than counting single triangles (measured in 0d3fb83).
 const LEAF_BLOCK_SHIFT: u32 = 2;
 
 /// Primitives counted in leaf blocks of `1 << shift`: the SAH cost of `n` primitives when
@@ -664,8 +662,8 @@ fn partition(
     let (mut lc, mut rc) = (Bounds::EMPTY, Bounds::EMPTY);
     // PERF: branch-free Lomuto: every element is swapped into place unconditionally and
     // the boundary moves by 0 or 1, so the unpredictable left/right choice costs no branch
-    // mispredictions (the recursive build of dragon went from 33 to 27 ms on one thread,
-    // against a two-pointer partition). `[0, j)` is left and `[j, i]` right after each step.
+    // mispredictions, as a two-pointer partition's did (measured in 0d3fb83). `[0, j)` is
+    // left and `[j, i]` right after each step.
     let mut j = 0;
     for i in 0..prims.len() {
         let p = prims[i];

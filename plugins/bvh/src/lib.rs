@@ -160,7 +160,8 @@ impl Bvh {
             tree.order.iter().map(reorder).collect()
         };
         // PERF: the wide copy reads the holey slots directly, so it is made while the
-        // binary nodes are compacted (about 2 ms each on dragon).
+        // binary nodes are compacted, side by side as the two cost about the same (measured
+        // in 0d3fb83).
         let compact = || tree.compact();
         let widen = || WideBvh::from_binary(&tree.slots, &leaf_triangles, &tree.order);
         let ((pairs, sah_ratios), wide) = if large {

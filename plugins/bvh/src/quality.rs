@@ -53,7 +53,7 @@
 //!   (8 times a fresh build's). Hence a low threshold, not the 0.3–0.4 Lauterbach et al. used
 //!   with their measure: 0.35 would never rebuild explode. [`crate::UpdateSettings`]' default
 //!   is lower still since selective restructuring made a rebuild cheap (see its docs and
-//!   BENCHMARKS.md for the measurements behind it).
+//!   docs/bench-log.md for the measurements behind it).
 //!
 //! The same pass recomputes the tree's SAH cost ([`Bvh::sah_cost`]), which says what a
 //! degraded tree costs rays but needs a fresh build to compare with; the degradation needs
@@ -99,9 +99,9 @@ pub(crate) struct Measure {
 }
 
 /// Degradation against the build ratios `stored`, and the SAH cost, in one pass over
-/// `nodes` (the padding node 1 skipped). PERF: about a fifth of a refit (16 of 77 µs on
-/// explode, 0.36 of 1.85 ms on dragon, before the areas were cached); fusing it into the
-/// refit's sweep would save part of that at the price of mixing the two.
+/// `nodes` (the padding node 1 skipped). PERF: a pass of its own, a fair part of a refit;
+/// fusing it into the refit's sweep would save some of that at the price of mixing the two
+/// (measured in 946645f).
 pub(crate) fn measure(nodes: &[BvhNode], stored: &[f32], costs: SahCosts) -> Measure {
     let Some(root) = nodes.first() else {
         return Measure {
@@ -111,8 +111,7 @@ pub(crate) fn measure(nodes: &[BvhNode], stored: &[f32], costs: SahCosts) -> Mea
     };
     let (mut change, mut weight, mut cost) = (0.0f64, 0.0f64, 0.0f64);
     // PERF: each node's area worked out once (an inner node needs its children's too), not
-    // three times: this pass 11.5 -> 6.1 M instructions over 12 frames of marbles (one
-    // thread, 22 measures), the same values bit for bit.
+    // three times; the same values bit for bit (measured in 33e561f).
     let areas: Vec<f32> = nodes.iter().map(|n| n.aabb().half_area()).collect();
     for (i, n) in nodes.iter().enumerate() {
         if i == 1 {

@@ -16,13 +16,10 @@
 //! on a tree's first refit ([`RefitPlan`]), so that later refits of the same tree allocate
 //! nothing. After every refit the quality monitor ([`crate::quality`]) measures the tree.
 //!
-//! PERF (one refit, median; triangles gathered, binary nodes, 4-wide boxes, 4-wide blocks,
-//! quality pass): explode (5.9 k triangles) 9 + 22 + 4 + 26 + 16 = 77 µs against a 1.0–1.5
-//! ms build; dragon (100 k) 0.18 + 0.38 + 0.10 + 0.36 + 0.36 = 1.85 ms against 17 ms.
-//! Refitting the 4-wide copy in place (boxes copied from the binary nodes, blocks refilled)
-//! costs 30 µs on explode and 0.46 ms on dragon; converting it again from the refitted
-//! binary nodes would cost 56 µs and 1.45 ms, so it is converted only once, for the plan
-//! (which makes a tree's first refit about three times as slow as the later ones).
+//! PERF: the wide copy is refitted in place (boxes copied from the binary nodes, blocks
+//! refilled), which costs less than converting it again from the refitted binary nodes, so
+//! it is converted only once, for the plan, and a tree's first refit is its slowest
+//! (measured in 946645f).
 
 use core::ops::Range;
 
@@ -36,10 +33,9 @@ use crate::node::BvhNode;
 use crate::quality;
 use crate::wide::{WIDTH, WideBvh};
 
-/// Trees over at least this many triangles are refitted in parallel. PERF (2 cores, busy):
-/// dragon's 100 k triangles refit their nodes in 0.36 instead of 0.51 ms and their blocks in
-/// 0.36 instead of 0.62 ms; bunny's 29 k and marbles' 10 k gained nothing reliable (marbles
-/// often lost), and the plugin already updates several objects side by side.
+/// Trees over at least this many triangles are refitted in parallel. PERF: dragon's 100 k
+/// triangles gained; bunny's 29 k and marbles' 10 k did not, and the plugin already updates
+/// several objects side by side (measured in 946645f).
 const PARALLEL_REFIT: usize = 32 * 1024;
 
 /// A subtree with fewer descendants than this is not cut further.
@@ -93,7 +89,7 @@ impl Bvh {
     ///
     /// # Performance
     ///
-    /// O(n), allocation-free after the first refit of a tree, parallel from 16 Ki
+    /// O(n), allocation-free after the first refit of a tree, parallel from 32 Ki
     /// triangles.
     ///
     /// # Panics
@@ -184,7 +180,7 @@ impl Bvh {
     /// the compacted nodes, to learn which binary node fills each of its slots (it was made
     /// from the build's holey slot array, whose indices are gone). PERF: this costs about
     /// one conversion, once per tree; recording the sources at every build instead would
-    /// charge every static mesh for it.
+    /// charge every static mesh for it (measured in 946645f).
     fn plan_refit(&mut self) -> RefitPlan {
         let nodes: &[BvhNode] = bytemuck::cast_slice(&self.pairs);
         let (wide, plan) = RefitPlan::with_wide(nodes, &self.triangles, &self.prim_ids);

@@ -75,13 +75,11 @@ impl BvhSettings {
     /// place of about two binary ones, hence `C_t = C_i / 2` (tuned for the 4-wide collapse
     /// of the time; the 8-wide one keeps it). The ratio only decides which
     /// nodes of at most four triangles stay leaves (larger nodes are always split, and where
-    /// does not depend on it): dense meshes keep nearly the same trees (bunny, dragon,
-    /// marbles: the same tests per ray; robot 2.41 → 2.37), while the sparse fragments of
-    /// explode.glb get leaves of one or two triangles: 8.5 → 3.2 triangle tests per ray,
-    /// median frame 43.1 / 43.6 / 46.9 → 43.3 / 38.4 / 39.8 ms (1:1 against 1:2, alternating
-    /// runs of 60 frames).
+    /// does not depend on it): dense meshes keep nearly the same trees, while the sparse
+    /// fragments of explode.glb get leaves of one or two triangles, fewer triangle tests per
+    /// ray and faster frames (measured in a658dcc and b7ab15d).
     ///
-    /// PERF (dragon, one thread): 16 and 32 bins trace within 1 %, 8 bins 2–4 % slower.
+    /// PERF: 16 bins: 32 trace no faster, 8 slower (dragon; measured in 0d3fb83).
     pub const fn medium() -> Self {
         Self {
             bins: 16,

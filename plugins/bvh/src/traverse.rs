@@ -149,8 +149,8 @@ pub(crate) type LocalHit = (f32, f32, f32, u32);
 /// under the identity it enters (and by the top level's walk): the slab test's, and each
 /// triangle test's when first needed.
 ///
-/// PERF: dragon (the mesh and a ground, two identity instances) spent three slab setups and
-/// two triangle-test setups (nine divisions) per single ray.
+/// PERF: made once, where dragon (the mesh and a ground, two identity instances) set each
+/// single ray up for the slab and triangle tests per level and instance (measured in cf421c0).
 pub(crate) struct SharedSetup {
     /// The slab test's constants.
     pub slab: WideSlab,

@@ -20,8 +20,8 @@ use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, child_bits, leaf_ref};
 /// Entries a traversal stack may need: each level pushes at most `WIDTH - 1`.
 const STACK: usize = (WIDTH - 1) * MAX_DEPTH;
 
-/// A traversal stack that is not initialised: one walk per ray, so zeroing 1.5 KB of stack
-/// per walk cost 11 % of single-ray time (a `memset` per ray and level).
+/// A traversal stack that is not initialised. PERF: one walk per ray, so zeroing 1.5 KB of
+/// stack per walk was a `memset` per ray and level (measured in e0fde41).
 struct Stack<T: Copy> {
     entries: [MaybeUninit<T>; STACK],
 }
@@ -87,8 +87,8 @@ impl WideSlab {
     /// The constants of ray `i` of a packet, from the packet's own (the same values as
     /// [`WideSlab::new`] of that ray).
     ///
-    /// PERF: a packet's lone ray was rebuilt as a [`Ray`] on the stack and read back by
-    /// wider loads than the stores that made it (a store-forwarding stall per ray).
+    /// PERF: not through a [`Ray`] rebuilt on the stack, read back by wider loads than the
+    /// stores that made it (a store-forwarding stall per ray; measured in d6d1a2f).
     #[inline(always)]
     pub fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
         let inv: [f32; 3] = core::array::from_fn(|a| p.inv[a].0[i]);
@@ -149,11 +149,10 @@ pub(crate) type WideHit = (f32, f32, f32, u32);
 
 /// The children a ray entered at one node, nearest first.
 ///
-/// PERF (dragon, one thread): distances and references live in separate arrays and the sort
-/// moves single 4-byte elements. An array of `(f32, u32)` pairs written half by half and then
-/// swapped as 8-byte words stalled store-to-load forwarding on every inner node; so did a
-/// pairwise `swap` of adjacent `f32`s (LLVM merges it into one 8-byte load): fixing both gave
-/// 13 % more primary rays per second. Returning the entries by value cost 30 %.
+/// PERF: distances and references in separate arrays, sorted by moving single 4-byte
+/// elements: 8-byte swaps (of `(f32, u32)` pairs, or LLVM's merge of a pairwise `f32` `swap`)
+/// stalled store-to-load forwarding at every inner node; filled in place, not returned by
+/// value (measured in 0d3fb83).
 struct Entered {
     dist: [f32; WIDTH],
     child: [u32; WIDTH],
@@ -377,8 +376,8 @@ fn walk_any_n<const BACK: bool>(
             let node = &nodes[cur as usize];
             let (tmin, bits) = slab.enter::<BACK>(node, ray.tfar);
             boxes += WIDTH as u64;
-            // PERF: nearest first for any-hit too: 20 % more shadow rays per second on
-            // dragon than visiting the children in lane order.
+            // PERF: nearest first for any-hit too: faster shadow rays than visiting the
+            // children in lane order (measured in 0d3fb83).
             if bits != 0 {
                 entered.gather(node, &tmin, bits);
                 for k in (1..entered.n).rev() {

@@ -15,13 +15,13 @@ use crate::{Bvh, BvhSettings};
 
 /// The default [`UpdateSettings::restructure_tolerance`]: on marbles.glb (32 spheres in one
 /// mesh) it keeps one subtree per marble and the restructured tree's SAH cost stays within
-/// 0.95–1.04 of a fresh build's; not tuned beyond that (BENCHMARKS.md, seventh session).
+/// 0.95–1.04 of a fresh build's; not tuned beyond that (docs/bench-log.md, seventh session).
 pub const DEFAULT_RESTRUCTURE_TOLERANCE: f32 = 0.05;
 
 /// The default [`UpdateSettings::bake_max_triangles`]: robot.glb's sixteen rigid parts (33 to
-/// 570 triangles, each its own mesh, carried by the skeleton's joints) trace 8 % (primary)
-/// and 12 % (shadow) faster baked than through the top level; a mesh this small costs
-/// microseconds to move and refit.
+/// 570 triangles, each its own mesh, carried by the skeleton's joints) trace faster baked
+/// than through the top level; a mesh this small costs little to move and refit (measured
+/// in 47bc862).
 pub const DEFAULT_BAKE_MAX_TRIANGLES: usize = 4096;
 
 /// What to do with a deforming object's BVH when its vertices moved.
@@ -62,15 +62,11 @@ pub struct UpdateSettings {
 impl UpdateSettings {
     /// The default: [`UpdateMode::Auto`] with a threshold of 0.03.
     ///
-    /// PERF: chosen from `kinetrace tradeoff --repeat 3` on the protocol's deforming scenes
-    /// (whole 60-frame sequence time, update + primary + shadow, the fastest of three rounds,
-    /// BENCHMARKS.md): of the thresholds tried (0.03, 0.05, 0.1, 0.2) 0.03 is at least as fast
-    /// as the better of refit-only and rebuild-every-frame on robot, marbles and explode and
-    /// 0.1 % behind it on fox; 0.05, the previous default, fell 4.2 % behind rebuilding on
-    /// explode once packets made tracing (which rebuilding speeds up) the larger share of a
-    /// frame. At 0.35, the 0.3–0.4 of Lauterbach et al., explode never rebuilds and its
-    /// sequence takes 5x as long (this formula saturates near 0.23 with 4-triangle leaves,
-    /// see `quality.rs`).
+    /// PERF: of the thresholds tried in `kinetrace tradeoff` on the protocol's deforming
+    /// scenes, 0.03 keeps up with the better of refit-only and rebuild-every-frame on each;
+    /// 0.05 fell behind rebuilding on explode once packets made tracing the larger share of
+    /// a frame (measured in c845554). Lauterbach et al.'s 0.3–0.4 never rebuilds explode
+    /// (this formula saturates near 0.23 with 4-triangle leaves, see `quality.rs`).
     pub const fn auto() -> Self {
         Self {
             mode: UpdateMode::Auto,

@@ -10,9 +10,8 @@
 //!
 //! PERF: eight children a node (Embree's BVH8 on AVX2 and AVX-512 machines): one slab test
 //! over eight boxes is one 256-bit operation per plane, and the tree is about two thirds as
-//! deep as the 4-wide one it replaced. Packets gained (primary rays 4 % on dragon, 6 % on
-//! forest against the 4-wide tree with the same frustum test); single rays, which test twice
-//! the boxes for a fifth fewer nodes, lost 5–13 % (see [`WIDTH`]).
+//! deep as the 4-wide one it replaced. Packets gained; single rays, which test twice the
+//! boxes for fewer nodes, lost some (see [`WIDTH`]; measured in fc9efc8 and bbe7e8d).
 
 use kinetrace_engine::Triangle;
 use rayon::prelude::*;
@@ -182,9 +181,7 @@ impl WideBvh {
     /// Refills every leaf block from the leaf-order triangles `tris`: block `b` holds the
     /// triangles from slot `block_first[b]` on (as many as it has lanes in use), in parallel
     /// when `parallel`. PERF: reading the leaf-order copy the refit has just refilled, rather
-    /// than gathering each lane's triangle by input index again, took the block refill of
-    /// dragon from 0.99 to 0.62 ms on one thread (0.61 to 0.36 ms on two); no change on
-    /// explode's 6 k triangles (26 µs).
+    /// than gathering each lane's triangle by input index again (measured in 946645f).
     pub(crate) fn refit_blocks(&mut self, tris: &[Triangle], block_first: &[u32], parallel: bool) {
         let refill = |(b, &first): (&mut Tri4, &u32)| {
             let count = b.ids.iter().take_while(|&&id| id != u32::MAX).count();

@@ -27,10 +27,8 @@ pub(crate) const CELL_PAD: f32 = 2e-3;
 /// A triangle whose box spans at most this many cells is listed in all of them, without
 /// the overlap test.
 ///
-/// PERF: grid_measure --split forest0.tris 5 (2.78 M triangles, λ 2), alternating runs:
-/// 1 (test every box of more than one cell, except columns) 133-143 ms, 4.52 M refs;
-/// 4 -> 118-123 ms, +2 % refs; 8 -> 109-112 ms, +6 % refs. The packets' tests per ray did
-/// not move (marbles f30: 1.39 primary, 8.53 -> 8.61 shadow), nor their times beyond noise.
+/// PERF: skipping the test on small boxes builds faster for a few more references, and the
+/// packets' tests per ray and times did not move (measured in f22d757).
 const SAT_MIN_CELLS: u32 = 8;
 
 /// Cells per block of the parallel prefix sum.
@@ -125,8 +123,8 @@ impl Grid {
         let tris = &self.triangles;
         // PERF: the pairs are written by index with the length in a register, into the
         // buffer as long as the last frame left it (grown when full): `Vec::push` kept its
-        // length in memory, a store-to-load chain through every pushed pair (forest split,
-        // 2.78 M triangles: build 114-117 -> 101-102 ms, minima of five, two runs).
+        // length in memory, a store-to-load chain through every pushed pair (measured in
+        // b8b8026).
         let part = |(k, ((cnt, tc), pairs)): CountJob<'_>| {
             let mut used = 0usize;
             let base = k * per;
@@ -406,8 +404,8 @@ pub(crate) fn for_each_cell(space: &GridSpace, tri: &Triangle, mut f: impl FnMut
 #[inline(always)]
 pub(crate) fn classify(space: &GridSpace, tri: &Triangle, mut f: impl FnMut(usize)) -> u32 {
     // PERF: in `Vec3A` lanes (one SSE operation per step; `Vec3`'s three scalars cost a
-    // shuffle per load), the same IEEE operations per lane as `GridSpace::to_grid`: forest
-    // split (2.78 M triangles), build 100 -> 89-96 ms (minima of five, two runs).
+    // shuffle per load), the same IEEE operations per lane as `GridSpace::to_grid`
+    // (measured in b8b8026).
     let v = tri.map(Vec3A::from);
     if !v.iter().all(|p| p.is_finite()) {
         return NO_CELL;
@@ -417,7 +415,7 @@ pub(crate) fn classify(space: &GridSpace, tri: &Triangle, mut f: impl FnMut(usiz
     let lo_p = g[0].min(g[1]).min(g[2]) - CELL_PAD;
     let hi_p = g[0].max(g[1]).max(g[2]) + CELL_PAD;
     // PERF: clamped to be non-negative first, truncation is floor (`floorf` is a libm call
-    // on baseline x86-64, 8 % of the build).
+    // on baseline x86-64; measured in e353a89).
     let top = Vec3A::from(space.res.as_vec3() - 1.0);
     let lo = lo_p.clamp(Vec3A::ZERO, top).as_uvec3();
     let hi = hi_p.clamp(Vec3A::ZERO, top).as_uvec3();
@@ -441,7 +439,7 @@ pub(crate) fn classify(space: &GridSpace, tri: &Triangle, mut f: impl FnMut(usiz
         return NO_CELL;
     }
     // PERF: the axes and the triangle's projections once per triangle, a dot product per
-    // axis and cell (the centred test cost 40 % more build time on bunny).
+    // axis and cell, not the centred test per cell (measured in e353a89).
     let sat = TriSat::new(&g.map(Vec3::from), Vec3::splat(0.5 + CELL_PAD));
     for z in lo.z..=hi.z {
         for y in lo.y..=hi.y {

@@ -2,17 +2,15 @@
 //! the single-ray walk ([`crate::dda`]) crosses a block with no triangle in one step instead
 //! of cell by cell (the macrocells of Parker et al. 1998, "Interactive ray tracing for
 //! isosurface rendering").
-//! The protocol scenes leave 83–96 % of the cells empty.
+//! The protocol scenes leave most of the cells empty.
 //!
 //! The skip is exact: it moves the walk's cell and next-boundary distances to where the
 //! cell-by-cell walk would be on leaving the block, recomputing each distance from its
 //! boundary as the walk does, so the cells visited after it are the walk's own. A block
 //! crossed counts as one cell visited in `TraversalStats::nodes_visited`.
 //!
-//! Measured (`grid_measure`, protocol primary rays, single-ray walk, with and without
-//! `GRID_MEASURE_NO_MACROCELLS`): cells per ray bunny 36.8 → 15.6, explode (frame 30) 35.7 →
-//! 22.5, marbles (frame 30) 19.8 → 10.0, the same triangle tests and hits; primary rays 6 %,
-//! 42 % and 21 % faster.
+//! PERF: single rays visit fewer cells for the same triangle tests and hits, and trace
+//! faster on bunny, explode and marbles (measured in c50db55).
 
 use glam::{IVec3, UVec3};
 use rayon::prelude::*;
@@ -48,7 +46,7 @@ impl Macrocells {
         let blocks = self.res.x as usize * self.res.y as usize * self.res.z as usize;
         self.occupied.resize(blocks.div_ceil(64), 0);
         // PERF: one slab of blocks (`M` planes of cells) per task, each naming its occupied
-        // blocks, the bits set after: forest split (5.5 M cells) 9.7 -> 3.7-3.9 ms on two threads.
+        // blocks, the bits set after (measured in b8b8026).
         let (row, plane) = (r.x as usize, r.x as usize * r.y as usize);
         let slab_blocks = self.res.x as usize * self.res.y as usize;
         let slab = |bz: u32| -> Vec<u32> {

@@ -29,13 +29,9 @@ pub struct GridSettings {
 impl GridSettings {
     /// The default λ: 2 cells per triangle.
     ///
-    /// PERF: swept with `kinetrace bench --accel grid --packet 16 --frames 20`, total frame
-    /// ms at λ 1 / 2 / 4: explode 67 / 70 / 67, marbles 73 / 76 / 81 (flat within the
-    /// machine's noise: the packets' cost is their set-up, not their cells or tests, which
-    /// trade against each other: tests per ray 3.5 / 2.5 / 2.0, cells 0.38 / 0.52 / 0.83 on
-    /// explode). With one grid over the whole soup (grid_measure, CGT) explode primary was
-    /// 51 / 43 / 46 ms and marbles 42 / 41 / 39; λ 1 builds the 2.78 M split forest about
-    /// 10 % faster. Kept at 2.
+    /// PERF: frame times at λ 1 / 2 / 4 are flat within the machine's noise (the packets'
+    /// cost is their set-up; their cells and tests trade against each other), λ 1 only
+    /// builds faster; kept at 2 (measured in ac50a05).
     pub const DEFAULT_DENSITY: f32 = 2.0;
 
     /// The defaults: λ = [`GridSettings::DEFAULT_DENSITY`], mailboxing, culling and

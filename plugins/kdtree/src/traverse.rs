@@ -88,9 +88,9 @@ pub(crate) fn walk<const ANY: bool>(
 /// lowered by the hits found): the closest hit found below `wr.tfar`, or for `ANY` the
 /// first.
 ///
-/// PERF: a packet walk that finished the rays left alone in a subtree (at most 4, or 16)
-/// with this walk, as the BVH's packet walk does, traced explode's primary packets 30 %
-/// slower (4 rays) and bunny's no faster (one thread, minimum of 3), so packets stay packets.
+/// PERF: packets stay packets: finishing the rays left alone in a subtree with this walk,
+/// as the BVH's packet walk does, was slower on explode and no faster on bunny (measured in
+/// dab8e6b).
 #[inline]
 pub(crate) fn walk_from<const ANY: bool>(
     tree: &KdTree,

@@ -28,8 +28,9 @@ const SUMMARY_CHUNK: usize = 1 << 16;
 /// Hits, summed distances and occluded count of a frame, as the protocol reports them.
 ///
 /// `sum_t` is summed in f64 over fixed chunks of pixels in pixel order, the chunks' sums
-/// added in chunk order, so it does not depend on threading. PERF: in parallel (rayon); run
-/// on one thread after every frame it was about 5 % of robot's wall time (24 MB of hits).
+/// added in chunk order, so it does not depend on threading. PERF: in parallel (rayon): on
+/// one thread after every frame it showed in robot's wall time (24 MB of hits; measured in
+/// b91fa72).
 pub fn summarize(primary: &[Option<kinetrace_engine::Hit>], occluded: &[bool]) -> (u64, f64, u64) {
     use rayon::prelude::*;
     let parts: Vec<(u64, f64)> = primary

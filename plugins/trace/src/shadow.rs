@@ -11,10 +11,8 @@
 //! over every hit point of the block): a point light's shadow packet then has one origin,
 //! as a primary packet has the eye.
 //!
-//! PERF: alternating runs of `kinetrace bench SCENE --frames 5`, three rounds, shadow pass ms:
-//! forest 21.1–21.7 → 19.8–19.9, dragon 12.6–13.2 → 11.5–11.6, bunny 10.5–11.3 → 9.5–9.7,
-//! toys 13.2–13.5 → 13.1–13.6; `occluded` the same on forest, dragon and toys, two pixels of
-//! 98,349 fewer on bunny (rounding at the segment's ends; the protocol allows 105).
+//! PERF: from the light end for the tighter frustum, which shortened the shadow pass; the
+//! answers differ only by rounding at the segment's ends (measured in c2639f5).
 
 use glam::{Vec3, Vec4};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
@@ -139,7 +137,8 @@ pub fn trace_shadow(
 /// unit directions (by axis), `tnear` and `tfar` (every origin is `light`).
 ///
 /// PERF: four lanes at a time in explicit SSE / NEON vectors (glam's `Vec4`): the loop over
-/// the lanes stayed scalar in the AVX copies (a division and a square root per lane).
+/// the lanes stayed scalar in the AVX copies (a division and a square root per lane;
+/// measured in c6fa4bc).
 #[inline(always)]
 fn shadow_lanes(
     eye: Vec3,

@@ -122,7 +122,8 @@ impl SimdTask for PrimaryBand<'_> {
                     );
                 }
                 // PERF: the tile's rows of the frame (24 bytes a pixel, in L3 at best) are
-                // fetched while the packet is traced, so that the copy below does not wait.
+                // fetched while the packet is traced, so that the copy below does not wait
+                // (measured in 5f11461).
                 let w = (px1 - px) as usize;
                 for y in py..py1 {
                     let at = (y - y0) as usize * width + px as usize;
@@ -139,7 +140,7 @@ impl SimdTask for PrimaryBand<'_> {
                     let row = &mut rows[(y - y0) as usize * width..][..width];
                     let (to, from) = (&mut row[px as usize..px1 as usize], &hits[k * w..][..w]);
                     // PERF: a whole row of the default 8-pixel edge as one fixed-size copy
-                    // (vector moves, not a `memcpy` call per row).
+                    // (vector moves, not a `memcpy` call per row; measured in e80cb7c).
                     if w == 8 {
                         let to: &mut [Option<Hit>; 8] = to.try_into().expect("8 pixels");
                         *to = from.try_into().expect("8 pixels");

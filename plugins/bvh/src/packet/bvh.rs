@@ -260,9 +260,7 @@ pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mu
 /// into object space as a packet of their own.
 ///
 /// PERF: inlined into the top level's walk, an instance walk ran slower than the same walk
-/// alone (measured when identity instances took this path too: forest's terrain with the
-/// fox beside it, primary 15.24–15.41 ms inlined, 14.71–14.73 apart; alternating runs with
-/// Embree, two rounds).
+/// alone (measured in a11c841, when identity instances took this path too).
 pub(crate) fn walk_bvh_apart<const ANY: bool>(
     bvh: &Bvh,
     root: u32,

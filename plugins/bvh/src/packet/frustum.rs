@@ -47,8 +47,8 @@ impl Frustum {
     /// The bounds of every lane of `p`'s chunks in use: its rays and the padding lanes,
     /// which copy the first ray's origin and direction ([`Packet::finish`]).
     ///
-    /// PERF: plain minima and maxima over whole chunks (no mask) vectorise to one min and one
-    /// max per value and chunk; the masked version was 17 % of primary-ray time on bunny.
+    /// PERF: plain minima and maxima over whole chunks (no lane mask) vectorise to one min
+    /// and one max per value and chunk; a masked version was costly (measured in 3435988).
     #[inline(always)]
     pub fn of(p: &Packet) -> Self {
         Self::of_chunks(p, &[u16::MAX; super::CHUNKS])
@@ -62,7 +62,7 @@ impl Frustum {
         //
         // PERF: value by value, so that one value's bounds stay in registers; all eight
         // values' bounds at once (sixteen arrays of sixteen lanes) spilled to the stack with
-        // AVX2: the widening was 35 M of toys' 1278 M instructions over two frames.
+        // AVX2 (measured in 0ee5af3).
         let min = |a: f32, b: f32| if b < a { b } else { a };
         let max = |a: f32, b: f32| if b > a { b } else { a };
         let r = [
@@ -144,7 +144,7 @@ impl Frustum {
     /// products, not four: on an axis the test uses, the directions share a sign, so the
     /// rounded distance `fl(b - o)` is bounded by one end of the origins' range and the
     /// rounded product by that distance times one of the inverse directions' two ends
-    /// (`fl(d * i)` is monotonic in each factor).
+    /// (`fl(d * i)` is monotonic in each factor; measured in fc9efc8).
     #[inline(always)]
     pub fn test(&self, node: &WideNode) -> ([f32; WIDTH], u32) {
         let mut tmin = [self.tnear; WIDTH];

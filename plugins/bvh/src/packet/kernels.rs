@@ -34,8 +34,8 @@ pub(crate) fn box_chunk(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 
 /// sign of its direction. The same operations on the same planes as [`box_chunk`], so the
 /// same rays enter.
 ///
-/// PERF: the per-lane picks were a compare and two blends per axis, nine of the 33 vector
-/// instructions of a box test with AVX-512.
+/// PERF: the per-lane picks cost a compare and two blends per axis, a large share of a box
+/// test's vector instructions (measured in 696e424).
 #[inline(always)]
 pub(crate) fn box_chunk_octant(p: &Packet, c: usize, b: &[f32; 6], active: u16) -> u16 {
     slab_chunk(
@@ -193,9 +193,8 @@ fn unpack_axes(code: u8) -> [usize; 3] {
 /// permuted axes. Records the hits of the lanes of `active` whose edge functions are all
 /// non-zero; returns those hits and the lanes with a zero edge function.
 ///
-/// PERF: the hits are recorded in the loop that computes them: returned as arrays, `t`, `u`
-/// and `v` were split into scalars and stored lane by lane behind a branch each (7 % of
-/// packet time).
+/// PERF: the hits are recorded here, not returned: returned as arrays, `t`, `u` and `v` were
+/// split into scalars and stored lane by lane behind a branch each (measured in 9169eae).
 #[inline(always)]
 fn watertight_lanes<const ANY: bool>(
     p: &mut Packet,
@@ -254,8 +253,7 @@ fn watertight_lanes<const ANY: bool>(
         p.prim.chunk_mut(c),
     );
     // PERF: each lane's result is blended in by the hit mask (`record_hits`): a select on
-    // the lanes' flags as `[bool; 16]` stayed scalar (fox 368 -> 351 M instructions a frame
-    // with this and the same change in `moller_trumbore_chunk`).
+    // the lanes' flags as `[bool; 16]` stayed scalar (measured in 56757b2).
     let (mut ok, mut t, mut hu, mut hv) = (
         [false; LANES],
         [0.0f32; LANES],

@@ -175,10 +175,9 @@ impl Packet {
     /// with an empty interval (so they widen no frustum); chunks without a ray of `m` are left
     /// as they were and must not be read.
     ///
-    /// PERF: whole chunks, sixteen lanes at a time, where the rays of `m` used to be gathered
-    /// into the first lanes one by one and their hits scattered back: robot (sixteen rigid
-    /// parts, entered by nearly whole packets) 529 -> 500 M instructions a frame (one
-    /// thread, AVX2), primary 6 % and shadow 9 % faster.
+    /// PERF: whole chunks, sixteen lanes at a time, rather than the rays of `m` gathered into
+    /// the first lanes one by one and their hits scattered back: instances are mostly entered
+    /// by nearly whole packets (robot's rigid parts; measured in b818d92).
     #[inline(always)]
     pub fn enter(&mut self, from: &Packet, m: &Mask, to_from_from: &glam::Affine3A) {
         self.n = from.n;

@@ -20,7 +20,7 @@ impl Rays for &[Ray] {
     }
 
     /// PERF: by reference into the slice: a copy on the stack, read back by wider loads
-    /// than the stores that made it, stalled store forwarding (single rays 15 % slower).
+    /// than the stores that made it, stalled store forwarding (measured in 2e913ab).
     #[inline(always)]
     fn with<R>(self, i: usize, f: impl FnOnce(&Ray) -> R) -> R {
         f(&self[i])

@@ -257,7 +257,7 @@ pub(crate) fn closest(
     trace::<false>(tlas, rays, stats, |p| {
         // PERF: zipped lanes (no bounds checks), and the entity looked up again only when
         // the instance changes from one ray to the next (neighbouring pixels mostly hit the
-        // same object).
+        // same object; measured in 45310ed).
         let n = rays.len();
         let instances = tlas.instances();
         let mut last = (u32::MAX, bevy_ecs::entity::Entity::PLACEHOLDER);

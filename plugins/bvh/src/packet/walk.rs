@@ -134,13 +134,9 @@ impl Below for Nowhere {
 /// back up when the stack falls to where it was: the top level's walk descends into the
 /// BVHs of instances under the identity so.
 ///
-/// PERF: one walk over both levels, where each leaf of an identity instance started a walk
-/// of its own (a call, its set-up, a copy of the rays' closest hits to tell afterwards which
-/// it changed): instructions per frame fox -1.5 %, robot -1.9 %, marbles -1.8 %, bunny
-/// -0.7 %, forest +0.4 %; primary bunny 10.1-10.4 -> 9.2-10.1 ms, robot 8.7-9.0 -> 8.1-8.4,
-/// forest 24.1-25.3 -> 23.8-24.9, toys the same (alternating runs with Embree). The walk
-/// below shares the top level's frustum (computed per walk, the frustum was 10 % of bunny's
-/// packet instructions).
+/// PERF: one walk over both levels, not a walk of its own per leaf of an identity instance
+/// (a call, its set-up, a copy of the rays' closest hits; measured in f317ceb). The walk
+/// below shares the top level's frustum, which is costly to compute (measured in e90b2e2).
 #[inline(always)]
 #[expect(clippy::too_many_arguments, reason = "the walk's state, passed apart")]
 pub(crate) fn walk<V: Visitor>(
@@ -176,7 +172,7 @@ pub(crate) fn walk<V: Visitor>(
             let mut done = 0;
             // PERF: `#[inline(always)]`: left to itself LLVM kept the closure (the whole
             // single-ray walk) out of line, compiled without the dispatched SIMD level's
-            // features (baseline SSE2 on x86-64).
+            // features (baseline SSE2 on x86-64; measured in 175236b).
             match &mut below {
                 Some((_, b)) => super::for_each(
                     &m,
@@ -210,8 +206,8 @@ pub(crate) fn walk<V: Visitor>(
             // within this node's entries (by the frustum's entry bound; of equal bounds, the
             // earlier child nearer the top), and the nearest is taken off again.
             //
-            // PERF: a local array of the children and their masks (320 bytes) was zeroed
-            // at every node visit, then copied onto the stack.
+            // PERF: straight onto the stack, not through a local array of the children and
+            // their masks (320 bytes), zeroed at every node visit (measured in af8e274).
             let base = sp;
             let mut b = fbits;
             while b != 0 {
@@ -248,9 +244,8 @@ pub(crate) fn walk<V: Visitor>(
                 }
                 if any != 0 {
                     // PERF: the child's node or leaf block asked into the cache as it goes
-                    // onto the stack (forest's BVHs are some 60 MB): primary forest
-                    // 20.5-23.3 -> 20.2-21.3 ms, toys 13.0-13.6 -> 12.5-13.0, bunny the same
-                    // (alternating with Embree, three or four rounds); nodes alone 20.5-22.5.
+                    // onto the stack (forest's BVHs are some 60 MB); nodes alone gained less
+                    // (measured in 31f9b72).
                     let child = node.child[i];
                     if child & LEAF_BIT == 0 {
                         kinetrace_engine::simd::prefetch_read(&level[child as usize]);
@@ -341,11 +336,8 @@ fn retire(p: &Packet, alive: &mut Mask) {
 /// nearer in an entry whose rays enter no sooner than `d`); whether any is left. A NaN `d`
 /// drops none.
 ///
-/// PERF: ray by ray, where the entry was dropped only when all of its rays had hit
-/// something nearer (the largest `tfar` of its rays against `d`): box tests per ray forest
-/// 13.20 -> 12.87, toys 6.11 -> 5.96, bunny 6.23 -> 6.15; instructions per frame -0.4 %
-/// (forest) to -0.8 % (bunny); forest primary 26.1-27.0 -> 24.4-25.9 ms, toys
-/// 14.7-15.5 -> 14.3-14.5 (alternating with Embree, three rounds, a loaded hour).
+/// PERF: ray by ray, not the entry dropped only when all of its rays had hit something
+/// nearer (the largest `tfar` of its rays against `d`): fewer box tests (measured in 91f9398).
 #[inline(always)]
 fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
     let mut any = 0u16;
@@ -365,11 +357,10 @@ fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
 /// PERF: as bit operations on lane-wide masks, which vectorise to a blend (AVX-512: one
 /// `vpternlogd`). The masks come four lanes at a time from a table by the mask's nibbles
 /// ([`NIBBLE_LANES`]): testing `m` against each lane's bit made LLVM assemble the AVX-512
-/// mask register four lanes at a time with some twenty mask shifts and ors, at every
-/// recorded hit (21 instructions against 52 for a lone blend; AVX2 25 against 30, SSE2 40
-/// against 58). A select `if on[l] { yes[l] } else { no[l] }` over the lane flags as
-/// `[bool; 16]` stayed scalar (LLVM kept the bytes in memory), in the triangle kernels,
-/// the closest-so-far bound and the instance entry alike.
+/// mask register with a chain of mask shifts and ors at every recorded hit (measured in
+/// 3ba0757). A select `if on[l] { yes[l] } else { no[l] }` over the lane flags as
+/// `[bool; 16]` stayed scalar (LLVM kept the bytes in memory), in the triangle kernels, the
+/// closest-so-far bound and the instance entry alike (measured in 56757b2).
 #[inline(always)]
 pub(crate) fn blend<T: bytemuck::Pod>(m: u16, yes: &[T; LANES], no: &[T; LANES]) -> [T; LANES] {
     const { assert!(core::mem::size_of::<T>() == 4) };

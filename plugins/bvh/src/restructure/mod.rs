@@ -23,12 +23,10 @@
 //! (explode.glb: every triangle flies its own way; fox.glb: 578 triangles, cheaper to build
 //! again), and the caller rebuilds from scratch.
 //!
-//! PERF (marbles.glb, 10 k triangles, 2 cores, `kinetrace bench`, alternating with the
-//! binary before): the update of a frame that rebuilds, refit included, 2.43 → 0.80 ms
-//! (median over 60 frames), with the same hits; the cut holds about 30 subtrees, one per
-//! marble, and the restructured tree's SAH cost is 0.95–1.04 times a fresh build's (median
-//! 0.997 over the sequence). Of what is left, the wide conversion and the refit are the
-//! largest parts.
+//! PERF: on marbles.glb the cut holds one subtree per marble, so a frame that rebuilds
+//! updates much faster, with the same hits and a tree about as good as a fresh build's; of
+//! what is left, the wide conversion and the refit are the largest parts (measured in
+//! bcf1099 and b6828df).
 
 mod cut;
 mod top;
@@ -44,8 +42,7 @@ pub use top::MAX_PIECES;
 
 /// A restructure needs a cut of at most one piece per this many triangles, or it rebuilds
 /// from scratch: below that, a full build of the few triangles costs less than the
-/// restructure (fox.glb's 578 triangles: a cut of 100–250 pieces took 0.13–0.15 ms a frame,
-/// a full build 0.05–0.06 ms, tracing alike).
+/// restructure, and traces alike (fox.glb's 578 triangles; measured in b655fb1).
 pub const MIN_PIECE_TRIANGLES: usize = 16;
 use top::{Item, Top, TopKind};
 

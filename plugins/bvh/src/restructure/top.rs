@@ -5,8 +5,9 @@
 //! A kept subtree weighs its leaf blocks, as the builder's SAH counts a node's triangles in
 //! blocks of four; loose triangles (of broken leaves) count in blocks of four too, and up to
 //! four of them share a leaf when no split of them pays, as the builder decides. Binning
-//! instead of sweeping, or counting every piece alike, made trees up to 25 % worse (SAH
-//! cost against a fresh build's) on spheres moving apart, where the cut is a dozen pieces.
+//! instead of sweeping, or counting every piece alike, made worse trees (SAH cost against a
+//! fresh build's) on spheres moving apart, where the cut is a dozen pieces (measured in
+//! bcf1099).
 
 use super::Piece;
 use crate::build_binned::Bounds;

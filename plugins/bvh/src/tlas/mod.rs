@@ -2,9 +2,8 @@
 //! ("Distributed interactive ray tracing of dynamic scenes"): a small binned-SAH BVH over
 //! instance boxes (one instance per leaf, or for an instance under the identity, one subtree
 //! of its BVH per leaf: `open.rs`), rebuilt whenever an instance moves, above object-space
-//! BVHs that are kept. Rays walk its wide copy, as they do a [`Bvh`]'s (PERF:
-//! on toys, 30 instances, that gave 45 % more primary and 29 % more shadow rays per second
-//! than walking the binary tree).
+//! BVHs that are kept. Rays walk its wide copy, as they do a [`Bvh`]'s (PERF: faster than
+//! walking the binary tree; measured in 0d3fb83).
 //!
 //! A ray that reaches an instance is moved into the instance's object space once per visit,
 //! the origin as a point and the direction as a vector, **not** renormalised, so `t` means
@@ -388,8 +387,8 @@ impl Tlas {
     /// The instance whose object space is world space, when it is the only one: rays skip
     /// the top level and the move into object space.
     ///
-    /// PERF: bunny as one instance under the identity: 20 % more primary rays per second
-    /// than walking the one-leaf top level and setting the ray up a second time.
+    /// PERF: faster than walking a one-leaf top level and setting the ray up a second time
+    /// (bunny as one instance under the identity; measured in e0fde41).
     #[inline]
     pub(crate) fn lone_identity(&self) -> Option<&Instance> {
         match self.instances.as_slice() {

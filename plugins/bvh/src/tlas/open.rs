@@ -21,22 +21,18 @@ use crate::wide::{EMPTY_CHILD, LEAF_BIT};
 
 /// Top-level leaves the opening may make.
 ///
-/// PERF (forest: a 131 K-triangle terrain and a baked fox under the identity beside 24
-/// statues off it; alternating with the unopened top level and Embree): primary 25.00–25.36
-/// → 24.24–24.84 ms, shadow the same (19.8–20.1 ms), the top-level build (every frame: the
-/// fox moves) unchanged within 0.05 ms; toys, explode and robot the same; bunny and dragon
-/// (a mesh on a ground) primary 1 % slower, dragon shadow 1.5 % faster. 64 and 1024 leaves
-/// without the floor below gave forest the same box tests per ray as 256 (13.1 against
-/// 13.7 unopened); 1024 cost 0.4 ms a frame to build.
+/// PERF: enough for forest's terrain to interleave with the objects on it (its primary rays
+/// gained); more leaves tested no fewer boxes and cost top-level build time every frame
+/// (measured in a11c841 and cff35a0).
 pub(crate) const BUDGET: usize = 256;
 
 /// A subtree is opened only when its children hold about this many triangles each or more
 /// (estimated as the instance's count divided by the fan-out on the way down): entering a
 /// leaf of the top level costs a walk's start, which a small subtree does not repay.
 ///
-/// PERF: explode (two morphing identity instances of 2.9 K triangles) opened into 256
-/// leaves made 3.5 leaf entries per primary ray: primary 12.6 → 14.1 ms; with this floor it
-/// is not opened, while forest's 131 K-triangle terrain opens to subtrees of about 2 K.
+/// PERF: explode (two morphing identity instances of 2.9 K triangles), opened, entered
+/// several leaves per ray and traced slower; with this floor it is not opened, while forest's
+/// 131 K-triangle terrain opens to subtrees of about 2 K (measured in cff35a0).
 pub(crate) const MIN_TRIANGLES: f32 = 1024.0;
 
 /// The top-level leaves over `instances` (of `blases`): one per instance, then opened

@@ -20,8 +20,8 @@ const MARCH_PAD: f64 = 2.0 * CELL_PAD as f64;
 /// per valid ray: in all for a scattered packet, on average per slice for the others. It
 /// has diverged too far for slices to pay.
 ///
-/// PERF: for scattered packets, cells summed over the slices (grid_measure, CGT only,
-/// explode f30 / marbles f30, shadow): 2 -> 114 / 31 ms, 8 -> 185 / 40, 32 -> 209 / 44.
+/// PERF: for scattered packets, cells summed over the slices; higher limits traced explode's
+/// and marbles' shadow packets slower (measured in 5688c13).
 const MAX_CELLS_PER_RAY: f64 = 2.0;
 
 /// How a loaded packet is traced.
@@ -63,7 +63,7 @@ struct March {
 /// PERF: written as loops over the sixteen lanes of a chunk, with selects for the
 /// watertight permutation and the clip, so that the dispatched copies vectorise them
 /// (the set-up was most of a primary packet's time: one ray at a time through
-/// `WatertightRay::new`, `dda::clip` and `Option<Segment>`s).
+/// `WatertightRay::new`, `dda::clip` and `Option<Segment>`s; measured in 4a123eb).
 #[inline(always)]
 #[expect(
     clippy::needless_range_loop,
