@@ -13,7 +13,8 @@ pub mod simd;
 
 pub use accel::{
     AccelKind, AccelMode, AccelSettings, AccelStats, BruteForce, Intersector, ObjectAccel,
-    ObjectBuilder, ObjectStructurePlugin, RebuildHistory, SceneAccel, Structure, TraversalStats,
+    ObjectBuilder, ObjectStructurePlugin, RebuildHistory, SceneAccel, Structure, TopLevelBuilder,
+    TraversalStats,
 };
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use light::{LightKind, PlacedLight, TraceLight};

@@ -7,7 +7,7 @@ mod objects;
 
 pub use brute_force::BruteForce;
 pub use choice::{AccelKind, AccelMode, AccelSettings, RebuildHistory, Structure};
-pub use objects::{ObjectBuilder, ObjectStructurePlugin};
+pub use objects::{ObjectBuilder, ObjectStructurePlugin, TopLevelBuilder};
 
 use std::sync::Arc;
 

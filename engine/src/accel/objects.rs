@@ -60,7 +60,22 @@ impl<B: ObjectBuilder + Default> Plugin for ObjectStructurePlugin<B> {
             ),
         );
     }
+
+    fn finish(&self, app: &mut App) {
+        assert!(
+            app.world().contains_resource::<TopLevelBuilder>(),
+            "kinetrace: the {} plugin builds object structures, but no plugin builds the top \
+             level that traces them: add kinetrace_bvh::BvhPlugin (KinetracePlugins has it)",
+            B::KIND.name()
+        );
+    }
 }
+
+/// Says which plugin builds the top level over every kind's object structures (and publishes
+/// [`crate::SceneAccel`]): without one, object structures are built and nothing traces them.
+/// The BVH plugin inserts it; [`ObjectStructurePlugin`] refuses to start without it.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopLevelBuilder(pub &'static str);
 
 /// Marks an [`ObjectAccel`] built by the plugin of `B` (so that it drops only its own).
 #[derive(Component)]

@@ -114,6 +114,9 @@ impl Plugin for BvhPlugin {
             .init_resource::<UpdateSettings>()
             .init_resource::<BlasCache>()
             .init_resource::<TopLevel>()
+            .insert_resource(kinetrace_engine::TopLevelBuilder(
+                "kinetrace_bvh::BvhPlugin",
+            ))
             .init_resource::<FrameStats>()
             .init_resource::<SceneAccel>()
             .configure_sets(
