@@ -9,7 +9,7 @@
 //! ```no_run
 //! use kinetrace::prelude::*;
 //!
-//! let mut app = kinetrace::scene_app(std::path::Path::new("assets/toys.glb"), RenderSettings::default(), true)?;
+//! let mut app = kinetrace::scene_app(std::path::Path::new("assets/toys.glb"), RenderSettings::default(), kinetrace::Stages::Shaded)?;
 //! for frame in 0..3 {
 //!     app.app.world_mut().resource_mut::<FrameClock>().frame = frame;
 //!     app.app.update();
@@ -97,18 +97,27 @@ pub struct SceneApp {
     pub load_ms: f64,
 }
 
+/// Which stages a [`scene_app`] runs after tracing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stages {
+    /// Shading and output too (the framebuffer, PNG files when asked for).
+    Shaded,
+    /// Up to tracing only: what the benchmark protocol times.
+    TraceOnly,
+}
+
 /// Loads the glTF file at `path` and spawns it into a new app with every kinetrace plugin
-/// (`shade = false` leaves out shading and output, for benchmarks).
+/// (with [`Stages::TraceOnly`], all but shading and output).
 pub fn scene_app(
     path: &Path,
     settings: kinetrace_engine::RenderSettings,
-    shade: bool,
+    stages: Stages,
 ) -> Result<SceneApp, Error> {
     let start = std::time::Instant::now();
     let scene = kinetrace_gltf::load(path)?;
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
     let mut app = App::new();
-    if shade {
+    if stages == Stages::Shaded {
         app.add_plugins(KinetracePlugins);
     } else {
         app.add_plugins(

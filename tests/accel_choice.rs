@@ -66,7 +66,7 @@ fn objects_of_another_kind_are_traced_as_bvhs_are() {
             let mut q = world.query_filtered::<(), (With<TraceMesh>, With<Blas>)>();
             assert_eq!(q.iter(world).count(), 0, "{scene}: a BVH was kept");
             if f == 0 {
-                assert!(stats.blas_builds > 0, "{scene}: nothing built");
+                assert!(stats.object_builds > 0, "{scene}: nothing built");
             }
             if scene != "toys.glb" && f > 0 {
                 assert!(
@@ -160,10 +160,10 @@ fn a_static_scene_builds_once_and_then_does_nothing() {
     distinct.sort_unstable();
     distinct.dedup();
     assert!(meshes.iter(world).count() > distinct.len());
-    assert_eq!(first.blas_builds, distinct.len() as u64);
+    assert_eq!(first.object_builds, distinct.len() as u64);
     for f in 1..3 {
         let (_, stats) = common::frame(&mut sa, f);
-        assert_eq!((stats.blas_builds, stats.tlas_builds), (0, 0), "frame {f}");
+        assert_eq!((stats.object_builds, stats.tlas_builds), (0, 0), "frame {f}");
     }
 }
 

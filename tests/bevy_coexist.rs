@@ -117,7 +117,8 @@ fn animation_time_follows_bevy_time_in_a_game_and_fixed_steps_otherwise() {
         ..RenderSettings::default()
     };
     let path = common::asset("fox.glb");
-    let mut game = kinetrace::scene_app(&path, settings.clone(), false).unwrap();
+    let mut game =
+        kinetrace::scene_app(&path, settings.clone(), kinetrace::Stages::TraceOnly).unwrap();
     game.app.add_plugins(TimePlugin);
     let step = Duration::from_nanos(1_000_000_000 / 144);
     game.app
@@ -140,7 +141,7 @@ fn animation_time_follows_bevy_time_in_a_game_and_fixed_steps_otherwise() {
     );
     assert!(played > 0.6, "100 frames at 144 Hz: {played} s");
     // The same time on the protocol's fixed clock, at a frame rate that lands on it.
-    let mut fixed = kinetrace::scene_app(&path, settings, false).unwrap();
+    let mut fixed = kinetrace::scene_app(&path, settings, kinetrace::Stages::TraceOnly).unwrap();
     let mut at_played = FrameClock::fixed(1.0 / played);
     at_played.frame = 1;
     *fixed.app.world_mut().resource_mut::<FrameClock>() = at_played;

@@ -17,7 +17,12 @@ fn app(scene: &str) -> kinetrace::SceneApp {
         shadows: true,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+    let mut sa = kinetrace::scene_app(
+        &common::asset(scene),
+        settings,
+        kinetrace::Stages::TraceOnly,
+    )
+    .unwrap();
     // These tests are about the BVH's updates: auto's structure trial stays out.
     sa.app.world_mut().resource_mut::<AccelSettings>().mode = AccelMode::Fixed(AccelKind::Bvh);
     sa
@@ -60,7 +65,7 @@ fn a_paused_clip_poses_nothing_and_refits_nothing() {
     for f in 2..5 {
         let s = frame(&mut sa, f);
         assert_eq!(
-            (s.posed, s.blas_refits, s.blas_builds, s.tlas_builds),
+            (s.posed, s.object_refits, s.object_builds, s.tlas_builds),
             (0, 0, 0, 0),
             "paused frame {f}: {s:?}"
         );
@@ -76,7 +81,7 @@ fn a_static_scene_runs_no_animation_work() {
     for f in 1..4 {
         let s = frame(&mut sa, f);
         assert_eq!(
-            (s.posed, s.blas_refits, s.blas_builds, s.tlas_builds),
+            (s.posed, s.object_refits, s.object_builds, s.tlas_builds),
             (0, 0, 0, 0)
         );
         assert_eq!(s.animate_ms, 0.0, "no animation system ran");

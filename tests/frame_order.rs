@@ -113,7 +113,7 @@ fn static_frames_build_nothing() {
     app.update();
     let s = app.world().resource::<FrameStats>();
     assert_eq!(
-        (s.blas_builds, s.tlas_builds),
+        (s.object_builds, s.tlas_builds),
         (1, 1),
         "two instances of one mesh share one BLAS"
     );
@@ -121,7 +121,7 @@ fn static_frames_build_nothing() {
     app.update();
     let s = app.world().resource::<FrameStats>();
     assert_eq!(
-        (s.blas_builds, s.tlas_builds),
+        (s.object_builds, s.tlas_builds),
         (0, 0),
         "nothing moved: no BVH work"
     );

@@ -18,7 +18,7 @@ fn check(scene: &str, frame: u64, every: usize) {
             shadows: false,
             ..RenderSettings::default()
         },
-        false,
+        kinetrace::Stages::TraceOnly,
     )
     .unwrap();
     sa.app.world_mut().resource_mut::<FrameClock>().frame = frame;

@@ -37,7 +37,7 @@ fn check(scene: &str) {
     let mut sa = kinetrace::scene_app(
         &common::asset(&format!("{scene}.glb")),
         RenderSettings::default(),
-        false,
+        kinetrace::Stages::TraceOnly,
     )
     .unwrap();
     let pixels = 1024.0 * 1024.0;

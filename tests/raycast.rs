@@ -107,7 +107,12 @@ fn check(scene: &str, frame: u64) {
         tile: 8,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+    let mut sa = kinetrace::scene_app(
+        &common::asset(scene),
+        settings,
+        kinetrace::Stages::TraceOnly,
+    )
+    .unwrap();
     sa.app.world_mut().resource_mut::<FrameClock>().frame = frame;
     sa.app.update();
     let world = sa.app.world_mut();

@@ -17,7 +17,12 @@ fn frames(scene: &str, trace: TraceMode, packet: u32, frames: &[u64]) -> Vec<Tra
         packet,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+    let mut sa = kinetrace::scene_app(
+        &common::asset(scene),
+        settings,
+        kinetrace::Stages::TraceOnly,
+    )
+    .unwrap();
     frames
         .iter()
         .map(|&f| {
@@ -95,7 +100,12 @@ fn every_pixel_holds_its_own_rays_answer() {
                 packet,
                 ..RenderSettings::default()
             };
-            let mut sa = kinetrace::scene_app(&common::asset(scene), settings, false).unwrap();
+            let mut sa = kinetrace::scene_app(
+                &common::asset(scene),
+                settings,
+                kinetrace::Stages::TraceOnly,
+            )
+            .unwrap();
             sa.app.world_mut().resource_mut::<FrameClock>().frame = 9;
             sa.app.update();
             let world = sa.app.world_mut();

@@ -338,10 +338,10 @@ pub struct FrameStats {
     pub primary: TraversalStats,
     /// Counters of the shadow pass.
     pub shadow: TraversalStats,
-    /// Object-space structures built this frame.
-    pub blas_builds: u64,
-    /// Object-space structures refitted this frame.
-    pub blas_refits: u64,
+    /// Object-space structures (of every kind) built this frame.
+    pub object_builds: u64,
+    /// Object-space structures refitted this frame (BVHs: the others are rebuilt).
+    pub object_refits: u64,
     /// Top-level rebuilds this frame.
     pub tlas_builds: u64,
     /// Instances in the top level.

@@ -124,8 +124,8 @@ impl Viewer {
             height: (args.size.1 / args.scale).max(1),
             ..RenderSettings::default()
         };
-        let mut sa =
-            kinetrace::scene_app(&args.scene, settings, true).map_err(|e| e.to_string())?;
+        let mut sa = kinetrace::scene_app(&args.scene, settings, kinetrace::Stages::Shaded)
+            .map_err(|e| e.to_string())?;
         for w in &sa.app.world().resource::<Diagnostics>().warnings {
             eprintln!("viewer: warning: {w}");
         }

@@ -62,7 +62,7 @@ struct Row {
     /// Instances of the top level each primary ray entered (a ray counts once per instance
     /// visit, whether alone or in a packet).
     primary_instances_per_ray: f64,
-    blas_builds: u64,
+    object_builds: u64,
     tlas_builds: u64,
     objects: Vec<ObjectRow>,
 }
@@ -149,7 +149,7 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
         primary_nodes_per_ray: s.primary.nodes_visited as f64 / s.primary.rays.max(1) as f64,
         primary_instances_per_ray: s.primary.instances_entered as f64
             / s.primary.rays.max(1) as f64,
-        blas_builds: s.blas_builds,
+        object_builds: s.object_builds,
         tlas_builds: s.tlas_builds,
         objects: s
             .objects
@@ -189,7 +189,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         shadows: true,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
+    let mut sa = kinetrace::scene_app(&args.scene, settings, kinetrace::Stages::TraceOnly)?;
     let options = args.options.options()?;
     options.apply(&mut sa, &args.scene)?;
     let (trace, packet) = (options.trace, options.packet);

@@ -116,7 +116,7 @@ fn render(
         height,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(scene, settings, true)?;
+    let mut sa = kinetrace::scene_app(scene, settings, kinetrace::Stages::Shaded)?;
     options.apply(&mut sa, scene)?;
     print_warnings(&sa);
     let pattern = pattern_for(out, frames.end - frames.start > 1);

@@ -62,7 +62,7 @@ fn measure(args: &TradeoffArgs, choice: UpdateChoice) -> Result<Outcome, Error> 
         shadows: true,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&args.scene, settings, false)?;
+    let mut sa = kinetrace::scene_app(&args.scene, settings, kinetrace::Stages::TraceOnly)?;
     // The BVH's update strategies are what is measured: no other structure takes part.
     let options = SceneOptions {
         clip: args.clip.clone(),

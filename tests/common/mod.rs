@@ -52,7 +52,8 @@ pub fn scene_app(scene: &str, mode: AccelMode) -> App {
         tile: 8,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&asset(scene), settings, false).unwrap();
+    let mut sa =
+        kinetrace::scene_app(&asset(scene), settings, kinetrace::Stages::TraceOnly).unwrap();
     sa.app.world_mut().resource_mut::<AccelSettings>().mode = mode;
     sa.app
 }

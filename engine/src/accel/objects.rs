@@ -182,14 +182,14 @@ fn update_objects<B: ObjectBuilder>(
         let entry = (Arc::downgrade(&mesh.0), Arc::downgrade(accel));
         cache.entries.insert(mesh.key(), entry);
     }
-    stats.blas_builds += shared.len() as u64;
+    stats.object_builds += shared.len() as u64;
     // Deforming entities: their own structure over this frame's pose.
     let posed: Vec<&(Entity, &TraceMesh, Option<&PosedVertices>, bool)> =
         jobs.iter().filter(|j| is_posed(j.1, j.2)).collect();
     let own = par_build(&*builder, &posed, |j| {
         j.2.map_or_else(Vec::new, |p| p.triangles(&j.1.0))
     });
-    stats.blas_builds += own.len() as u64;
+    stats.object_builds += own.len() as u64;
     for (&&(entity, mesh, _, had), (accel, ms)) in posed.iter().zip(own) {
         stats.objects.push(ObjectUpdate {
             entity,

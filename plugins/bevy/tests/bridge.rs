@@ -133,7 +133,7 @@ fn what_bevy_systems_spawn_move_and_despawn_is_traced_in_that_frame() {
     assert!(moved > 20);
     let stats = app.world().resource::<FrameStats>();
     assert_eq!(
-        (stats.blas_builds, stats.blas_refits, stats.tlas_builds),
+        (stats.object_builds, stats.object_refits, stats.tlas_builds),
         (0, 0, 1),
         "a move rebuilds the top level only"
     );
@@ -142,7 +142,7 @@ fn what_bevy_systems_spawn_move_and_despawn_is_traced_in_that_frame() {
     check(&mut app, "still");
     let stats = app.world().resource::<FrameStats>();
     assert_eq!(
-        (stats.blas_builds, stats.blas_refits, stats.tlas_builds),
+        (stats.object_builds, stats.object_refits, stats.tlas_builds),
         (0, 0, 0)
     );
     // Despawned: gone that frame.
@@ -174,7 +174,7 @@ fn a_modified_mesh_asset_rebuilds_its_structure_in_that_frame() {
     );
     let new = app.world().get::<TraceMesh>(entity).unwrap();
     assert_ne!(new.key(), old.key(), "a new mesh for the new asset");
-    assert!(app.world().resource::<FrameStats>().blas_builds >= 1);
+    assert!(app.world().resource::<FrameStats>().object_builds >= 1);
 }
 
 #[test]
@@ -201,7 +201,7 @@ fn entities_sharing_a_mesh_handle_share_one_structure() {
     );
     assert!(std::sync::Arc::ptr_eq(&ba.0, &bb.0), "one BVH for both");
     assert_eq!(
-        world.resource::<FrameStats>().blas_builds,
+        world.resource::<FrameStats>().object_builds,
         0,
         "nothing built for the twin"
     );

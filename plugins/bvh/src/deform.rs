@@ -231,9 +231,9 @@ fn release_top_level(top: &mut TopLevel, accel: &mut SceneAccel) {
 /// what a new deforming entity lacks.
 fn record(commands: &mut Commands, stats: &mut FrameStats, job: Job<'_>) {
     match job.action {
-        UpdateAction::Refit => stats.blas_refits += 1,
+        UpdateAction::Refit => stats.object_refits += 1,
         UpdateAction::Build | UpdateAction::Rebuild | UpdateAction::Restructure => {
-            stats.blas_builds += 1
+            stats.object_builds += 1
         }
     }
     stats.objects.push(ObjectUpdate {

@@ -220,7 +220,7 @@ fn build_blas(
         .into_par_iter()
         .map(|m| (m, Arc::new(Bvh::build_mesh(&m.0, &settings))))
         .collect();
-    stats.blas_builds += built.len() as u64;
+    stats.object_builds += built.len() as u64;
     if !built.is_empty() {
         cache.prune();
     }

@@ -58,11 +58,11 @@ fn shoot(app: &App, origin: Vec3) -> Option<Hit> {
     )
 }
 
-/// `(blas_builds, blas_refits, tlas_builds)` and the actions recorded this frame.
+/// `(object_builds, object_refits, tlas_builds)` and the actions recorded this frame.
 fn frame(app: &App) -> ((u64, u64, u64), Vec<UpdateAction>) {
     let s = app.world().resource::<FrameStats>();
     let actions = s.objects.iter().map(|o| o.action).collect();
-    ((s.blas_builds, s.blas_refits, s.tlas_builds), actions)
+    ((s.object_builds, s.object_refits, s.tlas_builds), actions)
 }
 
 fn set_pose(app: &mut App, e: Entity, pose: PosedVertices) {

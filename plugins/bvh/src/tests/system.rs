@@ -50,7 +50,7 @@ fn shoot(app: &App, origin: Vec3) -> Option<Hit> {
 
 fn counts(app: &App) -> (u64, u64, u64) {
     let s = app.world().resource::<FrameStats>();
-    (s.blas_builds, s.tlas_builds, s.instances)
+    (s.object_builds, s.tlas_builds, s.instances)
 }
 
 #[test]
