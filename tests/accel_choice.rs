@@ -163,7 +163,11 @@ fn a_static_scene_builds_once_and_then_does_nothing() {
     assert_eq!(first.object_builds, distinct.len() as u64);
     for f in 1..3 {
         let (_, stats) = common::frame(&mut sa, f);
-        assert_eq!((stats.object_builds, stats.tlas_builds), (0, 0), "frame {f}");
+        assert_eq!(
+            (stats.object_builds, stats.tlas_builds),
+            (0, 0),
+            "frame {f}"
+        );
     }
 }
 

@@ -14,7 +14,7 @@ pub mod simd;
 pub use accel::{
     AccelKind, AccelMode, AccelSettings, AccelStats, BruteForce, Intersector, ObjectAccel,
     ObjectBuilder, ObjectStructurePlugin, RebuildHistory, SceneAccel, Structure, TopLevelBuilder,
-    TraversalStats,
+    TraversalStats, ValidationError,
 };
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use light::{LightKind, PlacedLight, TraceLight};

@@ -16,6 +16,27 @@ use bevy_ecs::resource::Resource;
 
 use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket};
 
+/// A broken invariant a structure's `validate()` found (every structure's, one type): which
+/// structure, and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{structure}: {problem}")]
+pub struct ValidationError {
+    /// The structure checked ("BVH", "top level", "grid", "kd-tree").
+    pub structure: &'static str,
+    /// What is wrong, with the node, cell or triangle concerned.
+    pub problem: String,
+}
+
+impl ValidationError {
+    /// `problem` found in `structure`.
+    pub fn new(structure: &'static str, problem: impl std::fmt::Display) -> Self {
+        Self {
+            structure,
+            problem: problem.to_string(),
+        }
+    }
+}
+
 /// What one traversal did, counted into a local and added once per ray (pbrt-v4's
 /// `bvhNodesVisited`), so the counters stay on in release builds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

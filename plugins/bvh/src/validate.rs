@@ -2,7 +2,7 @@
 //! `BVH::Validate` do: every invariant the traversal and a later refit rely on, returned as
 //! a message rather than a panic so that tests can report the case that broke it.
 
-use kinetrace_engine::{Aabb, Triangle};
+use kinetrace_engine::{Aabb, Triangle, ValidationError};
 
 use crate::Bvh;
 use crate::build_binned::MAX_DEPTH;
@@ -177,7 +177,12 @@ impl Bvh {
     /// parents, node 1 the padding node, children inside their parent's box, every (finite)
     /// triangle inside its leaf's box, each triangle in exactly one leaf, `prim_ids` a
     /// permutation, depth within the traversal stack, build ratios set on inner nodes only.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ValidationError> {
+        self.check().map_err(|p| ValidationError::new("BVH", p))
+    }
+
+    /// [`Bvh::validate`]'s checks, the problem as text.
+    fn check(&self) -> Result<(), String> {
         let tris = self.triangles();
         if self.prim_ids().len() != tris.len() {
             return Err(format!(
@@ -205,8 +210,14 @@ impl Bvh {
 
     /// [`Bvh::validate`], and that the leaf-order triangles are `input` permuted by
     /// `prim_ids`.
-    pub fn validate_against(&self, input: &[Triangle]) -> Result<(), String> {
-        self.validate()?;
+    pub fn validate_against(&self, input: &[Triangle]) -> Result<(), ValidationError> {
+        self.check_against(input)
+            .map_err(|p| ValidationError::new("BVH", p))
+    }
+
+    /// [`Bvh::validate_against`]'s checks, the problem as text.
+    fn check_against(&self, input: &[Triangle]) -> Result<(), String> {
+        self.check()?;
         if input.len() != self.len() {
             return Err(format!(
                 "{} triangles built from {} inputs",

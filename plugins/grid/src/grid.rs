@@ -88,18 +88,6 @@ impl GridSpace {
     }
 }
 
-/// What [`Grid::validate`] found wrong.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct GridError(pub String);
-
-impl core::fmt::Display for GridError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for GridError {}
-
 impl Grid {
     /// The world-space to grid-space map and the resolution.
     pub fn space(&self) -> &GridSpace {
@@ -144,8 +132,8 @@ impl Grid {
     /// Checks the CSR invariants: monotone offsets ending at `refs.len()`, every reference a
     /// triangle of the soup, no triangle twice in a cell, and the multi-cell bit set on
     /// every reference of a triangle listed in several cells.
-    pub fn validate(&self) -> Result<(), GridError> {
-        let err = |s: String| Err(GridError(s));
+    pub fn validate(&self) -> Result<(), kinetrace_engine::ValidationError> {
+        let err = |s: String| Err(kinetrace_engine::ValidationError::new("grid", s));
         let cells = self.space.cells();
         if self.cell_start.len() != if cells == 0 { 0 } else { cells + 1 } {
             return err(format!(

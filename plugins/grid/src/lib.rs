@@ -56,7 +56,7 @@ mod settings;
 #[cfg(test)]
 mod tests;
 
-pub use grid::{Grid, GridError, GridSpace};
+pub use grid::{Grid, GridSpace};
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use overlap::tri_box_overlap;
 pub use plugin::{GridBuilder, GridPlugin};

@@ -58,7 +58,7 @@ pub use node::KdNode;
 pub use packet::MIN_PACKET;
 pub use plugin::{KdBuilder, KdTreePlugin};
 pub use settings::{KdMode, KdSettings};
-pub use validate::{KdBuildStats, KdValidationError};
+pub use validate::KdBuildStats;
 
 use build::{Built, Ctx, Pending, PrimRef, Strategy};
 

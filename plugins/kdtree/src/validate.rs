@@ -38,9 +38,9 @@ pub struct KdBuildStats {
     pub sah_cost: f32,
 }
 
-/// A broken invariant [`KdTree::validate`] found.
+/// A broken invariant [`KdTree::validate`] found (its `problem`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum KdValidationError {
+pub(crate) enum KdValidationError {
     /// A child index points before its parent or past the nodes.
     #[error("tree {tree} node {node}: child {child} out of order or range")]
     BadChild {
@@ -258,7 +258,13 @@ impl KdTree {
     /// # Performance
     ///
     /// O(triangles × leaves): for tests.
-    pub fn validate(&self) -> Result<(), KdValidationError> {
+    pub fn validate(&self) -> Result<(), kinetrace_engine::ValidationError> {
+        self.check()
+            .map_err(|e| kinetrace_engine::ValidationError::new("kd-tree", e))
+    }
+
+    /// [`KdTree::validate`]'s checks, the broken invariant as its own variant.
+    fn check(&self) -> Result<(), KdValidationError> {
         self.build_all();
         let (leaves, _, _) = self.leaves()?;
         for (leaf, _, _) in &leaves {

@@ -63,7 +63,8 @@ fn check_scene(
     settings: &BvhSettings,
 ) -> Result<(), TestCaseError> {
     let bvh = Bvh::build(tris, settings);
-    bvh.validate_against(tris).map_err(TestCaseError::fail)?;
+    bvh.validate_against(tris)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
     let reference = BruteForce::new(tris);
     let mut s = TraversalStats::default();
     for ray in rays {

@@ -77,7 +77,7 @@ fn tight_boxes(bvh: &Bvh) -> Vec<Bounds> {
 
 /// `validate_against`, and every box the tight one.
 pub(super) fn check_refitted(bvh: &Bvh, posed: &[Triangle]) -> Result<(), String> {
-    bvh.validate_against(posed)?;
+    bvh.validate_against(posed).map_err(|e| e.to_string())?;
     for (i, (n, b)) in bvh.nodes().iter().zip(tight_boxes(bvh)).enumerate() {
         if i != 1 && (glam::Vec3A::from(n.min) != b.min || glam::Vec3A::from(n.max) != b.max) {
             return Err(format!("node {i}: {:?} is not the tight {b:?}", n.aabb()));

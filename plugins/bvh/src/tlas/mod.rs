@@ -283,7 +283,13 @@ impl Tlas {
 
     /// Checks the top-level tree as [`Bvh::validate`] does, each instance inside its leaf,
     /// and each instance's BVH index in range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), kinetrace_engine::ValidationError> {
+        self.check()
+            .map_err(|p| kinetrace_engine::ValidationError::new("top level", p))
+    }
+
+    /// [`Tlas::validate`]'s checks, the problem as text.
+    fn check(&self) -> Result<(), String> {
         let inst = &self.instances;
         let len = |i: &Instance| {
             if i.custom {
