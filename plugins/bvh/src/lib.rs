@@ -22,7 +22,7 @@
 //! keeps intact subtrees), `update.rs` (the per-object refit-or-rebuild choice), `tlas/` (the
 //! top level; `open.rs` opens instances into it), `bake.rs` (which small objects are traced
 //! in world space), `validate.rs`, and the systems: `plugin.rs` (shared meshes and the top
-//! level) and `deform.rs` (deforming objects). The core knows nothing of the
+//! level) and `deforming.rs` (deforming objects). The core knows nothing of the
 //! ECS (it takes slices and returns data); [`BvhPlugin`] keeps it up to date with the
 //! `World`.
 //!
@@ -39,7 +39,7 @@
 
 mod bake;
 mod build_binned;
-mod deform;
+mod deforming;
 mod node;
 mod packet;
 mod plugin;
@@ -64,7 +64,7 @@ use rayon::prelude::*;
 
 pub use bake::Baked;
 pub use build_binned::{MAX_BINS, MAX_DEPTH};
-pub use deform::DeformingBlas;
+pub use deforming::DeformingBlas;
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use node::{BvhNode, NodePair};
 pub use packet::{MAX_PACKET, MIN_PACKET};

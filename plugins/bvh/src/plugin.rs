@@ -1,6 +1,6 @@
 //! The ECS side of the BVH, kept thin: one object-space [`Bvh`] per mesh (shared by every
 //! entity whose [`TraceMesh`] holds the same `Arc`, as `bevy_solari` shares its BLASes), one of
-//! its own for every deforming entity (`deform.rs`: refitted, or rebuilt when its quality
+//! its own for every deforming entity (`deforming.rs`: refitted, or rebuilt when its quality
 //! degraded), a top level rebuilt only when an instance moved, appeared, went away or had
 //! its BVH refitted, and the result published as [`SceneAccel`]. A frame in which nothing
 //! changed does no BVH work.
@@ -27,7 +27,7 @@ use kinetrace_engine::{
 use rayon::prelude::*;
 
 use crate::bake::choose_baked;
-use crate::deform::{DeformingBlas, update_deforming_blas};
+use crate::deforming::{DeformingBlas, update_deforming_blas};
 use crate::{Baked, Bvh, BvhSettings, Instance, Tlas, UpdateSettings};
 
 /// An entity's object-space BVH, shared with every other instance of the same mesh, or (on

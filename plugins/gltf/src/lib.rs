@@ -28,12 +28,12 @@
 
 mod accessor;
 mod animation;
-mod deform;
 mod document;
 mod error;
 mod load;
 mod mesh;
 mod scene;
+mod skins_morphs;
 mod spawn;
 mod summary;
 

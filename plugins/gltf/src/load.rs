@@ -13,9 +13,9 @@ use kinetrace_engine::{Aabb, LightKind, TraceLight};
 
 use crate::accessor::Reader;
 use crate::animation::load_animations;
-use crate::deform::{check_joint_indices, load_skins};
 use crate::document::{Source, open};
 use crate::mesh::load_mesh;
+use crate::skins_morphs::{check_joint_indices, load_skins};
 use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
 
 /// Loads `path`, a glTF 2.0 file, with everything kinetrace draws or animates.

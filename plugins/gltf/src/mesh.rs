@@ -14,7 +14,7 @@ use kinetrace_engine::{TraceMaterial, TriangleMesh};
 
 use crate::GltfError;
 use crate::accessor::Reader;
-use crate::deform::{At, load_influences, load_targets};
+use crate::skins_morphs::{At, load_influences, load_targets};
 
 /// One drawable primitive of a glTF mesh. Every node that uses the mesh shares `mesh`,
 /// `influences` and `targets`.
