@@ -10,6 +10,8 @@ pub mod light;
 pub mod scene;
 pub mod schedule;
 pub mod simd;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use accel::{
     AccelKind, AccelMode, AccelSettings, AccelStats, BruteForce, Intersector, ObjectAccel,

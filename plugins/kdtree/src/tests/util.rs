@@ -170,28 +170,8 @@ pub fn check_closest(
     }
 }
 
-/// Splitmix64: the seeded generator of the non-proptest tests.
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-
-    /// Uniform in the cube `[-1, 1]^3`.
-    pub fn cube(&mut self) -> Vec3 {
-        Vec3::new(self.f32(), self.f32(), self.f32()) * 2.0 - Vec3::ONE
-    }
-}
+/// The shared seeded generator (splitmix64).
+pub use kinetrace_engine::testing::Rng;
 
 /// A closed UV sphere of radius `r` around `c`: `n` rings of `2n` quads.
 pub fn sphere(n: usize, c: Vec3, r: f32) -> Vec<Triangle> {
