@@ -39,10 +39,17 @@ pub(crate) fn sync_cameras(
     mut diagnostics: ResMut<Diagnostics>,
     cameras: Query<CameraRow, (With<Camera3d>, CameraChanged)>,
     ours: Query<(), With<FromBevy>>,
-    mut removed: RemovedComponents<Camera3d>,
+    mut removed: (RemovedComponents<Camera3d>, RemovedComponents<Exposure>),
+    mut traced: Query<&mut TraceCamera, (With<Camera3d>, With<FromBevy>)>,
 ) {
-    for e in removed.read().filter(|&e| ours.contains(e)) {
+    for e in removed.0.read().filter(|&e| ours.contains(e)) {
         commands.entity(e).remove::<(TraceCamera, FromBevy)>();
+    }
+    // A camera that lost its `Exposure` is exposed as Bevy exposes it then: by default.
+    for e in removed.1.read() {
+        if let Ok(mut camera) = traced.get_mut(e) {
+            camera.exposure = exposure(None);
+        }
     }
     for (entity, projection, camera, bevy_exposure, ours) in &cameras {
         let active = camera.is_none_or(|c| c.is_active);

@@ -319,6 +319,16 @@ fn spot_and_directional_lights_and_the_exposure_come_from_bevy() {
     assert_eq!(r.lights.len(), 3, "the point light, the spot and the sun");
     let exposure = Exposure { ev100: 11.0 }.exposure() / std::f32::consts::PI;
     assert_eq!(r.exposure, exposure, "a new Exposure that frame");
+    // The Exposure taken away: Bevy's default again, that frame.
+    let camera = app
+        .world_mut()
+        .query_filtered::<Entity, With<Camera3d>>()
+        .single(app.world())
+        .unwrap();
+    app.world_mut().entity_mut(camera).remove::<Exposure>();
+    app.update();
+    let default = Exposure::default().exposure() / std::f32::consts::PI;
+    assert_eq!(app.world().resource::<TraceResult>().exposure, default);
     // Removed from Bevy: gone from the trace that frame.
     app.world_mut().entity_mut(spot).remove::<SpotLight>();
     app.update();
