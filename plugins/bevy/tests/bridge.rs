@@ -80,32 +80,9 @@ fn move_cube(cube: Option<Res<Cube>>, mut q: Query<&mut Transform>) {
 /// This frame against the reference: same entity and distance per pixel, shadows on all but
 /// a pixel. Returns the pixels the cube covers.
 fn check(app: &mut App, what: &str) -> usize {
-    let (want, want_occ) = common::reference(app, SIZE);
-    let got = app.world().resource::<TraceResult>().clone();
+    let covered = common::check_frame(app, SIZE, what);
     let cube = app.world().get_resource::<Cube>().map(|c| c.entity);
-    let mut on_cube = 0;
-    for (i, (w, g)) in want.iter().zip(&got.primary).enumerate() {
-        match (w, g) {
-            (None, None) => {}
-            (Some((e, t)), Some(h)) => {
-                assert_eq!(*e, h.entity, "{what}: pixel {i}");
-                assert!(
-                    (t - h.t).abs() <= 1e-4 * t.max(1.0),
-                    "{what}: pixel {i}: t {t} vs {}",
-                    h.t
-                );
-                on_cube += usize::from(Some(*e) == cube);
-            }
-            _ => panic!("{what}: pixel {i}: {w:?} vs {g:?}"),
-        }
-    }
-    let flips = want_occ
-        .iter()
-        .zip(&got.occluded)
-        .filter(|(a, b)| a != b)
-        .count();
-    assert!(flips <= 1, "{what}: {flips} shadow answers differ");
-    on_cube
+    cube.and_then(|c| covered.get(&c).copied()).unwrap_or(0)
 }
 
 #[test]

@@ -195,3 +195,37 @@ pub fn morphed(world: &World, entity: Entity, mesh: &Mesh) -> Vec<[Vec3; 3]> {
         .map(|t| [posed[t[0]], posed[t[1]], posed[t[2]]])
         .collect()
 }
+
+/// This frame (`size` x `size`) against [`reference`]: the same entity and distance on every
+/// pixel, shadows on all but one. Returns the pixels each entity covers.
+pub fn check_frame(
+    app: &mut App,
+    size: u32,
+    what: &str,
+) -> std::collections::HashMap<Entity, usize> {
+    let (want, want_occ) = reference(app, size);
+    let got = app.world().resource::<TraceResult>().clone();
+    let mut covered = std::collections::HashMap::new();
+    for (i, (w, g)) in want.iter().zip(&got.primary).enumerate() {
+        match (w, g) {
+            (None, None) => {}
+            (Some((e, t)), Some(h)) => {
+                assert_eq!(*e, h.entity, "{what}: pixel {i}");
+                assert!(
+                    (t - h.t).abs() <= 1e-4 * t.max(1.0),
+                    "{what}: pixel {i}: t {t} vs {}",
+                    h.t
+                );
+                *covered.entry(*e).or_default() += 1;
+            }
+            _ => panic!("{what}: pixel {i}: {w:?} vs {g:?}"),
+        }
+    }
+    let flips = want_occ
+        .iter()
+        .zip(&got.occluded)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(flips <= 1, "{what}: {flips} shadow answers differ");
+    covered
+}
