@@ -4,6 +4,10 @@ and `--trace packet16`, on every protocol scene, the tracers taking turns scene 
 run, and the animated scenes' median total frame time against Embree's best configuration.
 
     python3 scripts/bench_packets.py [--scenes bunny,dragon,...] [--out rows.jsonl] [--repeat N]
+        [--kinetrace LABEL=PATH ...]
+
+With --kinetrace given several times, each binary takes its turn beside Embree in every round
+(a refactor's before and after in one run); the tables get a pair of rows per binary.
 
 With --repeat N every configuration of a scene runs N times, the rounds taking turns, and
 each keeps its fastest run (lowest median total frame time): on a machine whose speed swings
@@ -58,7 +62,11 @@ def main():
     ap.add_argument("--out", default=None)
     ap.add_argument("--static-frames", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--kinetrace", action="append", default=None,
+                    help="LABEL=PATH of a kinetrace binary (repeatable; default target/release/kinetrace)")
     a = ap.parse_args()
+    kts = [tuple(k.split("=", 1)) if "=" in k else (os.path.basename(k), k) for k in (a.kinetrace or [])]
+    kts = kts or [("", KT)]
     log = open(a.out, "w") if a.out else None
     head = ("| scene | tracer | primary Mray/s | shadow Mray/s | box/ray | tri/ray | total ms "
             "| primary vs Embree | shadow vs Embree |")
@@ -88,36 +96,40 @@ def main():
                     if log:
                         for r in rows + [s]:
                             log.write(json.dumps({"tracer": f"embree {trace} {label}", "round": rnd, **r}) + "\n")
-            for trace in ("single", "auto"):
-                s, rows = run([KT, "bench", path, "--json", "--trace", trace] + frames)
-                keep(("kt", trace), s)
-                if log:
-                    for r in rows + [s]:
-                        log.write(json.dumps({"tracer": f"kinetrace {trace}", "round": rnd, **r}) + "\n")
+            for kl, kpath in kts:
+                for trace in ("single", "auto"):
+                    s, rows = run([kpath, "bench", path, "--json", "--trace", trace] + frames)
+                    keep(("kt", kl, trace), s)
+                    if log:
+                        for r in rows + [s]:
+                            log.write(json.dumps({"tracer": f"kinetrace {kl} {trace}".replace("  ", " "),
+                                                  "round": rnd, **r}) + "\n")
         first = configs[0][0]
         es, ep = res[("embree", "single", first)], res[("embree", "packet16", first)]
-        ks, kp = res[("kt", "single")], res[("kt", "auto")]
         cfg = f" ({first})" if first else ""
         lines.append(f"| {scene} | Embree single{cfg} | {es['mrays_primary']:.2f} | {es['mrays_shadow']:.2f} | | | {es['total_ms']:.2f} | | |")
         lines.append(f"| {scene} | Embree packet16{cfg} | {ep['mrays_primary']:.2f} | {ep['mrays_shadow']:.2f} | | | {ep['total_ms']:.2f} | | |")
-        lines.append(f"| {scene} | kinetrace single | {ks['mrays_primary']:.2f} | {ks['mrays_shadow']:.2f} | "
-                     f"{ks['box_tests_per_ray']:.1f} | {ks['tri_tests_per_ray']:.1f} | {ks['total_ms']:.2f} | "
-                     f"**{ks['mrays_primary'] / es['mrays_primary']:.2f}x** single | **{ks['mrays_shadow'] / es['mrays_shadow']:.2f}x** single |")
-        lines.append(f"| {scene} | kinetrace packets | {kp['mrays_primary']:.2f} | {kp['mrays_shadow']:.2f} | "
-                     f"{kp['box_tests_per_ray']:.1f} | {kp['tri_tests_per_ray']:.1f} | {kp['total_ms']:.2f} | "
-                     f"**{kp['mrays_primary'] / ep['mrays_primary']:.2f}x** packet16 | **{kp['mrays_shadow'] / ep['mrays_shadow']:.2f}x** packet16 |")
         best = min(((k, v) for k, v in res.items() if k[0] == "embree"), key=lambda kv: kv[1]["total_ms"])
         (_, trace, label), bs = best
-        totals.append(f"| {scene} | {trace} {label} | {bs['total_ms']:.2f} | {kp['total_ms']:.2f} | "
-                      f"**{kp['total_ms'] / bs['total_ms']:.2f}x** |")
-        row = f"| {scene} "
-        for phase in ("primary", "shadow"):
-            key = "mrays_" + phase
-            (_, _, label), bp = max(((k, v) for k, v in res.items() if k[:2] == ("embree", "packet16")),
-                                    key=lambda kv: kv[1][key])
-            row += (f"| {label or '-'} | {bp[key]:.2f} | {kp[key]:.2f} | "
-                    f"**{kp[key] / bp[key]:.2f}x** ")
-        rates.append(row + "|")
+        for kl, _ in kts:
+            ks, kp = res[("kt", kl, "single")], res[("kt", kl, "auto")]
+            name = f"kinetrace {kl}".strip()
+            lines.append(f"| {scene} | {name} single | {ks['mrays_primary']:.2f} | {ks['mrays_shadow']:.2f} | "
+                         f"{ks['box_tests_per_ray']:.1f} | {ks['tri_tests_per_ray']:.1f} | {ks['total_ms']:.2f} | "
+                         f"**{ks['mrays_primary'] / es['mrays_primary']:.2f}x** single | **{ks['mrays_shadow'] / es['mrays_shadow']:.2f}x** single |")
+            lines.append(f"| {scene} | {name} packets | {kp['mrays_primary']:.2f} | {kp['mrays_shadow']:.2f} | "
+                         f"{kp['box_tests_per_ray']:.1f} | {kp['tri_tests_per_ray']:.1f} | {kp['total_ms']:.2f} | "
+                         f"**{kp['mrays_primary'] / ep['mrays_primary']:.2f}x** packet16 | **{kp['mrays_shadow'] / ep['mrays_shadow']:.2f}x** packet16 |")
+            totals.append(f"| {scene} | {trace} {label} | {bs['total_ms']:.2f} | {kp['total_ms']:.2f}{' (' + kl + ')' if kl else ''} | "
+                          f"**{kp['total_ms'] / bs['total_ms']:.2f}x** |")
+            row = f"| {scene}{' (' + kl + ')' if kl else ''} "
+            for phase in ("primary", "shadow"):
+                key = "mrays_" + phase
+                (_, _, plabel), bp = max(((k, v) for k, v in res.items() if k[:2] == ("embree", "packet16")),
+                                         key=lambda kv: kv[1][key])
+                row += (f"| {plabel or '-'} | {bp[key]:.2f} | {kp[key]:.2f} | "
+                        f"**{kp[key] / bp[key]:.2f}x** ")
+            rates.append(row + "|")
         print(lines[-1], file=sys.stderr)
     print("\n".join(lines))
     print()

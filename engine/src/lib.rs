@@ -6,6 +6,7 @@
 
 pub mod accel;
 pub mod geometry;
+pub mod lanes;
 pub mod light;
 pub mod scene;
 pub mod schedule;

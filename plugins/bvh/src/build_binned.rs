@@ -85,6 +85,7 @@ impl Bounds {
 
     /// The box of `p`'s corners; a primitive with a non-finite corner gets the point box at
     /// the origin, so that it never poisons a node box with NaN (it can never be hit either).
+    #[inline]
     pub fn of_points(p: &[glam::Vec3]) -> Self {
         let b = p.iter().fold(Self::EMPTY, |b, &q| b.grow(q.into()));
         if b.min.is_finite() && b.max.is_finite() {

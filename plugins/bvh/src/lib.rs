@@ -16,7 +16,8 @@
 //! `settings.rs` (its settings and presets), `wide.rs` (the wide traversal copy) and
 //! `tri4.rs` (its four-triangle leaf test), `traverse.rs` / `traverse_wide.rs` (the
 //! single-ray walks), `packet/` (packets of rays, SIMD over rays, run-time instruction-set
-//! dispatch: `walk.rs` the walk, `frustum.rs` its culling, `kernels.rs` the lane tests,
+//! dispatch: `walk.rs` the walk, `frustum.rs` its culling, `kernels.rs` the box tests and
+//! the [`Tri4`] blocks' triangles on the engine's packet core, [`kinetrace_engine::lanes`],
 //! `bvh.rs` / `tlas.rs` the two levels, `single.rs` the rays a packet leaves alone),
 //! `refit.rs`, `quality.rs` (the refit's quality monitor), `restructure/` (the rebuild that
 //! keeps intact subtrees), `update.rs` (the per-object refit-or-rebuild choice), `tlas/` (the

@@ -91,15 +91,15 @@ impl WideSlab {
     /// stores that made it (a store-forwarding stall per ray; measured in d6d1a2f).
     #[inline(always)]
     pub fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
-        let inv: [f32; 3] = core::array::from_fn(|a| p.inv[a].0[i]);
+        let inv: [f32; 3] = core::array::from_fn(|a| p.rays.inv[a].0[i]);
         let near: [usize; 3] = core::array::from_fn(|a| 2 * a + usize::from(inv[a] < 0.0));
         Self {
-            origin: core::array::from_fn(|a| p.o[a].0[i]),
+            origin: core::array::from_fn(|a| p.rays.o[a].0[i]),
             inv_dir: inv,
             inv_dir_far: core::array::from_fn(|a| p.inv_far[a].0[i]),
             near,
             far: near.map(|n| n ^ 1),
-            tnear: p.tnear.0[i],
+            tnear: p.rays.tnear.0[i],
         }
     }
 

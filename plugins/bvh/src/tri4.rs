@@ -140,10 +140,10 @@ impl BlockTest for WatertightRay4 {
     #[inline(always)]
     fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
         Self {
-            k: core::array::from_fn(|a| p.k[a].0[i] as usize),
-            origin_k: core::array::from_fn(|a| Vec4::splat(p.ok[a].0[i])),
-            shear: core::array::from_fn(|a| Vec4::splat(p.shear[a].0[i])),
-            tnear: Vec4::splat(p.tnear.0[i]),
+            k: core::array::from_fn(|a| p.rays.k[a].0[i] as usize),
+            origin_k: core::array::from_fn(|a| Vec4::splat(p.rays.ok[a].0[i])),
+            shear: core::array::from_fn(|a| Vec4::splat(p.rays.shear[a].0[i])),
+            tnear: Vec4::splat(p.rays.tnear.0[i]),
         }
     }
 
@@ -228,9 +228,9 @@ impl BlockTest for MollerTrumbore4 {
     #[inline(always)]
     fn from_lane(p: &crate::packet::Packet, i: usize) -> Self {
         Self {
-            origin: core::array::from_fn(|a| Vec4::splat(p.o[a].0[i])),
-            dir: core::array::from_fn(|a| Vec4::splat(p.d[a].0[i])),
-            tnear: Vec4::splat(p.tnear.0[i]),
+            origin: core::array::from_fn(|a| Vec4::splat(p.rays.o[a].0[i])),
+            dir: core::array::from_fn(|a| Vec4::splat(p.rays.d[a].0[i])),
+            tnear: Vec4::splat(p.rays.tnear.0[i]),
         }
     }
 

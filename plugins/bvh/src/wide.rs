@@ -83,7 +83,7 @@ pub(crate) fn child_bits(m: &[bool; WIDTH]) -> u32 {
     const { assert!(WIDTH <= crate::packet::LANES) };
     let mut wide = [false; crate::packet::LANES];
     wide[..WIDTH].copy_from_slice(m);
-    u32::from(crate::packet::kernels::bits(&wide))
+    u32::from(kinetrace_engine::lanes::bits(&wide))
 }
 
 /// Decodes a leaf reference into `(block, count)`.

@@ -22,7 +22,7 @@
 //!
 //! One file per operation: `settings.rs`, `grid.rs` (layout, grid space, validation),
 //! `build.rs`, `overlap.rs` (the triangle–box test), `mailbox.rs`, `dda.rs`,
-//! `cgt/` (packets: `walk.rs`, `cull.rs`, `kernel.rs`), `intersector.rs`; the core is ECS-free
+//! `cgt/` (packets: `walk.rs`, `cull.rs`, on the engine's packet core), `intersector.rs`; the core is ECS-free
 //! (it takes slices and returns data), and `plugin.rs` is its thin ECS side ([`GridPlugin`]).
 //!
 //! ```

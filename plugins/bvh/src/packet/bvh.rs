@@ -237,8 +237,14 @@ pub(crate) fn closest(
     }
     trace::<false>(bvh, rays, stats, |p| {
         for (i, h) in hits[..rays.len()].iter_mut().enumerate() {
-            *h = (p.prim.0[i] != u32::MAX)
-                .then(|| Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], p.prim.0[i]));
+            *h = (p.rays.prim.0[i] != u32::MAX).then(|| {
+                Hit::soup(
+                    p.rays.tfar.0[i],
+                    p.rays.u.0[i],
+                    p.rays.v.0[i],
+                    p.rays.prim.0[i],
+                )
+            });
         }
     });
 }
@@ -250,7 +256,7 @@ pub(crate) fn occluded(bvh: &Bvh, rays: &RayPacket, out: &mut [bool], stats: &mu
     }
     trace::<true>(bvh, rays, stats, |p| {
         for (i, o) in out[..rays.len()].iter_mut().enumerate() {
-            *o = p.prim.0[i] != u32::MAX;
+            *o = p.rays.prim.0[i] != u32::MAX;
         }
     });
 }

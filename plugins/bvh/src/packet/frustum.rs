@@ -66,12 +66,12 @@ impl Frustum {
         let min = |a: f32, b: f32| if b < a { b } else { a };
         let max = |a: f32, b: f32| if b > a { b } else { a };
         let r = [
-            range(p, m, &p.o[0]),
-            range(p, m, &p.o[1]),
-            range(p, m, &p.o[2]),
-            range(p, m, &p.inv[0]),
-            range(p, m, &p.inv[1]),
-            range(p, m, &p.inv[2]),
+            range(p, m, &p.rays.o[0]),
+            range(p, m, &p.rays.o[1]),
+            range(p, m, &p.rays.o[2]),
+            range(p, m, &p.rays.inv[0]),
+            range(p, m, &p.rays.inv[1]),
+            range(p, m, &p.rays.inv[2]),
         ];
         // Only the bounds used are reduced: both ends of the origins and inverse directions,
         // the smallest `tnear`, the largest `tfar`.
@@ -81,8 +81,8 @@ impl Frustum {
             lo_r[j] = reduce(r[j].0, min);
             hi_r[j] = reduce(r[j].1, max);
         }
-        lo_r[6] = reduce(range(p, m, &p.tnear).0, min);
-        hi_r[7] = reduce(range(p, m, &p.tfar).1, max);
+        lo_r[6] = reduce(range(p, m, &p.rays.tnear).0, min);
+        hi_r[7] = reduce(range(p, m, &p.rays.tfar).1, max);
         let (lo, hi) = (lo_r, hi_r);
         let range = |j: usize| [lo[j], hi[j]];
         // A ray takes `max` as its entry plane where `inv < 0`, as the slab test does.
@@ -186,7 +186,7 @@ impl Frustum {
 fn range(p: &Packet, m: &super::Mask, v: &super::Lanes<f32>) -> ([f32; LANES], [f32; LANES]) {
     let mut lo = [f32::INFINITY; LANES];
     let mut hi = [f32::NEG_INFINITY; LANES];
-    for (c, &mc) in m.iter().enumerate().take(p.chunks) {
+    for (c, &mc) in m.iter().enumerate().take(p.rays.chunks) {
         if mc != 0 {
             widen(&mut lo, &mut hi, v.chunk(c));
         }

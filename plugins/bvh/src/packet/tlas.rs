@@ -8,13 +8,13 @@ use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::bvh::{CustomScratch, InstanceTriangles, walk_bvh, walk_bvh_apart, with_scratch};
 use super::frustum::Frustum;
-use super::kernels::{found, record_hits};
-use super::walk::blend;
 use super::walk::{Stack, Visitor, walk};
 use super::{LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
 use crate::{Instance, Tlas};
+use kinetrace_engine::lanes::blend;
+use kinetrace_engine::lanes::{found, record_hits};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 
 /// The leaf work of the top level: a packet into each instance.
@@ -47,7 +47,7 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         if blas.wide().nodes.is_empty() {
             return None;
         }
-        c.instances_entered += u64::from(super::count(m, p.chunks));
+        c.instances_entered += u64::from(super::count(m, p.rays.chunks));
         Some((r.root, InstanceTriangles::new(blas, r.inst)))
     }
 
@@ -75,23 +75,28 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
         let frustum = Frustum::of_chunks(q, m);
-        c.instances_entered += u64::from(super::count(m, p.chunks));
+        c.instances_entered += u64::from(super::count(m, p.rays.chunks));
         walk_bvh_apart::<ANY>(blas, r.root, q, *m, Some(&frustum), self.inner, c);
         let mut done = 0;
-        for (kc, &mk) in m.iter().enumerate().take(p.chunks) {
+        for (kc, &mk) in m.iter().enumerate().take(p.rays.chunks) {
             if mk == 0 {
                 continue;
             }
-            let ids_found = q.prim.chunk(kc);
+            let ids_found = q.rays.prim.chunk(kc);
             let hit = mk & found(ids_found);
             let (tfar, u, v, prim, ids) = (
-                p.tfar.chunk_mut(kc),
-                p.u.chunk_mut(kc),
-                p.v.chunk_mut(kc),
-                p.prim.chunk_mut(kc),
+                p.rays.tfar.chunk_mut(kc),
+                p.rays.u.chunk_mut(kc),
+                p.rays.v.chunk_mut(kc),
+                p.rays.prim.chunk_mut(kc),
                 p.inst.chunk_mut(kc),
             );
-            let from = (q.tfar.chunk(kc), q.u.chunk(kc), q.v.chunk(kc), ids_found);
+            let from = (
+                q.rays.tfar.chunk(kc),
+                q.rays.u.chunk(kc),
+                q.rays.v.chunk(kc),
+                ids_found,
+            );
             record_hits::<ANY>(hit, (tfar, u, v, prim), from);
             if ANY {
                 done += hit.count_ones();
@@ -110,18 +115,18 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
                 .tlas
                 .any_from(start, &ray, SharedSetup::from_lane(p, i), c)
             {
-                p.tfar.0[i] = f32::NEG_INFINITY;
-                p.prim.0[i] = 0;
+                p.rays.tfar.0[i] = f32::NEG_INFINITY;
+                p.rays.prim.0[i] = 0;
                 return 1;
             }
         } else if let Some((hit, k)) =
             self.tlas
                 .closest_from(start, &ray, SharedSetup::from_lane(p, i), c)
         {
-            p.tfar.0[i] = hit.t;
-            p.u.0[i] = hit.u;
-            p.v.0[i] = hit.v;
-            p.prim.0[i] = hit.prim;
+            p.rays.tfar.0[i] = hit.t;
+            p.rays.u.0[i] = hit.u;
+            p.rays.v.0[i] = hit.v;
+            p.rays.prim.0[i] = hit.prim;
             p.inst.0[i] = k;
         }
         0
@@ -143,7 +148,7 @@ fn custom_leaf<const ANY: bool>(
     let accel = &tlas.customs()[inst.blas as usize];
     let mut src = [0u16; MAX_PACKET];
     s.rays.clear();
-    super::for_each(m, p.chunks, |i| {
+    super::for_each(m, p.rays.chunks, |i| {
         src[s.rays.len()] = i as u16;
         s.rays.push(&inst.to_object(&p.ray(i)));
     });
@@ -155,8 +160,8 @@ fn custom_leaf<const ANY: bool>(
         accel.occluded_packet(&s.rays, &mut s.occluded[..n], &mut own);
         for (&i, &o) in src[..n].iter().zip(&s.occluded[..n]) {
             if o {
-                p.tfar.0[usize::from(i)] = f32::NEG_INFINITY;
-                p.prim.0[usize::from(i)] = 0;
+                p.rays.tfar.0[usize::from(i)] = f32::NEG_INFINITY;
+                p.rays.prim.0[usize::from(i)] = 0;
                 done += 1;
             }
         }
@@ -165,10 +170,10 @@ fn custom_leaf<const ANY: bool>(
         for (&i, hit) in src[..n].iter().zip(&s.hits[..n]) {
             if let Some(h) = hit {
                 let i = usize::from(i);
-                p.tfar.0[i] = h.t;
-                p.u.0[i] = h.u;
-                p.v.0[i] = h.v;
-                p.prim.0[i] = h.prim;
+                p.rays.tfar.0[i] = h.t;
+                p.rays.u.0[i] = h.u;
+                p.rays.v.0[i] = h.v;
+                p.rays.prim.0[i] = h.prim;
                 p.inst.0[i] = k_inst;
             }
         }
@@ -196,7 +201,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
         if let Some(inst) = self.tlas.lone_identity() {
             let blas = &self.tlas.blases()[inst.blas as usize];
             walk_bvh::<ANY>(blas, self.world, self.stack, self.c);
-            self.world.inst.0[..self.world.n].fill(0);
+            self.world.inst.0[..self.world.rays.n].fill(0);
             return;
         }
         let start = self.world.all();
@@ -261,11 +266,11 @@ pub(crate) fn closest(
         let n = rays.len();
         let instances = tlas.instances();
         let mut last = (u32::MAX, bevy_ecs::entity::Entity::PLACEHOLDER);
-        let lanes = p.prim.0[..n]
+        let lanes = p.rays.prim.0[..n]
             .iter()
             .zip(&p.inst.0[..n])
-            .zip(&p.tfar.0[..n])
-            .zip(p.u.0[..n].iter().zip(&p.v.0[..n]));
+            .zip(&p.rays.tfar.0[..n])
+            .zip(p.rays.u.0[..n].iter().zip(&p.rays.v.0[..n]));
         for (h, (((&prim, &inst), &t), (&u, &v))) in hits[..n].iter_mut().zip(lanes) {
             *h = if prim == u32::MAX {
                 None
@@ -294,7 +299,7 @@ pub(crate) fn occluded(
     }
     trace::<true>(tlas, rays, stats, |p| {
         for (i, o) in out[..rays.len()].iter_mut().enumerate() {
-            *o = p.prim.0[i] != u32::MAX;
+            *o = p.rays.prim.0[i] != u32::MAX;
         }
     });
 }

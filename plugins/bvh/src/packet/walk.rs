@@ -8,9 +8,10 @@
 //! is finished by the single-ray walk.
 
 use kinetrace_engine::TraversalStats;
+use kinetrace_engine::lanes::blend;
 
 use super::frustum::Frustum;
-use super::kernels::{bits, box_chunk, box_chunk_octant, moller_trumbore_chunk, watertight_chunk};
+use super::kernels::{bits, box_chunk, box_chunk_octant, moller_trumbore_chunk, watertight_tri4};
 use super::{CHUNKS, LANES, Mask, Packet, count};
 use crate::build_binned::MAX_DEPTH;
 use crate::traverse_wide::WideSlab;
@@ -149,7 +150,7 @@ pub(crate) fn walk<V: Visitor>(
     v: &mut V,
     c: &mut TraversalStats,
 ) {
-    let nc = p.chunks;
+    let nc = p.rays.chunks;
     let mut remaining = count(&start, nc);
     if nodes.is_empty() || remaining == 0 {
         return;
@@ -323,9 +324,9 @@ pub(crate) fn walk<V: Visitor>(
 /// Clears from `alive` the rays an any-hit walk has finished (`tfar = -inf`).
 #[inline(always)]
 fn retire(p: &Packet, alive: &mut Mask) {
-    for (k, a) in alive.iter_mut().enumerate().take(p.chunks) {
+    for (k, a) in alive.iter_mut().enumerate().take(p.rays.chunks) {
         if *a != 0 {
-            let tfar = p.tfar.chunk(k);
+            let tfar = p.rays.tfar.chunk(k);
             let done: [bool; LANES] = core::array::from_fn(|l| tfar[l] == f32::NEG_INFINITY);
             *a &= !bits(&done);
         }
@@ -341,9 +342,9 @@ fn retire(p: &Packet, alive: &mut Mask) {
 #[inline(always)]
 fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
     let mut any = 0u16;
-    for (k, mk) in m.iter_mut().enumerate().take(p.chunks) {
+    for (k, mk) in m.iter_mut().enumerate().take(p.rays.chunks) {
         if *mk != 0 {
-            let t = p.tfar.chunk(k);
+            let t = p.rays.tfar.chunk(k);
             let before: [bool; LANES] = core::array::from_fn(|l| t[l] < d);
             *mk &= !bits(&before);
             any |= *mk;
@@ -351,51 +352,6 @@ fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
     }
     any != 0
 }
-
-/// Per lane, `yes` where chunk mask `m` has the lane's bit, else `no`.
-///
-/// PERF: as bit operations on lane-wide masks, which vectorise to a blend (AVX-512: one
-/// `vpternlogd`). The masks come four lanes at a time from a table by the mask's nibbles
-/// ([`NIBBLE_LANES`]): testing `m` against each lane's bit made LLVM assemble the AVX-512
-/// mask register with a chain of mask shifts and ors at every recorded hit (measured in
-/// 3ba0757). A select `if on[l] { yes[l] } else { no[l] }` over the lane flags as
-/// `[bool; 16]` stayed scalar (LLVM kept the bytes in memory), in the triangle kernels, the
-/// closest-so-far bound and the instance entry alike (measured in 56757b2).
-#[inline(always)]
-pub(crate) fn blend<T: bytemuck::Pod>(m: u16, yes: &[T; LANES], no: &[T; LANES]) -> [T; LANES] {
-    const { assert!(core::mem::size_of::<T>() == 4) };
-    let (y, n): (&[u32; LANES], &[u32; LANES]) = (bytemuck::cast_ref(yes), bytemuck::cast_ref(no));
-    let m = usize::from(m);
-    let q = [
-        NIBBLE_LANES[m & 15],
-        NIBBLE_LANES[(m >> 4) & 15],
-        NIBBLE_LANES[(m >> 8) & 15],
-        NIBBLE_LANES[m >> 12],
-    ];
-    let mut out = [0u32; LANES];
-    for l in 0..LANES {
-        let on = q[l / 4][l % 4];
-        out[l] = (y[l] & on) | (n[l] & !on);
-    }
-    bytemuck::cast(out)
-}
-
-/// For each four-bit mask, its lanes as `u32` masks (all ones where the bit is set).
-const NIBBLE_LANES: [[u32; 4]; 16] = {
-    let mut t = [[0u32; 4]; 16];
-    let mut i = 0;
-    while i < 16 {
-        let mut l = 0;
-        while l < 4 {
-            if i & (1 << l) != 0 {
-                t[i][l] = u32::MAX;
-            }
-            l += 1;
-        }
-        i += 1;
-    }
-    t
-};
 
 /// A packet test of one triangle of a block against one chunk.
 pub(crate) trait PacketTest: BlockTest {
@@ -422,7 +378,7 @@ impl PacketTest for WatertightRay4 {
         active: u16,
         id: u32,
     ) -> u16 {
-        watertight_chunk::<ANY>(p, c, tri, lane, active, id)
+        watertight_tri4::<ANY>(p, c, tri, lane, active, id)
     }
 }
 
@@ -475,7 +431,7 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
         let b = &self.wide.blocks[block];
         let mut done = 0u32;
         let mut tris = 0u64;
-        for (k, &mk) in m.iter().enumerate().take(p.chunks) {
+        for (k, &mk) in m.iter().enumerate().take(p.rays.chunks) {
             if mk == 0 {
                 continue;
             }
@@ -488,16 +444,16 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                     bits &= bits - 1;
                     let test = T::from_lane(p, i);
                     if ANY {
-                        if test.occluded(b, n, p.tfar.0[i]) {
-                            p.tfar.0[i] = f32::NEG_INFINITY;
-                            p.prim.0[i] = b.ids[0];
+                        if test.occluded(b, n, p.rays.tfar.0[i]) {
+                            p.rays.tfar.0[i] = f32::NEG_INFINITY;
+                            p.rays.prim.0[i] = b.ids[0];
                             done += 1;
                         }
-                    } else if let Some((t, u, v, lane)) = test.intersect(b, n, p.tfar.0[i]) {
-                        p.tfar.0[i] = t;
-                        p.u.0[i] = u;
-                        p.v.0[i] = v;
-                        p.prim.0[i] = b.ids[lane];
+                    } else if let Some((t, u, v, lane)) = test.intersect(b, n, p.rays.tfar.0[i]) {
+                        p.rays.tfar.0[i] = t;
+                        p.rays.u.0[i] = u;
+                        p.rays.v.0[i] = v;
+                        p.rays.prim.0[i] = b.ids[lane];
                         if let Some(k) = self.inst {
                             p.inst.0[i] = k;
                         }
@@ -538,35 +494,19 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
         let (slab, test) = (WideSlab::from_lane(p, i), T::from_lane(p, i));
         if ANY {
             if self.wide.occluded_with(start, &ray, &slab, &test, c) {
-                p.tfar.0[i] = f32::NEG_INFINITY;
-                p.prim.0[i] = 0;
+                p.rays.tfar.0[i] = f32::NEG_INFINITY;
+                p.rays.prim.0[i] = 0;
                 return 1;
             }
         } else if let Some((t, u, v, prim)) = self.wide.closest_with(start, &ray, &slab, &test, c) {
-            p.tfar.0[i] = t;
-            p.u.0[i] = u;
-            p.v.0[i] = v;
-            p.prim.0[i] = prim;
+            p.rays.tfar.0[i] = t;
+            p.rays.u.0[i] = u;
+            p.rays.v.0[i] = v;
+            p.rays.prim.0[i] = prim;
             if let Some(k) = self.inst {
                 p.inst.0[i] = k;
             }
         }
         0
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{LANES, blend};
-
-    #[test]
-    fn blend_takes_yes_exactly_where_the_mask_has_the_lane() {
-        let yes: [u32; LANES] = core::array::from_fn(|l| 100 + l as u32);
-        let no: [u32; LANES] = core::array::from_fn(|l| 200 + l as u32);
-        for m in (0..=u16::MAX).step_by(5).chain([u16::MAX, 0x8000, 0x0001]) {
-            let want: [u32; LANES] =
-                core::array::from_fn(|l| if m & (1 << l) != 0 { yes[l] } else { no[l] });
-            assert_eq!(blend(m, &yes, &no), want, "mask {m:#06x}");
-        }
     }
 }

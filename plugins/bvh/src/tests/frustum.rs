@@ -41,7 +41,7 @@ fn packet(rng: &mut Rng) -> Box<Packet> {
         } else {
             0.5 + rng.f32() * 20.0
         };
-        p.set_ray(i, origin, dir, rng.f32() * 0.1, tfar);
+        p.rays.set_ray(i, origin, dir, rng.f32() * 0.1, tfar);
     }
     p.finish(n);
     p
@@ -70,7 +70,7 @@ fn node(rng: &mut Rng, p: &Packet) -> WideNode {
         }
         if kind >= 6 {
             // A plane through some ray's origin.
-            let i = (rng.next_u64() % p.n as u64) as usize;
+            let i = (rng.next_u64() % p.rays.n as u64) as usize;
             let a = (rng.next_u64() % 3) as usize;
             let at = p.ray(i).origin[a];
             if kind == 6 {
@@ -99,9 +99,9 @@ fn frustum_never_culls_a_child_a_ray_enters() {
             let n = node(&mut rng, &p);
             let (fmin, fbits) = f.test(&n);
             culled += u64::from(WIDTH as u32 - fbits.count_ones());
-            for i in 0..p.n {
+            for i in 0..p.rays.n {
                 let slab = WideSlab::from_lane(&p, i);
-                let (tmin, bits) = slab.enter::<false>(&n, p.tfar.0[i]);
+                let (tmin, bits) = slab.enter::<false>(&n, p.rays.tfar.0[i]);
                 assert_eq!(
                     bits & !fbits,
                     0,

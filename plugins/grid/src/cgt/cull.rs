@@ -86,6 +86,6 @@ impl ChunkPlanes {
                 | (above_v(0) & above_v(1) & above_v(2));
             keep[c] = !out;
         }
-        super::kernel::bits(&keep)
+        kinetrace_engine::lanes::bits(&keep)
     }
 }

@@ -14,77 +14,26 @@
 //!   slice its segments cover, so the box follows the rays that are there;
 //! - each triangle met is culled against the planes bounding each 16-ray chunk, all sixteen
 //!   chunks at once ([`cull`]), tested once per packet (the mailbox), and tested against the
-//!   still-active rays of the chunks it may touch, sixteen lanes at a time ([`kernel`]), the
+//!   still-active rays of the chunks it may touch, sixteen lanes at a time (the engine's
+//!   [`kinetrace_engine::lanes::watertight_chunk`], which the BVH and the kd-tree share), the
 //!   same operations as the single-ray watertight test, so hits agree bit for bit;
 //! - a ray stops taking part after the slice holding its closest hit; the packet stops when
 //!   none is left.
 
 pub(crate) mod cull;
-pub(crate) mod kernel;
 pub(crate) mod walk;
 
 use kinetrace_engine::PACKET_RAYS;
+use kinetrace_engine::lanes::RayLanes;
+pub(crate) use kinetrace_engine::lanes::{CHUNKS, LANES, Lanes};
 
-/// Rays per SIMD chunk.
-pub(crate) const LANES: usize = 16;
-
-/// Chunks of a full packet.
-pub(crate) const CHUNKS: usize = PACKET_RAYS / LANES;
-
-/// One value per ray, aligned for 512-bit loads.
-#[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
-pub(crate) struct Lanes<T>(pub [T; PACKET_RAYS]);
-
-impl<T: Copy> Lanes<T> {
-    /// Chunk `c`.
-    #[inline(always)]
-    pub fn chunk(&self, c: usize) -> &[T; LANES] {
-        self.0[c * LANES..][..LANES]
-            .try_into()
-            .expect("chunk in range")
-    }
-
-    /// Chunk `c`, to write.
-    #[inline(always)]
-    pub fn chunk_mut(&mut self, c: usize) -> &mut [T; LANES] {
-        (&mut self.0[c * LANES..][..LANES])
-            .try_into()
-            .expect("chunk in range")
-    }
-}
-
-/// A packet's rays in SoA form with the watertight test's constants, the march state and
-/// the hits so far. Lives in a thread-local scratch (about 40 KB), so tracing allocates
-/// nothing.
+/// A packet: the engine's ray lanes (SoA rays, the watertight test's constants, the hits so
+/// far; `tfar` is the closest hit so far, `-inf` once occluded) and the march state. Lives in
+/// a thread-local scratch (about 40 KB), so tracing allocates nothing.
 #[derive(Clone, Debug)]
 pub(crate) struct Packet {
-    /// Rays in use.
-    pub n: usize,
-    /// Chunks in use.
-    pub chunks: usize,
-    /// World-space origins.
-    pub o: [Lanes<f32>; 3],
-    /// World-space directions.
-    pub d: [Lanes<f32>; 3],
-    /// Smallest accepted `t`.
-    pub tnear: Lanes<f32>,
-    /// Largest accepted `t`: the closest hit so far, `-inf` once occluded (any-hit).
-    pub tfar: Lanes<f32>,
-    /// Watertight axis permutation.
-    pub k: [Lanes<u32>; 3],
-    /// Watertight shear.
-    pub shear: [Lanes<f32>; 3],
-    /// Origin on the permuted axes.
-    pub ok: [Lanes<f32>; 3],
-    /// Per chunk: its shared permutation ([`kernel::pack_axes`]) or [`kernel::MIXED`].
-    pub axes: [u8; CHUNKS],
-    /// Barycentrics of the closest hit so far.
-    pub u: Lanes<f32>,
-    /// See `u`.
-    pub v: Lanes<f32>,
-    /// Triangle of the closest hit so far (`u32::MAX`: none).
-    pub prim: Lanes<u32>,
+    /// World-space rays, their constants and hits.
+    pub rays: RayLanes,
     /// Last slice (march index) in which the ray takes part; `-1`: none.
     pub last: Lanes<i32>,
 
@@ -107,23 +56,10 @@ pub(crate) struct Packet {
 
 impl Packet {
     fn new() -> Self {
-        let f = Lanes([0.0f32; PACKET_RAYS]);
-        let z = Lanes([0u32; PACKET_RAYS]);
+        let f = Lanes::splat(0.0f32);
         Self {
-            n: 0,
-            chunks: 0,
-            o: [f; 3],
-            d: [f; 3],
-            tnear: f,
-            tfar: f,
-            k: [z; 3],
-            shear: [f; 3],
-            ok: [f; 3],
-            axes: [0; CHUNKS],
-            u: f,
-            v: f,
-            prim: z,
-            last: Lanes([-1; PACKET_RAYS]),
+            rays: RayLanes::new(),
+            last: Lanes::splat(-1),
 
             ok_march: [0.0; PACKET_RAYS],
             dk_march: [0.0; PACKET_RAYS],

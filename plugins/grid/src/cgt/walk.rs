@@ -5,12 +5,12 @@ use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
 use super::cull::ChunkPlanes;
-use super::kernel::{MIXED, pack_axes, test_chunk};
 use super::{CHUNKS, LANES, Packet, with_packet};
 use crate::build::CELL_PAD;
 use crate::dda::walk;
 use crate::grid::{Grid, MULTI};
 use crate::mailbox::{Mailbox, with_mailbox};
+use kinetrace_engine::lanes::{bits, watertight_chunk};
 
 /// Margin, in cells, of the slice boxes and the culling planes (over [`CELL_PAD`], for the
 /// rounding of the f32 rays moved to grid space).
@@ -58,71 +58,39 @@ struct March {
     max_last: i32,
 }
 
-/// Loads `rays` into `p` (constants, cleared hits, grid-space segments) and plans the walk.
+/// Loads `rays` into `p` (the engine's ray lanes with their constants and cleared hits, then
+/// the grid-space segments) and plans the walk.
 ///
-/// PERF: written as loops over the sixteen lanes of a chunk, with selects for the
-/// watertight permutation and the clip, so that the dispatched copies vectorise them
-/// (the set-up was most of a primary packet's time: one ray at a time through
-/// `WatertightRay::new`, `dda::clip` and `Option<Segment>`s; measured in 4a123eb).
+/// PERF: written as loops over the sixteen lanes of a chunk, with selects for the clip, so
+/// that the dispatched copies vectorise them (the set-up was most of a primary packet's
+/// time: one ray at a time through `WatertightRay::new`, `dda::clip` and `Option<Segment>`s;
+/// measured in 4a123eb).
 #[inline(always)]
-#[expect(
-    clippy::needless_range_loop,
-    reason = "`l` and `i` index a dozen SoA arrays"
-)]
 fn load(p: &mut Packet, grid: &Grid, rays: &RayPacket) -> Plan {
-    let n = rays.len();
-    p.n = n;
-    p.chunks = n.div_ceil(LANES);
+    p.rays.load(rays);
+    let n = p.rays.n;
     let s = &grid.space;
     let any_cells = s.cells() > 0;
     let (gmin, inv_cell) = (s.min.to_array(), s.inv_cell.to_array());
     let res = s.res.as_vec3().to_array();
-    let pick = |v: [f32; 3], k: u32| {
-        let xy = if k == 0 { v[0] } else { v[1] };
-        if k == 2 { v[2] } else { xy }
-    };
-    for c in 0..p.chunks {
+    for c in 0..p.rays.chunks {
+        let r = &p.rays;
+        let o = [r.o[0].chunk(c), r.o[1].chunk(c), r.o[2].chunk(c)];
+        let d = [r.d[0].chunk(c), r.d[1].chunk(c), r.d[2].chunk(c)];
+        let (tnear, tfar) = (r.tnear.chunk(c), r.tfar.chunk(c));
         let mut valid = [false; LANES];
+        let mut seg_oc = [[0.0f32; LANES]; 3];
+        let mut seg_dc = [[0.0f32; LANES]; 3];
+        let mut seg_t = [0.0f32; LANES];
+        let mut seg_t1 = [0.0f32; LANES];
         for l in 0..LANES {
             let i = c * LANES + l;
-            let src = i.min(n - 1);
-            let o = [0, 1, 2].map(|a| rays.origin[a][src]);
-            let d = [0, 1, 2].map(|a| rays.dir[a][src]);
-            let tnear = rays.tnear[src];
-            let tfar_ray = rays.tfar[src];
-            let tfar = if i < n { tfar_ray } else { f32::NEG_INFINITY };
-            // The permutation and shear of `WatertightRay::new`, by selects.
-            let ad = d.map(f32::abs);
-            let kz: u32 = if ad[0] >= ad[1] && ad[0] >= ad[2] {
-                0
-            } else if ad[1] >= ad[2] {
-                1
-            } else {
-                2
-            };
-            let kx0 = if kz == 2 { 0 } else { kz + 1 };
-            let ky0 = if kx0 == 2 { 0 } else { kx0 + 1 };
-            let dz = pick(d, kz);
-            let (kx, ky) = if dz < 0.0 { (ky0, kx0) } else { (kx0, ky0) };
-            let k = [kx, ky, kz];
-            let shear = [pick(d, kx) / dz, pick(d, ky) / dz, 1.0 / dz];
-            for a in 0..3 {
-                p.o[a].0[i] = o[a];
-                p.d[a].0[i] = d[a];
-                p.k[a].0[i] = k[a];
-                p.shear[a].0[i] = shear[a];
-                p.ok[a].0[i] = pick(o, k[a]);
-            }
-            p.tnear.0[i] = tnear;
-            p.tfar.0[i] = tfar;
-            p.prim.0[i] = u32::MAX;
-            p.last.0[i] = -1;
             // The grid-space segment of `dda::clip`, by selects.
-            let oc = [0, 1, 2].map(|a| (o[a] - gmin[a]) * inv_cell[a]);
-            let dc = [0, 1, 2].map(|a| d[a] * inv_cell[a]);
-            let finite = o.iter().chain(&d).all(|x| x.is_finite());
-            let moving = d[0] != 0.0 || d[1] != 0.0 || d[2] != 0.0;
-            let (mut t0, mut t1, mut inside) = (tnear, tfar_ray, true);
+            let oc = [0, 1, 2].map(|a| (o[a][l] - gmin[a]) * inv_cell[a]);
+            let dc = [0, 1, 2].map(|a| d[a][l] * inv_cell[a]);
+            let finite = (0..3).all(|a| o[a][l].is_finite() && d[a][l].is_finite());
+            let moving = d[0][l] != 0.0 || d[1][l] != 0.0 || d[2][l] != 0.0;
+            let (mut t0, mut t1, mut inside) = (tnear[l], tfar[l], true);
             for a in 0..3 {
                 let (lo, hi) = (-CELL_PAD, res[a] + CELL_PAD);
                 let zero = dc[a] == 0.0;
@@ -135,20 +103,20 @@ fn load(p: &mut Packet, grid: &Grid, rays: &RayPacket) -> Plan {
             }
             valid[l] = i < n && any_cells && finite && moving && inside && t0 <= t1;
             for a in 0..3 {
-                p.seg_oc[a].0[i] = oc[a];
-                p.seg_dc[a].0[i] = dc[a];
+                seg_oc[a][l] = oc[a];
+                seg_dc[a][l] = dc[a];
             }
-            p.seg_t.0[i] = t0;
-            p.seg_t1.0[i] = t1;
+            seg_t[l] = t0;
+            seg_t1[l] = t1;
         }
-        p.valid[c] = super::kernel::bits(&valid);
-        let code = |l: usize| pack_axes(core::array::from_fn(|a| p.k[a].0[c * LANES + l] as usize));
-        let first = code(0);
-        p.axes[c] = if (1..LANES).all(|l| code(l) == first) {
-            first
-        } else {
-            MIXED
-        };
+        p.valid[c] = bits(&valid);
+        for a in 0..3 {
+            *p.seg_oc[a].chunk_mut(c) = seg_oc[a];
+            *p.seg_dc[a].chunk_mut(c) = seg_dc[a];
+        }
+        *p.seg_t.chunk_mut(c) = seg_t;
+        *p.seg_t1.chunk_mut(c) = seg_t1;
+        p.last.chunk_mut(c).fill(-1);
     }
     plan(p, grid)
 }
@@ -166,7 +134,7 @@ fn march_axis(p: &Packet) -> Option<(usize, i32)> {
     let mut pos = [true; 3];
     let mut neg = [true; 3];
     let mut speed = [0.0f32; 3];
-    for c in 0..p.chunks {
+    for c in 0..p.rays.chunks {
         let on = valid_lanes(p, c);
         let dc = [0, 1, 2].map(|a| *p.seg_dc[a].chunk(c));
         let mut sp = [[0.0f32; LANES]; 3];
@@ -199,7 +167,10 @@ fn march_axis(p: &Packet) -> Option<(usize, i32)> {
 /// The march's slices, bounds and planes, and each ray's last slice.
 #[inline(always)]
 fn plan(p: &mut Packet, grid: &Grid) -> Plan {
-    let valid: u32 = p.valid[..p.chunks].iter().map(|v| v.count_ones()).sum();
+    let valid: u32 = p.valid[..p.rays.chunks]
+        .iter()
+        .map(|v| v.count_ones())
+        .sum();
     if valid == 0 {
         return Plan::Nothing;
     }
@@ -213,7 +184,7 @@ fn plan(p: &mut Packet, grid: &Grid) -> Plan {
     let mut k_in = [0.0f64; kinetrace_engine::PACKET_RAYS];
     let mut k_lo = f64::INFINITY;
     let mut k_hi = f64::NEG_INFINITY;
-    for c in 0..p.chunks {
+    for c in 0..p.rays.chunks {
         let on = valid_lanes(p, c);
         let (oc, dc, t0) = (
             p.seg_oc[ka].chunk(c),
@@ -247,7 +218,7 @@ fn plan(p: &mut Packet, grid: &Grid) -> Plan {
         [0, 1, 2].map(|a| p.seg_oc[a].0[i])
     };
     let mut scattered = false;
-    for c in 0..p.chunks {
+    for c in 0..p.rays.chunks {
         let on = valid_lanes(p, c);
         let mut line = [[0.0f64; LANES]; 4];
         let mut seg = [[0.0f64; LANES]; 2];
@@ -395,13 +366,13 @@ impl ChunkLines {
     fn active(&self, j: i32) -> u16 {
         let on: [bool; CHUNKS] =
             core::array::from_fn(|c| self.j_first[c] <= j && j <= self.j_last[c]);
-        super::kernel::bits(&on)
+        bits(&on)
     }
 
     /// After hits: each chunk's last slice from its rays' (lowered) last slices.
     #[inline(always)]
     fn lower_last(&mut self, p: &Packet) {
-        for c in 0..p.chunks {
+        for c in 0..p.rays.chunks {
             self.j_last[c] = p.last.chunk(c).iter().copied().fold(-1, i32::max);
         }
     }
@@ -491,13 +462,13 @@ fn march<const ANY: bool>(
         let k = m.first + m.sign * j;
         let mut act = [0u16; CHUNKS];
         let mut act_any = 0u16;
-        for (c, a) in act.iter_mut().enumerate().take(p.chunks) {
+        for (c, a) in act.iter_mut().enumerate().take(p.rays.chunks) {
             // Every ray not done yet, also those whose segment starts in a later slice: a
             // triangle met now is mailboxed for the whole packet, so it is tested against
             // every ray that may still hit it.
             let last = p.last.chunk(c);
             let alive: [bool; LANES] = core::array::from_fn(|l| last[l] >= j);
-            *a = super::kernel::bits(&alive);
+            *a = bits(&alive);
             act_any |= u16::from(*a != 0) << c;
         }
         let slice_box = match m.packet_lines {
@@ -546,7 +517,13 @@ fn march<const ANY: bool>(
                         let c = chunks.trailing_zeros() as usize;
                         chunks &= chunks - 1;
                         counts.tests += u64::from(act[c].count_ones());
-                        let h = test_chunk::<ANY>(p, c, tri, act[c], prim);
+                        let h = watertight_chunk::<ANY>(
+                            &mut p.rays,
+                            c,
+                            &tri.map(|q| q.to_array()),
+                            act[c],
+                            prim,
+                        );
                         if h != 0 {
                             hit_any = true;
                             lower_last::<ANY>(p, m, c, h, j);
@@ -584,7 +561,7 @@ fn lower_last<const ANY: bool>(p: &mut Packet, m: &March, c: usize, h: u16, j: i
         if ANY {
             p.last.0[i] = -1;
         } else {
-            let k = p.ok_march[i] + f64::from(p.tfar.0[i]) * p.dk_march[i];
+            let k = p.ok_march[i] + f64::from(p.rays.tfar.0[i]) * p.dk_march[i];
             let s = f64::from(m.sign) * (k - m.k0);
             let slice = ((s + MARCH_PAD).floor() as i32).max(j);
             p.last.0[i] = p.last.0[i].min(slice);
@@ -621,10 +598,10 @@ impl<const ANY: bool> SimdTask for Task<'_, ANY> {
                     mb.reset();
                     let hit = walk::<ANY>(grid, &rays.ray(i), mailbox.then_some(&mut *mb), stats);
                     if let Some(h) = hit {
-                        p.tfar.0[i] = h.t;
-                        p.u.0[i] = h.u;
-                        p.v.0[i] = h.v;
-                        p.prim.0[i] = h.prim;
+                        p.rays.tfar.0[i] = h.t;
+                        p.rays.u.0[i] = h.u;
+                        p.rays.v.0[i] = h.v;
+                        p.rays.prim.0[i] = h.prim;
                     }
                 }
             }
@@ -666,10 +643,11 @@ pub(crate) fn trace_packet<const ANY: bool>(
             })
         });
         for i in 0..rays.len() {
-            let prim = p.prim.0[i];
+            let prim = p.rays.prim.0[i];
             out(
                 i,
-                (prim != u32::MAX).then(|| Hit::soup(p.tfar.0[i], p.u.0[i], p.v.0[i], prim)),
+                (prim != u32::MAX)
+                    .then(|| Hit::soup(p.rays.tfar.0[i], p.rays.u.0[i], p.rays.v.0[i], prim)),
             );
         }
     });

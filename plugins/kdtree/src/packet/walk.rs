@@ -4,10 +4,10 @@
 
 use kinetrace_engine::TraversalStats;
 
-use super::kernel::{bits, tri_chunk};
 use super::{CHUNKS, LANES, Mask, Packet};
 use crate::traverse::T_SLACK;
 use crate::{KdTree, Tree};
+use kinetrace_engine::lanes::{bits, watertight_chunk};
 
 /// A stack entry: tree (0 main, `k + 1` lazy slot `k`), node, its cell (`[min; 3]` then
 /// `[max; 3]`), the rays that need it.
@@ -39,7 +39,7 @@ pub(crate) fn walk<const ANY: bool>(
     stack: &mut Vec<Entry>,
     c: &mut TraversalStats,
 ) {
-    let nc = p.chunks;
+    let nc = p.rays.chunks;
     let mut m = p.start;
     if count(&m, nc) == 0 {
         return;
@@ -135,13 +135,17 @@ pub(crate) fn walk<const ANY: bool>(
 fn plane(p: &mut Packet, m: &Mask, axis: usize, split: f32) -> (Mask, Mask, u32) {
     let (mut below, mut above) = ([0u16; CHUNKS], [0u16; CHUNKS]);
     let mut npos = 0;
-    for k in 0..p.chunks {
+    for k in 0..p.rays.chunks {
         if m[k] == 0 {
             continue;
         }
-        let (o, d, inv) = (p.o[axis].chunk(k), p.d[axis].chunk(k), p.inv[axis].chunk(k));
+        let (o, d, inv) = (
+            p.rays.o[axis].chunk(k),
+            p.rays.d[axis].chunk(k),
+            p.rays.inv[axis].chunk(k),
+        );
         let (tmin, tmax) = (p.tmin.chunk(k), p.tmax.chunk(k));
-        let (best, slack) = (p.best.chunk(k), p.slack.chunk(k));
+        let (best, slack) = (p.rays.tfar.chunk(k), p.slack.chunk(k));
         let mut tp = [0.0f32; LANES];
         let (mut b, mut a, mut up) = ([false; LANES], [false; LANES], [false; LANES]);
         for l in 0..LANES {
@@ -186,11 +190,11 @@ fn plane(p: &mut Packet, m: &Mask, axis: usize, split: f32) -> (Mask, Mask, u32)
 )]
 #[inline(always)]
 fn narrow(p: &mut Packet, m: &Mask, axis: usize, to_below: bool) {
-    for k in 0..p.chunks {
+    for k in 0..p.rays.chunks {
         if m[k] == 0 {
             continue;
         }
-        let d = *p.d[axis].chunk(k);
+        let d = *p.rays.d[axis].chunk(k);
         let tp = *p.tp.chunk(k);
         let (tmin, tmax) = (p.tmin.chunk_mut(k), p.tmax.chunk_mut(k));
         for l in 0..LANES {
@@ -221,15 +225,27 @@ fn narrow(p: &mut Packet, m: &Mask, axis: usize, to_below: bool) {
 #[inline(always)]
 fn reenter(p: &mut Packet, m: &mut Mask, cell: &[f32; 6]) -> bool {
     let mut any = 0u16;
-    for k in 0..p.chunks {
+    for k in 0..p.rays.chunks {
         if m[k] == 0 {
             continue;
         }
-        let o = [p.o[0].chunk(k), p.o[1].chunk(k), p.o[2].chunk(k)];
-        let d = [p.d[0].chunk(k), p.d[1].chunk(k), p.d[2].chunk(k)];
-        let inv = [p.inv[0].chunk(k), p.inv[1].chunk(k), p.inv[2].chunk(k)];
-        let (tnear, tfar) = (p.tnear.chunk(k), p.tfar.chunk(k));
-        let (best, slack) = (p.best.chunk(k), p.slack.chunk(k));
+        let o = [
+            p.rays.o[0].chunk(k),
+            p.rays.o[1].chunk(k),
+            p.rays.o[2].chunk(k),
+        ];
+        let d = [
+            p.rays.d[0].chunk(k),
+            p.rays.d[1].chunk(k),
+            p.rays.d[2].chunk(k),
+        ];
+        let inv = [
+            p.rays.inv[0].chunk(k),
+            p.rays.inv[1].chunk(k),
+            p.rays.inv[2].chunk(k),
+        ];
+        let (tnear, tfar) = (p.rays.tnear.chunk(k), p.end.chunk(k));
+        let (best, slack) = (p.rays.tfar.chunk(k), p.slack.chunk(k));
         let (mut t0s, mut t1s) = ([0.0f32; LANES], [0.0f32; LANES]);
         let mut ok = [false; LANES];
         for l in 0..LANES {
@@ -273,12 +289,12 @@ fn leaf<const ANY: bool>(
     for r in range {
         let (tri, id) = (&view.tris[r], view.ids[r]);
         let mut left = 0u16;
-        for k in 0..p.chunks {
+        for k in 0..p.rays.chunks {
             if m[k] == 0 {
                 continue;
             }
             tests += u64::from(m[k].count_ones());
-            let hit = tri_chunk::<ANY>(p, k, tri, id, m[k]);
+            let hit = watertight_chunk::<ANY>(&mut p.rays, k, &tri.map(|q| q.to_array()), m[k], id);
             if ANY {
                 m[k] &= !hit;
                 p.done[k] |= hit;
