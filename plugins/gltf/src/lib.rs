@@ -34,6 +34,7 @@ mod load;
 mod mesh;
 mod scene;
 mod skins_morphs;
+mod soup;
 mod spawn;
 mod summary;
 
@@ -41,5 +42,6 @@ pub use error::GltfError;
 pub use load::load;
 pub use mesh::{PrimitiveData, triangulate};
 pub use scene::{GltfScene, NodeData, SkinData};
+pub use soup::{View, triangles_of};
 pub use spawn::{NodeName, SpawnedScene};
 pub use summary::SceneSummary;

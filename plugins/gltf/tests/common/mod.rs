@@ -8,10 +8,9 @@ pub mod skinned;
 use std::path::PathBuf;
 
 use bevy_app::App;
-use bevy_transform::components::GlobalTransform;
 use glam::Vec3;
 use kinetrace_animation::AnimationPlugin;
-use kinetrace_engine::{EnginePlugin, FrameClock, PosedVertices, TraceMesh};
+use kinetrace_engine::{EnginePlugin, FrameClock};
 use kinetrace_gltf::{GltfScene, SpawnedScene};
 
 /// A file in the repository's `assets/`.
@@ -30,39 +29,14 @@ pub fn app_with(scene: &GltfScene) -> (App, SpawnedScene) {
     (app, spawned)
 }
 
-/// World-space triangles of frame `frame`, in the benchmark harness's dump order
-/// (depth-first from the roots, primitives in mesh order, triangles in index order).
+/// World-space triangles of frame `frame` ([`GltfScene::world_triangles`]).
 pub fn world_triangles(scene: &GltfScene, frame: u64) -> Vec<[Vec3; 3]> {
-    let (mut app, spawned) = app_with(scene);
-    app.world_mut().resource_mut::<FrameClock>().frame = frame;
-    app.update();
-    triangles_of(&app, &spawned)
+    scene.world_triangles(frame)
 }
 
-/// The drawn world-space triangles of `spawned` as `app` holds them now: posed vertices
-/// where an entity has them, else its mesh, times its `GlobalTransform`.
+/// The drawn world-space triangles of `spawned` as `app` holds them now.
 pub fn triangles_of(app: &App, spawned: &SpawnedScene) -> Vec<[Vec3; 3]> {
-    let world = app.world();
-    let mut out = Vec::new();
-    for &entity in &spawned.primitives {
-        let mesh = world
-            .get::<TraceMesh>(entity)
-            .expect("primitive entities have a TraceMesh");
-        let affine = world
-            .get::<GlobalTransform>(entity)
-            .expect("and a GlobalTransform")
-            .affine();
-        let triangles = match world.get::<PosedVertices>(entity) {
-            Some(posed) => posed.triangles(&mesh.0),
-            None => mesh.0.triangles(),
-        };
-        out.extend(
-            triangles
-                .into_iter()
-                .map(|t| t.map(|p| affine.transform_point3(p))),
-        );
-    }
-    out
+    kinetrace_gltf::triangles_of(app, spawned)
 }
 
 /// Reads a `--dump-tris` file: u32 count, then count x 9 little-endian f32.

@@ -1,0 +1,78 @@
+//! A loaded scene as one world-space triangle soup at a frame, with its camera and first
+//! light: what a structure's own measurements and the benches trace, without the ECS
+//! frame around them. The triangles come in the benchmark harness's dump order (depth-first
+//! from the roots, primitives in mesh order, triangles in index order) and equal its
+//! `--dump-tris` output (the loader's `tests/embree.rs` compares them).
+
+use bevy_app::App;
+use bevy_transform::components::GlobalTransform;
+use glam::{Affine3A, Vec3};
+use kinetrace_animation::AnimationPlugin;
+use kinetrace_engine::{EnginePlugin, FrameClock, PosedVertices, TraceMesh, Triangle};
+
+use crate::{GltfScene, SpawnedScene};
+
+/// The scene's camera (world transform at rest, looking down its `-z`, and vertical field
+/// of view) and the world position of its first light at rest.
+#[derive(Clone, Copy, Debug)]
+pub struct View {
+    /// Camera world transform.
+    pub camera: Affine3A,
+    /// Vertical field of view, radians.
+    pub yfov: f32,
+    /// The first light's position (the origin for a directional light's node).
+    pub light: Vec3,
+}
+
+impl GltfScene {
+    /// World-space triangles of `frame` (at the file's frame rate, the protocol's 60 fps):
+    /// the scene spawned into an app with the engine's and animation's plugins, posed, and
+    /// every primitive's posed vertices (or mesh) moved by its `GlobalTransform`.
+    pub fn world_triangles(&self, frame: u64) -> Vec<Triangle> {
+        let mut app = App::new();
+        app.add_plugins((EnginePlugin, AnimationPlugin));
+        app.world_mut().resource_mut::<FrameClock>().auto_advance = false;
+        let spawned = self.spawn(app.world_mut());
+        app.world_mut().resource_mut::<FrameClock>().frame = frame;
+        app.update();
+        triangles_of(&app, &spawned)
+    }
+
+    /// The camera and first light at rest; `None` when the file has no camera or no light.
+    pub fn view(&self) -> Option<View> {
+        let world = self.rest_world();
+        let cam = self.camera_node()?;
+        let light = *self.light_nodes().first()?;
+        Some(View {
+            camera: world[cam]?,
+            yfov: self.nodes[cam].camera?,
+            light: world[light]?.translation.into(),
+        })
+    }
+}
+
+/// The drawn world-space triangles of `spawned` as `app` holds them now: posed vertices
+/// where an entity has them, else its mesh, times its `GlobalTransform`.
+pub fn triangles_of(app: &App, spawned: &SpawnedScene) -> Vec<Triangle> {
+    let world = app.world();
+    let mut out = Vec::new();
+    for &entity in &spawned.primitives {
+        let (Some(mesh), Some(at)) = (
+            world.get::<TraceMesh>(entity),
+            world.get::<GlobalTransform>(entity),
+        ) else {
+            continue;
+        };
+        let affine = at.affine();
+        let triangles = match world.get::<PosedVertices>(entity) {
+            Some(posed) => posed.triangles(&mesh.0),
+            None => mesh.0.triangles(),
+        };
+        out.extend(
+            triangles
+                .into_iter()
+                .map(|t| t.map(|p| affine.transform_point3(p))),
+        );
+    }
+    out
+}
