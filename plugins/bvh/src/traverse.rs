@@ -191,16 +191,16 @@ impl Bvh {
         root: u32,
         ray: &Ray,
         shared: &mut SharedSetup,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> Option<Hit> {
         let hit = match self.triangle_test() {
             TriangleTest::Watertight => {
                 let t = *shared.wt.get_or_insert_with(|| WatertightRay4::new(ray));
-                self.wide().closest_with(root, ray, &shared.slab, &t, c)
+                self.wide().closest_with(root, ray, &shared.slab, &t, stats)
             }
             TriangleTest::MollerTrumbore => {
                 let t = *shared.mt.get_or_insert_with(|| MollerTrumbore4::new(ray));
-                self.wide().closest_with(root, ray, &shared.slab, &t, c)
+                self.wide().closest_with(root, ray, &shared.slab, &t, stats)
             }
         };
         hit.map(|(t, u, v, prim)| Hit::soup(t, u, v, prim))
@@ -214,16 +214,18 @@ impl Bvh {
         root: u32,
         ray: &Ray,
         shared: &mut SharedSetup,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> bool {
         match self.triangle_test() {
             TriangleTest::Watertight => {
                 let t = *shared.wt.get_or_insert_with(|| WatertightRay4::new(ray));
-                self.wide().occluded_with(root, ray, &shared.slab, &t, c)
+                self.wide()
+                    .occluded_with(root, ray, &shared.slab, &t, stats)
             }
             TriangleTest::MollerTrumbore => {
                 let t = *shared.mt.get_or_insert_with(|| MollerTrumbore4::new(ray));
-                self.wide().occluded_with(root, ray, &shared.slab, &t, c)
+                self.wide()
+                    .occluded_with(root, ray, &shared.slab, &t, stats)
             }
         }
     }
@@ -231,48 +233,48 @@ impl Bvh {
     /// Closest hit of `ray` (in this BVH's space) through the wide format, counting into
     /// `c`.
     #[inline(always)]
-    pub(crate) fn closest_hit(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
-        self.closest_hit_shared(0, ray, &mut SharedSetup::new(ray), c)
+    pub(crate) fn closest_hit(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
+        self.closest_hit_shared(0, ray, &mut SharedSetup::new(ray), stats)
     }
 
     /// Whether anything lies on `ray` (in this BVH's space), through the wide format.
     #[inline(always)]
-    pub(crate) fn any_hit(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
-        self.any_hit_shared(0, ray, &mut SharedSetup::new(ray), c)
+    pub(crate) fn any_hit(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
+        self.any_hit_shared(0, ray, &mut SharedSetup::new(ray), stats)
     }
 
     /// Closest hit walking the binary tree with one scalar triangle test at a time: the
     /// reference the wide traversal is tested against (it reports the same hits).
     pub fn intersect_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        stats.count_ray(|c| self.closest_hit_binary(ray, c))
+        stats.count_ray(|s| self.closest_hit_binary(ray, s))
     }
 
     /// Any hit walking the binary tree: the reference for [`Intersector::occluded`].
     pub fn occluded_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        stats.count_ray(|c| self.any_hit_binary(ray, c))
+        stats.count_ray(|s| self.any_hit_binary(ray, s))
     }
 
-    fn closest_hit_binary(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+    fn closest_hit_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         let hit = match self.triangle_test() {
-            TriangleTest::Watertight => self.closest::<Watertight>(ray, c),
-            TriangleTest::MollerTrumbore => self.closest::<MollerTrumbore>(ray, c),
+            TriangleTest::Watertight => self.closest::<Watertight>(ray, stats),
+            TriangleTest::MollerTrumbore => self.closest::<MollerTrumbore>(ray, stats),
         };
         hit.map(|(t, u, v, i)| Hit::soup(t, u, v, self.prim_ids()[i as usize]))
     }
 
-    fn any_hit_binary(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+    fn any_hit_binary(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         match self.triangle_test() {
-            TriangleTest::Watertight => self.any::<Watertight>(ray, c),
-            TriangleTest::MollerTrumbore => self.any::<MollerTrumbore>(ray, c),
+            TriangleTest::Watertight => self.any::<Watertight>(ray, stats),
+            TriangleTest::MollerTrumbore => self.any::<MollerTrumbore>(ray, stats),
         }
     }
 
-    fn closest<T: LeafTest>(&self, ray: &Ray, c: &mut TraversalStats) -> Option<LocalHit> {
+    fn closest<T: LeafTest>(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<LocalHit> {
         let tris = self.triangles();
         let test = T::new(ray);
         let mut best = None;
         let mut tests = 0u64;
-        walk_closest(self.nodes(), ray, c, |range, tfar| {
+        walk_closest(self.nodes(), ray, stats, |range, tfar| {
             tests += range.len() as u64;
             for i in range {
                 if let Some((t, u, v)) = test.test(&tris[i], *tfar) {
@@ -281,21 +283,21 @@ impl Bvh {
                 }
             }
         });
-        c.ray_tri_tests += tests;
+        stats.ray_tri_tests += tests;
         best
     }
 
-    fn any<T: LeafTest>(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+    fn any<T: LeafTest>(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         let tris = self.triangles();
         let test = T::new(ray);
         let mut tests = 0u64;
-        let found = walk_any(self.nodes(), ray, c, |range| {
+        let found = walk_any(self.nodes(), ray, stats, |range| {
             range.into_iter().any(|i| {
                 tests += 1;
                 test.test(&tris[i], ray.tfar).is_some()
             })
         });
-        c.ray_tri_tests += tests;
+        stats.ray_tri_tests += tests;
         found
     }
 }
@@ -307,7 +309,7 @@ impl Bvh {
 pub(crate) fn walk_closest(
     nodes: &[BvhNode],
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
     mut leaf: impl FnMut(core::ops::Range<usize>, &mut f32),
 ) {
     let Some(root) = nodes.first() else {
@@ -354,8 +356,8 @@ pub(crate) fn walk_closest(
             }
         }
     }
-    c.nodes_visited += visited;
-    c.ray_box_tests += boxes;
+    stats.nodes_visited += visited;
+    stats.ray_box_tests += boxes;
 }
 
 /// Walks `nodes` until `leaf(range)` reports a hit; returns whether one did.
@@ -363,7 +365,7 @@ pub(crate) fn walk_closest(
 pub(crate) fn walk_any(
     nodes: &[BvhNode],
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
     mut leaf: impl FnMut(core::ops::Range<usize>) -> bool,
 ) -> bool {
     let Some(root) = nodes.first() else {
@@ -409,8 +411,8 @@ pub(crate) fn walk_any(
             node = nodes[stack[sp] as usize];
         }
     }
-    c.nodes_visited += visited;
-    c.ray_box_tests += boxes;
+    stats.nodes_visited += visited;
+    stats.ray_box_tests += boxes;
     found
 }
 
@@ -419,7 +421,7 @@ impl Intersector for Bvh {
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         stats.count_ray(
             #[inline(always)]
-            |c| self.closest_hit(ray, c),
+            |s| self.closest_hit(ray, s),
         )
     }
 
@@ -427,7 +429,7 @@ impl Intersector for Bvh {
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         stats.count_ray(
             #[inline(always)]
-            |c| self.any_hit(ray, c),
+            |s| self.any_hit(ray, s),
         )
     }
 

@@ -198,7 +198,7 @@ impl WideBvh {
         ray: &Ray,
         slab: &WideSlab,
         test: &T,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> Option<WideHit> {
         let mut best: Option<WideHit> = None;
         let mut tris = 0u64;
@@ -207,7 +207,7 @@ impl WideBvh {
             start,
             slab,
             ray,
-            c,
+            stats,
             #[inline(always)]
             |leaf, tfar| {
                 let (block, count) = leaf_ref(leaf);
@@ -219,7 +219,7 @@ impl WideBvh {
                 }
             },
         );
-        c.ray_tri_tests += tris;
+        stats.ray_tri_tests += tris;
         best
     }
 
@@ -232,7 +232,7 @@ impl WideBvh {
         ray: &Ray,
         slab: &WideSlab,
         test: &T,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> bool {
         let mut tris = 0u64;
         let found = walk_any_wide(
@@ -240,7 +240,7 @@ impl WideBvh {
             start,
             slab,
             ray,
-            c,
+            stats,
             #[inline(always)]
             |leaf| {
                 let (block, count) = leaf_ref(leaf);
@@ -248,7 +248,7 @@ impl WideBvh {
                 test.occluded(&self.blocks[block], count, ray.tfar)
             },
         );
-        c.ray_tri_tests += tris;
+        stats.ray_tri_tests += tris;
         found
     }
 }
@@ -264,13 +264,13 @@ pub(crate) fn walk_closest_wide(
     start: u32,
     slab: &WideSlab,
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
     leaf: impl FnMut(u32, &mut f32),
 ) {
     if slab.reaches_back() {
-        walk_closest_n::<true>(nodes, start, slab, ray, c, leaf);
+        walk_closest_n::<true>(nodes, start, slab, ray, stats, leaf);
     } else {
-        walk_closest_n::<false>(nodes, start, slab, ray, c, leaf);
+        walk_closest_n::<false>(nodes, start, slab, ray, stats, leaf);
     }
 }
 
@@ -281,7 +281,7 @@ fn walk_closest_n<const BACK: bool>(
     start: u32,
     slab: &WideSlab,
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
     mut leaf: impl FnMut(u32, &mut f32),
 ) {
     if nodes.is_empty() {
@@ -317,8 +317,8 @@ fn walk_closest_n<const BACK: bool>(
         // Pop the next entry that a closer hit has not ruled out.
         loop {
             if sp == 0 {
-                c.nodes_visited += visited;
-                c.ray_box_tests += boxes;
+                stats.nodes_visited += visited;
+                stats.ray_box_tests += boxes;
                 return;
             }
             let (r, d) = stack.pop(&mut sp);
@@ -338,13 +338,13 @@ pub(crate) fn walk_any_wide(
     start: u32,
     slab: &WideSlab,
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
     leaf: impl FnMut(u32) -> bool,
 ) -> bool {
     if slab.reaches_back() {
-        walk_any_n::<true>(nodes, start, slab, ray, c, leaf)
+        walk_any_n::<true>(nodes, start, slab, ray, stats, leaf)
     } else {
-        walk_any_n::<false>(nodes, start, slab, ray, c, leaf)
+        walk_any_n::<false>(nodes, start, slab, ray, stats, leaf)
     }
 }
 
@@ -355,7 +355,7 @@ fn walk_any_n<const BACK: bool>(
     start: u32,
     slab: &WideSlab,
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
     mut leaf: impl FnMut(u32) -> bool,
 ) -> bool {
     if nodes.is_empty() {
@@ -394,7 +394,7 @@ fn walk_any_n<const BACK: bool>(
         }
         cur = stack.pop(&mut sp);
     };
-    c.nodes_visited += visited;
-    c.ray_box_tests += boxes;
+    stats.nodes_visited += visited;
+    stats.ray_box_tests += boxes;
     found
 }

@@ -247,11 +247,11 @@ impl KdTree {
 
 impl Intersector for KdTree {
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        stats.count_ray(|c| traverse::walk::<false>(self, ray, c))
+        stats.count_ray(|s| traverse::walk::<false>(self, ray, s))
     }
 
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        stats.count_ray(|c| traverse::walk::<true>(self, ray, c).is_some())
+        stats.count_ray(|s| traverse::walk::<true>(self, ray, s).is_some())
     }
 
     fn intersect_packet(

@@ -68,9 +68,9 @@ type Entry = (u32, u32, f32, f32);
 pub(crate) fn walk<const ANY: bool>(
     tree: &KdTree,
     ray: &Ray,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) -> Option<Hit> {
-    c.ray_box_tests += 1;
+    stats.ray_box_tests += 1;
     if tree.main.nodes.is_empty() {
         return None;
     }
@@ -80,7 +80,7 @@ pub(crate) fn walk<const ANY: bool>(
         return None;
     }
     let mut wr = WatertightRay::new(o, d, ray.tnear, ray.tfar);
-    walk_from::<ANY>(tree, (0, 0), (t0, t1), o, d, &mut wr, c)
+    walk_from::<ANY>(tree, (0, 0), (t0, t1), o, d, &mut wr, stats)
 }
 
 /// Walks the subtree at `start` (tree id, node) of `tree` with the ray `origin + t dir`
@@ -99,7 +99,7 @@ pub(crate) fn walk_from<const ANY: bool>(
     o: Vec3,
     d: Vec3,
     wr: &mut WatertightRay,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) -> Option<Hit> {
     let inv = d.recip();
     let slack = abs_slack(tree.scale, d);
@@ -110,7 +110,7 @@ pub(crate) fn walk_from<const ANY: bool>(
     let mut stack: [Entry; STACK] = [(0, 0, 0.0, 0.0); STACK];
     let mut sp = 0;
     loop {
-        c.nodes_visited += 1;
+        stats.nodes_visited += 1;
         let n = view.nodes[node];
         if !n.is_leaf() {
             let (axis, split) = (n.axis(), n.split());
@@ -154,7 +154,7 @@ pub(crate) fn walk_from<const ANY: bool>(
             continue;
         }
         for k in n.range() {
-            c.ray_tri_tests += 1;
+            stats.ray_tri_tests += 1;
             if let Some((t, u, v)) = intersect_watertight(wr, &view.tris[k]) {
                 wr.tfar = t;
                 best = Some(Hit::soup(t, u, v, view.ids[k]));

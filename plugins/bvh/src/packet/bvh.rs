@@ -75,10 +75,10 @@ pub(crate) fn walk_bvh<const ANY: bool>(
     bvh: &Bvh,
     p: &mut Packet,
     stack: &mut Stack,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) {
     let start = p.all();
-    walk_bvh_masked::<ANY>(bvh, 0, p, start, None, stack, c);
+    walk_bvh_masked::<ANY>(bvh, 0, p, start, None, stack, stats);
 }
 
 /// [`walk_bvh`] in the subtree of child reference `root` (0: the whole BVH) with the rays of
@@ -91,7 +91,7 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
     start: Mask,
     outer: Option<&Frustum>,
     stack: &mut Stack,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) {
     let wide = bvh.wide();
     match bvh.triangle_test() {
@@ -101,7 +101,7 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
                 test: core::marker::PhantomData,
                 inst: None,
             };
-            walk(&wide.nodes, root, p, start, outer, stack, &mut v, c);
+            walk(&wide.nodes, root, p, start, outer, stack, &mut v, stats);
         }
         TriangleTest::MollerTrumbore => {
             let mut v = TriangleLeaves::<MollerTrumbore4, ANY> {
@@ -109,7 +109,7 @@ pub(crate) fn walk_bvh_masked<const ANY: bool>(
                 test: core::marker::PhantomData,
                 inst: None,
             };
-            walk(&wide.nodes, root, p, start, outer, stack, &mut v, c);
+            walk(&wide.nodes, root, p, start, outer, stack, &mut v, stats);
         }
     }
 }
@@ -159,19 +159,19 @@ impl<const ANY: bool> Visitor for InstanceTriangles<'_, ANY> {
         leaf: u32,
         m: &Mask,
         f: &Frustum,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> u32 {
         match self {
-            Self::Watertight(t) => t.leaf(p, leaf, m, f, c),
-            Self::MollerTrumbore(t) => t.leaf(p, leaf, m, f, c),
+            Self::Watertight(t) => t.leaf(p, leaf, m, f, stats),
+            Self::MollerTrumbore(t) => t.leaf(p, leaf, m, f, stats),
         }
     }
 
     #[inline(always)]
-    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, stats: &mut TraversalStats) -> u32 {
         match self {
-            Self::Watertight(t) => t.single(p, start, i, c),
-            Self::MollerTrumbore(t) => t.single(p, start, i, c),
+            Self::Watertight(t) => t.single(p, start, i, stats),
+            Self::MollerTrumbore(t) => t.single(p, start, i, stats),
         }
     }
 }
@@ -191,7 +191,7 @@ struct BvhTask<'a, const ANY: bool> {
     bvh: &'a Bvh,
     p: &'a mut Packet,
     stack: &'a mut Stack,
-    c: &'a mut TraversalStats,
+    stats: &'a mut TraversalStats,
 }
 
 impl<const ANY: bool> SimdTask for BvhTask<'_, ANY> {
@@ -199,7 +199,7 @@ impl<const ANY: bool> SimdTask for BvhTask<'_, ANY> {
     #[inline(always)]
     fn run<S: Isa>(self) {
         self.p.load(self.rays);
-        walk_bvh::<ANY>(self.bvh, self.p, self.stack, self.c);
+        walk_bvh::<ANY>(self.bvh, self.p, self.stack, self.stats);
     }
 }
 
@@ -217,7 +217,7 @@ fn trace<const ANY: bool>(
             bvh,
             p: &mut s.world,
             stack: &mut s.stack,
-            c: stats,
+            stats,
         });
         stats.rays += rays.len() as u64;
         read(&s.world);
@@ -274,7 +274,7 @@ pub(crate) fn walk_bvh_apart<const ANY: bool>(
     start: Mask,
     outer: Option<&Frustum>,
     stack: &mut Stack,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) {
     struct Apart<'a, const ANY: bool> {
         bvh: &'a Bvh,
@@ -283,14 +283,14 @@ pub(crate) fn walk_bvh_apart<const ANY: bool>(
         start: Mask,
         outer: Option<&'a Frustum>,
         stack: &'a mut Stack,
-        c: &'a mut TraversalStats,
+        stats: &'a mut TraversalStats,
     }
     impl<const ANY: bool> SimdTask for Apart<'_, ANY> {
         type Out = ();
         #[inline(always)]
         fn run<S: Isa>(self) {
             walk_bvh_masked::<ANY>(
-                self.bvh, self.root, self.p, self.start, self.outer, self.stack, self.c,
+                self.bvh, self.root, self.p, self.start, self.outer, self.stack, self.stats,
             );
         }
     }
@@ -301,6 +301,6 @@ pub(crate) fn walk_bvh_apart<const ANY: bool>(
         start,
         outer,
         stack,
-        c,
+        stats,
     });
 }

@@ -35,7 +35,7 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         p: &Packet,
         leaf: u32,
         m: &Mask,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> Option<(u32, Self::Below)> {
         let tlas: &'a Tlas = self.tlas;
         let r = tlas.refs()[leaf_ref(leaf).0];
@@ -47,7 +47,7 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         if blas.wide().nodes.is_empty() {
             return None;
         }
-        c.instances_entered += u64::from(super::count(m, p.rays.chunks));
+        stats.instances_entered += u64::from(super::count(m, p.rays.chunks));
         Some((r.root, InstanceTriangles::new(blas, r.inst)))
     }
 
@@ -58,13 +58,13 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         leaf: u32,
         m: &Mask,
         _: &Frustum,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> u32 {
         let r = self.tlas.refs()[leaf_ref(leaf).0];
         let k = r.inst as usize;
         let inst = &self.tlas.instances()[k];
         if inst.custom {
-            return custom_leaf::<ANY>(self.tlas, inst, k as u32, p, m, self.custom, c);
+            return custom_leaf::<ANY>(self.tlas, inst, k as u32, p, m, self.custom, stats);
         }
         if inst.identity {
             // Walked within the top level's walk ([`Visitor::below`]) unless its BVH is
@@ -75,8 +75,8 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
         let frustum = Frustum::of_chunks(q, m);
-        c.instances_entered += u64::from(super::count(m, p.rays.chunks));
-        walk_bvh_apart::<ANY>(blas, r.root, q, *m, Some(&frustum), self.inner, c);
+        stats.instances_entered += u64::from(super::count(m, p.rays.chunks));
+        walk_bvh_apart::<ANY>(blas, r.root, q, *m, Some(&frustum), self.inner, stats);
         let mut done = 0;
         for (kc, &mk) in m.iter().enumerate().take(p.rays.chunks) {
             if mk == 0 {
@@ -108,12 +108,12 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
     }
 
     #[inline(always)]
-    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, stats: &mut TraversalStats) -> u32 {
         let ray = p.ray(i);
         if ANY {
             if self
                 .tlas
-                .any_from(start, &ray, SharedSetup::from_lane(p, i), c)
+                .any_from(start, &ray, SharedSetup::from_lane(p, i), stats)
             {
                 p.rays.tfar.0[i] = f32::NEG_INFINITY;
                 p.rays.prim.0[i] = 0;
@@ -121,7 +121,7 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
             }
         } else if let Some((hit, k)) =
             self.tlas
-                .closest_from(start, &ray, SharedSetup::from_lane(p, i), c)
+                .closest_from(start, &ray, SharedSetup::from_lane(p, i), stats)
         {
             p.rays.tfar.0[i] = hit.t;
             p.rays.u.0[i] = hit.u;
@@ -143,7 +143,7 @@ fn custom_leaf<const ANY: bool>(
     p: &mut Packet,
     m: &Mask,
     s: &mut CustomScratch,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) -> u32 {
     let accel = &tlas.customs()[inst.blas as usize];
     let mut src = [0u16; MAX_PACKET];
@@ -153,7 +153,7 @@ fn custom_leaf<const ANY: bool>(
         s.rays.push(&inst.to_object(&p.ray(i)));
     });
     let n = s.rays.len();
-    c.instances_entered += n as u64;
+    stats.instances_entered += n as u64;
     let mut own = TraversalStats::default();
     let mut done = 0;
     if ANY {
@@ -178,7 +178,7 @@ fn custom_leaf<const ANY: bool>(
             }
         }
     }
-    c.add_inner(&own);
+    stats.add_inner(&own);
     done
 }
 
@@ -190,7 +190,7 @@ struct TlasTask<'a, const ANY: bool> {
     stack: &'a mut Stack,
     inner: &'a mut Stack,
     custom: &'a mut CustomScratch,
-    c: &'a mut TraversalStats,
+    stats: &'a mut TraversalStats,
 }
 
 impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
@@ -200,7 +200,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
         self.world.load(self.rays);
         if let Some(inst) = self.tlas.lone_identity() {
             let blas = &self.tlas.blases()[inst.blas as usize];
-            walk_bvh::<ANY>(blas, self.world, self.stack, self.c);
+            walk_bvh::<ANY>(blas, self.world, self.stack, self.stats);
             self.world.inst.0[..self.world.rays.n].fill(0);
             return;
         }
@@ -219,7 +219,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
             None,
             self.stack,
             &mut v,
-            self.c,
+            self.stats,
         );
     }
 }
@@ -241,7 +241,7 @@ fn trace<const ANY: bool>(
             stack: &mut s.stack,
             inner: &mut s.inner,
             custom: &mut s.custom,
-            c: stats,
+            stats,
         });
         stats.rays += rays.len() as u64;
         read(&s.world);

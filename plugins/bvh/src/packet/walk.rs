@@ -61,9 +61,9 @@ pub(crate) trait Visitor {
         p: &Packet,
         leaf: u32,
         m: &Mask,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> Option<(u32, Self::Below)> {
-        let _ = (p, leaf, m, c);
+        let _ = (p, leaf, m, stats);
         None
     }
 
@@ -83,12 +83,12 @@ pub(crate) trait Visitor {
         leaf: u32,
         m: &Mask,
         f: &Frustum,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> u32;
 
     /// Walks the subtree of child reference `start` with ray `i` alone; returns 1 when that
     /// finished the ray (any-hit walks), else 0.
-    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32;
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, stats: &mut TraversalStats) -> u32;
 }
 
 /// The leaf work of a level a two-level walk descends into, with that level's nodes.
@@ -148,7 +148,7 @@ pub(crate) fn walk<V: Visitor>(
     outer: Option<&Frustum>,
     stack: &mut Stack,
     v: &mut V,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) {
     let nc = p.rays.chunks;
     let mut remaining = count(&start, nc);
@@ -179,13 +179,13 @@ pub(crate) fn walk<V: Visitor>(
                     &m,
                     nc,
                     #[inline(always)]
-                    |i| done += b.single(p, cur, i, c),
+                    |i| done += b.single(p, cur, i, stats),
                 ),
                 None => super::for_each(
                     &m,
                     nc,
                     #[inline(always)]
-                    |i| done += v.single(p, cur, i, c),
+                    |i| done += v.single(p, cur, i, stats),
                 ),
             }
             if V::ANY && done > 0 {
@@ -274,14 +274,14 @@ pub(crate) fn walk<V: Visitor>(
         } else {
             visited += 1;
             let done = match &mut below {
-                Some((_, b)) => b.leaf(p, cur, &m, &frustum, c),
-                None => match v.below(p, cur, &m, c) {
+                Some((_, b)) => b.leaf(p, cur, &m, &frustum, stats),
+                None => match v.below(p, cur, &m, stats) {
                     Some((r, b)) => {
                         below = Some((sp, b));
                         cur = r;
                         continue 'walk;
                     }
-                    None => v.leaf(p, cur, &m, &frustum, c),
+                    None => v.leaf(p, cur, &m, &frustum, stats),
                 },
             };
             if V::ANY && done > 0 {
@@ -317,8 +317,8 @@ pub(crate) fn walk<V: Visitor>(
             break;
         }
     }
-    c.nodes_visited += visited;
-    c.ray_box_tests += boxes;
+    stats.nodes_visited += visited;
+    stats.ray_box_tests += boxes;
 }
 
 /// Clears from `alive` the rays an any-hit walk has finished (`tfar = -inf`).
@@ -425,7 +425,7 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
         leaf: u32,
         m: &Mask,
         _: &Frustum,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> u32 {
         let (block, n) = leaf_ref(leaf);
         let b = &self.wide.blocks[block];
@@ -483,22 +483,24 @@ impl<T: PacketTest, const ANY: bool> Visitor for TriangleLeaves<'_, T, ANY> {
                 *ids = blend(found, &[inst; LANES], ids);
             }
         }
-        c.ray_tri_tests += tris;
+        stats.ray_tri_tests += tris;
         done
     }
 
     #[inline(always)]
-    fn single(&mut self, p: &mut Packet, start: u32, i: usize, c: &mut TraversalStats) -> u32 {
+    fn single(&mut self, p: &mut Packet, start: u32, i: usize, stats: &mut TraversalStats) -> u32 {
         // The constants come from the packet's lanes; the ray itself only gives `tfar`.
         let ray = p.ray(i);
         let (slab, test) = (WideSlab::from_lane(p, i), T::from_lane(p, i));
         if ANY {
-            if self.wide.occluded_with(start, &ray, &slab, &test, c) {
+            if self.wide.occluded_with(start, &ray, &slab, &test, stats) {
                 p.rays.tfar.0[i] = f32::NEG_INFINITY;
                 p.rays.prim.0[i] = 0;
                 return 1;
             }
-        } else if let Some((t, u, v, prim)) = self.wide.closest_with(start, &ray, &slab, &test, c) {
+        } else if let Some((t, u, v, prim)) =
+            self.wide.closest_with(start, &ray, &slab, &test, stats)
+        {
             p.rays.tfar.0[i] = t;
             p.rays.u.0[i] = u;
             p.rays.v.0[i] = v;

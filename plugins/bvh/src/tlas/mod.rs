@@ -404,13 +404,13 @@ impl Tlas {
     }
 
     #[inline(always)]
-    fn closest(&self, ray: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+    fn closest(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         if let Some(inst) = self.lone_identity() {
-            let mut hit = self.blases[inst.blas as usize].closest_hit(ray, c)?;
+            let mut hit = self.blases[inst.blas as usize].closest_hit(ray, stats)?;
             hit.entity = inst.entity;
             return Some(hit);
         }
-        self.closest_from(0, ray, SharedSetup::new(ray), c)
+        self.closest_from(0, ray, SharedSetup::new(ray), stats)
             .map(|(hit, _)| hit)
     }
 
@@ -423,7 +423,7 @@ impl Tlas {
         start: u32,
         ray: &Ray,
         mut shared: SharedSetup,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> Option<(Hit, u32)> {
         let mut best: Option<(Hit, u32)> = None;
         let mut inner = TraversalStats::default();
@@ -433,7 +433,7 @@ impl Tlas {
             start,
             &top,
             ray,
-            c,
+            stats,
             #[inline(always)]
             |leaf, tfar| {
                 let r = self.refs[leaf_ref(leaf).0];
@@ -465,16 +465,16 @@ impl Tlas {
                 }
             },
         );
-        c.add(&inner);
+        stats.add(&inner);
         best
     }
 
     #[inline(always)]
-    fn any(&self, ray: &Ray, c: &mut TraversalStats) -> bool {
+    fn any(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         if let Some(inst) = self.lone_identity() {
-            return self.blases[inst.blas as usize].any_hit(ray, c);
+            return self.blases[inst.blas as usize].any_hit(ray, stats);
         }
-        self.any_from(0, ray, SharedSetup::new(ray), c)
+        self.any_from(0, ray, SharedSetup::new(ray), stats)
     }
 
     /// Whether anything lies on `ray` in the subtree of top-level child reference `start`.
@@ -484,7 +484,7 @@ impl Tlas {
         start: u32,
         ray: &Ray,
         mut shared: SharedSetup,
-        c: &mut TraversalStats,
+        stats: &mut TraversalStats,
     ) -> bool {
         let mut inner = TraversalStats::default();
         let top = shared.slab;
@@ -493,7 +493,7 @@ impl Tlas {
             start,
             &top,
             ray,
-            c,
+            stats,
             #[inline(always)]
             |leaf| {
                 let r = self.refs[leaf_ref(leaf).0];
@@ -511,7 +511,7 @@ impl Tlas {
                 }
             },
         );
-        c.add(&inner);
+        stats.add(&inner);
         found
     }
 }
@@ -519,19 +519,24 @@ impl Tlas {
 impl Tlas {
     /// The closest hit of object-space ray `local` in custom instance `inst`'s structure.
     #[inline(never)]
-    fn custom_closest(&self, inst: &Instance, local: &Ray, c: &mut TraversalStats) -> Option<Hit> {
+    fn custom_closest(
+        &self,
+        inst: &Instance,
+        local: &Ray,
+        stats: &mut TraversalStats,
+    ) -> Option<Hit> {
         let mut own = TraversalStats::default();
         let hit = self.customs[inst.blas as usize].intersect(local, &mut own);
-        c.add_inner(&own);
+        stats.add_inner(&own);
         hit
     }
 
     /// Whether object-space ray `local` hits custom instance `inst`'s structure.
     #[inline(never)]
-    fn custom_any(&self, inst: &Instance, local: &Ray, c: &mut TraversalStats) -> bool {
+    fn custom_any(&self, inst: &Instance, local: &Ray, stats: &mut TraversalStats) -> bool {
         let mut own = TraversalStats::default();
         let hit = self.customs[inst.blas as usize].occluded(local, &mut own);
-        c.add_inner(&own);
+        stats.add_inner(&own);
         hit
     }
 }
@@ -541,7 +546,7 @@ impl Intersector for Tlas {
     fn intersect(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         stats.count_ray(
             #[inline(always)]
-            |c| self.closest(ray, c),
+            |s| self.closest(ray, s),
         )
     }
 
@@ -549,7 +554,7 @@ impl Intersector for Tlas {
     fn occluded(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
         stats.count_ray(
             #[inline(always)]
-            |c| self.any(ray, c),
+            |s| self.any(ray, s),
         )
     }
 

@@ -132,7 +132,7 @@ struct KdTask<'a, const ANY: bool> {
     rays: &'a RayPacket,
     p: &'a mut Packet,
     stack: &'a mut Vec<Entry>,
-    c: &'a mut TraversalStats,
+    stats: &'a mut TraversalStats,
 }
 
 impl<const ANY: bool> SimdTask for KdTask<'_, ANY> {
@@ -140,7 +140,7 @@ impl<const ANY: bool> SimdTask for KdTask<'_, ANY> {
     #[inline(always)]
     fn run<S: Isa>(self) {
         self.p.load(self.tree, self.rays);
-        walk::walk::<ANY>(self.tree, self.p, self.stack, self.c);
+        walk::walk::<ANY>(self.tree, self.p, self.stack, self.stats);
     }
 }
 
@@ -158,7 +158,7 @@ fn trace<const ANY: bool>(
             rays,
             p: &mut s.packet,
             stack: &mut s.stack,
-            c: stats,
+            stats,
         });
         stats.rays += rays.len() as u64;
         stats.ray_box_tests += rays.len() as u64;

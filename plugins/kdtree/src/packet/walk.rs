@@ -37,7 +37,7 @@ pub(crate) fn walk<const ANY: bool>(
     tree: &KdTree,
     p: &mut Packet,
     stack: &mut Vec<Entry>,
-    c: &mut TraversalStats,
+    stats: &mut TraversalStats,
 ) {
     let nc = p.rays.chunks;
     let mut m = p.start;
@@ -125,8 +125,8 @@ pub(crate) fn walk<const ANY: bool>(
             }
         }
     }
-    c.nodes_visited += visited;
-    c.ray_tri_tests += tests;
+    stats.nodes_visited += visited;
+    stats.ray_tri_tests += tests;
 }
 
 /// The rays of `m` that need the below and the above child of the plane `axis = split`,
