@@ -72,7 +72,7 @@ pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
 pub use restructure::{MAX_PIECES, MIN_PIECE_TRIANGLES, Restructured};
 pub use settings::{BvhSettings, TriangleTest};
-pub use tlas::{Custom, Instance, Tlas, TopRef};
+pub use tlas::{Custom, Instance, ObjectRef, Tlas, TopRef};
 pub use tri4::Tri4;
 pub use update::{
     DEFAULT_BAKE_MAX_TRIANGLES, DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome,

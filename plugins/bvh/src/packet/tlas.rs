@@ -12,7 +12,7 @@ use super::walk::{Stack, Visitor, walk};
 use super::{LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
 use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
-use crate::{Instance, Tlas};
+use crate::{Custom, Instance, ObjectRef, Tlas};
 use kinetrace_engine::lanes::blend;
 use kinetrace_engine::lanes::{found, record_hits};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
@@ -40,11 +40,11 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         let tlas: &'a Tlas = self.tlas;
         let r = tlas.refs()[leaf_ref(leaf).0];
         let inst = &tlas.instances()[r.inst as usize];
-        if !inst.identity || inst.custom {
+        let ObjectRef::Bvh(b) = inst.object else {
             return None;
-        }
-        let blas = &tlas.blases()[inst.blas as usize];
-        if blas.wide().nodes.is_empty() {
+        };
+        let blas = &tlas.blases()[b as usize];
+        if !inst.identity || blas.wide().nodes.is_empty() {
             return None;
         }
         stats.instances_entered += u64::from(super::count(m, p.rays.chunks));
@@ -63,15 +63,16 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         let r = self.tlas.refs()[leaf_ref(leaf).0];
         let k = r.inst as usize;
         let inst = &self.tlas.instances()[k];
-        if inst.custom {
-            return custom_leaf::<ANY>(self.tlas, inst, k as u32, p, m, self.custom, stats);
-        }
-        if inst.identity {
+        let blas = match inst.object {
+            ObjectRef::Custom(accel) => {
+                let accel = &self.tlas.customs()[accel as usize];
+                return custom_leaf::<ANY>(accel, inst, k as u32, p, m, self.custom, stats);
+            }
             // Walked within the top level's walk ([`Visitor::below`]) unless its BVH is
             // empty.
-            return 0;
-        }
-        let blas = &self.tlas.blases()[inst.blas as usize];
+            ObjectRef::Bvh(_) if inst.identity => return 0,
+            ObjectRef::Bvh(b) => &self.tlas.blases()[b as usize],
+        };
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
         let frustum = Frustum::of_chunks(q, m);
@@ -133,11 +134,12 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
     }
 }
 
-/// A custom instance ([`Instance::custom`]): the rays of `m`, moved into object space, go to
-/// its structure as a [`RayPacket`]; the hits come back marked with instance `k_inst`.
+/// A custom instance ([`ObjectRef::Custom`]): the rays of `m`, moved into object space, go
+/// to its structure `accel` as a [`RayPacket`]; the hits come back marked with instance
+/// `k_inst`.
 #[inline(never)]
 fn custom_leaf<const ANY: bool>(
-    tlas: &Tlas,
+    accel: &Custom,
     inst: &Instance,
     k_inst: u32,
     p: &mut Packet,
@@ -145,7 +147,6 @@ fn custom_leaf<const ANY: bool>(
     s: &mut CustomScratch,
     stats: &mut TraversalStats,
 ) -> u32 {
-    let accel = &tlas.customs()[inst.blas as usize];
     let mut src = [0u16; MAX_PACKET];
     s.rays.clear();
     super::for_each(m, p.rays.chunks, |i| {
@@ -198,8 +199,7 @@ impl<const ANY: bool> SimdTask for TlasTask<'_, ANY> {
     #[inline(always)]
     fn run<S: Isa>(self) {
         self.world.load(self.rays);
-        if let Some(inst) = self.tlas.lone_identity() {
-            let blas = &self.tlas.blases()[inst.blas as usize];
+        if let Some((_, blas)) = self.tlas.lone_identity() {
             walk_bvh::<ANY>(blas, self.world, self.stack, self.stats);
             self.world.inst.0[..self.world.rays.n].fill(0);
             return;

@@ -194,7 +194,14 @@ fn custom_instances_answer_as_the_flattened_scene_single_and_packets() {
     let s = scene_with(&mut rng, |k| k % 2 == 1);
     s.tlas.validate().unwrap();
     assert_eq!(s.tlas.customs().len(), 3);
-    assert_eq!(s.tlas.instances().iter().filter(|i| i.custom).count(), 6);
+    assert_eq!(
+        s.tlas
+            .instances()
+            .iter()
+            .filter(|i| matches!(i.object, crate::ObjectRef::Custom(_)))
+            .count(),
+        6
+    );
     let rays = lattice_rays(&mut rng, 4096);
     let mut stats = TraversalStats::default();
     let mut reference_stats = TraversalStats::default();

@@ -20,7 +20,7 @@ use glam::Affine3A;
 use kinetrace_engine::{Aabb, AccelStats, Hit, Intersector, Ray, RayPacket, TraversalStats};
 
 /// An object-space structure that is not one of this crate's BVHs (a grid, a kd-tree), placed
-/// by the top level through [`Instance::custom`].
+/// by the top level through [`ObjectRef::Custom`].
 pub type Custom = Arc<dyn Intersector>;
 
 use crate::build_binned::{self, Bounds};
@@ -42,17 +42,23 @@ pub struct Instance {
     pub object_from_world: Affine3A,
     /// The object-space BVH's bounds after `world_from_object`.
     pub world_bounds: Aabb,
-    /// Index of the BVH in [`Tlas::blases`], or with [`Instance::custom`] of the structure
-    /// in [`Tlas::customs`].
-    pub blas: u32,
+    /// What it places: one of [`Tlas::blases`] or one of [`Tlas::customs`].
+    pub object: ObjectRef,
     /// The entity reported in [`Hit::entity`].
     pub entity: Entity,
     /// `world_from_object` is the identity: rays and packets skip the move into object space
     /// (and single rays reuse their world-space constants).
     pub identity: bool,
-    /// `blas` names one of [`Tlas::customs`], traced through [`Intersector`]'s methods
-    /// (packets moved into object space as a [`RayPacket`]), instead of a BVH.
-    pub custom: bool,
+}
+
+/// The object-space structure an [`Instance`] places.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectRef {
+    /// A BVH, by its index in [`Tlas::blases`]: walked by the top level's own traversal.
+    Bvh(u32),
+    /// A structure of another kind, by its index in [`Tlas::customs`]: traced through
+    /// [`Intersector`]'s methods (packets moved into object space as a [`RayPacket`]).
+    Custom(u32),
 }
 
 const _: () = assert!(size_of::<Instance>() == 192 && align_of::<Instance>() == 64);
@@ -80,10 +86,9 @@ impl Instance {
             world_from_object,
             object_from_world: world_from_object.inverse(),
             world_bounds: object_bounds.transformed(&world_from_object),
-            blas,
+            object: ObjectRef::Bvh(blas),
             entity,
             identity: world_from_object == Affine3A::IDENTITY,
-            custom: false,
         }
     }
 
@@ -96,7 +101,7 @@ impl Instance {
         entity: Entity,
     ) -> Self {
         Self {
-            custom: true,
+            object: ObjectRef::Custom(custom),
             ..Self::new(world_from_object, object_bounds, custom, entity)
         }
     }
@@ -168,7 +173,7 @@ impl Tlas {
         Self::build_with_customs(instances, blases, Vec::new())
     }
 
-    /// [`Tlas::build`] where instances marked [`Instance::custom`] name one of `customs`
+    /// [`Tlas::build`] where instances marked [`ObjectRef::Custom`] name one of `customs`
     /// (object-space structures of other kinds, traced through their [`Intersector`]
     /// methods). Instances of empty structures are dropped too.
     ///
@@ -202,10 +207,9 @@ impl Tlas {
         let kept: Vec<Instance> = instances
             .iter()
             .filter(|i| {
-                let empty = if i.custom {
-                    customs[i.blas as usize].bounds().is_empty()
-                } else {
-                    blases[i.blas as usize].is_empty()
+                let empty = match i.object {
+                    ObjectRef::Custom(k) => customs[k as usize].bounds().is_empty(),
+                    ObjectRef::Bvh(b) => blases[b as usize].is_empty(),
                 };
                 !empty
                     && !i.world_bounds.is_empty()
@@ -275,7 +279,7 @@ impl Tlas {
         &self.blases
     }
 
-    /// The object-space structures of other kinds the [`Instance::custom`] instances refer
+    /// The object-space structures of other kinds the [`ObjectRef::Custom`] instances refer
     /// to.
     pub fn customs(&self) -> &[Custom] {
         &self.customs
@@ -291,29 +295,27 @@ impl Tlas {
     /// [`Tlas::validate`]'s checks, the problem as text.
     fn check(&self) -> Result<(), String> {
         let inst = &self.instances;
-        let len = |i: &Instance| {
-            if i.custom {
-                self.customs.len()
-            } else {
-                self.blases.len()
-            }
+        // The index an instance names and the length of the list it indexes.
+        let named = |i: &Instance| match i.object {
+            ObjectRef::Custom(k) => (k as usize, self.customs.len()),
+            ObjectRef::Bvh(b) => (b as usize, self.blases.len()),
         };
-        if let Some((k, i)) = inst
-            .iter()
-            .enumerate()
-            .find(|(_, i)| i.blas as usize >= len(i))
-        {
+        if let Some((k, i)) = inst.iter().enumerate().find(|(_, i)| {
+            let (at, len) = named(i);
+            at >= len
+        }) {
             return Err(format!(
-                "instance {k} names structure {} of {}",
-                i.blas,
-                len(i)
+                "instance {k} names {:?} of {}",
+                i.object,
+                named(i).1
             ));
         }
         let refs = &self.refs;
-        if let Some((j, r)) = refs.iter().enumerate().find(|(_, r)| {
-            r.inst as usize >= inst.len()
-                || (r.root != 0 && (inst[r.inst as usize].custom || !self.names_subtree(r)))
-        }) {
+        if let Some((j, r)) = refs
+            .iter()
+            .enumerate()
+            .find(|(_, r)| r.inst as usize >= inst.len() || (r.root != 0 && !self.names_subtree(r)))
+        {
             return Err(format!(
                 "leaf {j} names subtree {:#x} of instance {}",
                 r.root, r.inst
@@ -356,17 +358,15 @@ impl Tlas {
         let mut covered = vec![0usize; inst.len()];
         for r in refs {
             let i = &inst[r.inst as usize];
-            covered[r.inst as usize] += if i.custom {
-                1
-            } else {
-                self.blases[i.blas as usize].wide().triangles_under(r.root)
+            covered[r.inst as usize] += match i.object {
+                ObjectRef::Custom(_) => 1,
+                ObjectRef::Bvh(b) => self.blases[b as usize].wide().triangles_under(r.root),
             };
         }
         for (k, i) in inst.iter().enumerate() {
-            let whole = if i.custom {
-                1
-            } else {
-                self.blases[i.blas as usize].wide().triangles_under(0)
+            let whole = match i.object {
+                ObjectRef::Custom(_) => 1,
+                ObjectRef::Bvh(b) => self.blases[b as usize].wide().triangles_under(0),
             };
             if covered[k] != whole {
                 return Err(format!(
@@ -381,8 +381,10 @@ impl Tlas {
     /// Whether `r.root` is a child reference in its instance's BVH (a node index in range, or
     /// a leaf reference whose block exists).
     fn names_subtree(&self, r: &TopRef) -> bool {
-        let i = &self.instances[r.inst as usize];
-        let wide = self.blases[i.blas as usize].wide();
+        let ObjectRef::Bvh(b) = self.instances[r.inst as usize].object else {
+            return false;
+        };
+        let wide = self.blases[b as usize].wide();
         if r.root & LEAF_BIT == 0 {
             (r.root as usize) < wide.nodes.len()
         } else {
@@ -390,23 +392,26 @@ impl Tlas {
         }
     }
 
-    /// The instance whose object space is world space, when it is the only one: rays skip
-    /// the top level and the move into object space.
+    /// The instance whose object space is world space, with its BVH, when it is the only
+    /// one and places a BVH: rays skip the top level and the move into object space.
     ///
     /// PERF: faster than walking a one-leaf top level and setting the ray up a second time
     /// (bunny as one instance under the identity; measured in e0fde41).
     #[inline]
-    pub(crate) fn lone_identity(&self) -> Option<&Instance> {
+    pub(crate) fn lone_identity(&self) -> Option<(&Instance, &Bvh)> {
         match self.instances.as_slice() {
-            [only] if only.identity && !only.custom => Some(only),
+            [only] if only.identity => match only.object {
+                ObjectRef::Bvh(b) => Some((only, &self.blases[b as usize])),
+                ObjectRef::Custom(_) => None,
+            },
             _ => None,
         }
     }
 
     #[inline(always)]
     fn closest(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
-        if let Some(inst) = self.lone_identity() {
-            let mut hit = self.blases[inst.blas as usize].closest_hit(ray, stats)?;
+        if let Some((inst, blas)) = self.lone_identity() {
+            let mut hit = blas.closest_hit(ray, stats)?;
             hit.entity = inst.entity;
             return Some(hit);
         }
@@ -440,23 +445,31 @@ impl Tlas {
                 let k = r.inst as usize;
                 let inst = &self.instances[k];
                 inner.instances_entered += 1;
-                let found = if inst.custom {
-                    let mut local = inst.to_object(ray);
-                    local.tfar = *tfar;
-                    self.custom_closest(inst, &local, &mut inner)
-                } else if inst.identity {
-                    let blas = &self.blases[inst.blas as usize];
-                    let local = Ray {
-                        tfar: *tfar,
-                        ..*ray
-                    };
-                    blas.closest_hit_shared(r.root, &local, &mut shared, &mut inner)
-                } else {
-                    let mut local = inst.to_object(ray);
-                    local.tfar = *tfar;
-                    let mut own = SharedSetup::new(&local);
-                    self.blases[inst.blas as usize]
-                        .closest_hit_shared(r.root, &local, &mut own, &mut inner)
+                let found = match inst.object {
+                    ObjectRef::Custom(k) => {
+                        let mut local = inst.to_object(ray);
+                        local.tfar = *tfar;
+                        self.custom_closest(k, &local, &mut inner)
+                    }
+                    ObjectRef::Bvh(b) if inst.identity => {
+                        let local = Ray {
+                            tfar: *tfar,
+                            ..*ray
+                        };
+                        self.blases[b as usize].closest_hit_shared(
+                            r.root,
+                            &local,
+                            &mut shared,
+                            &mut inner,
+                        )
+                    }
+                    ObjectRef::Bvh(b) => {
+                        let mut local = inst.to_object(ray);
+                        local.tfar = *tfar;
+                        let mut own = SharedSetup::new(&local);
+                        self.blases[b as usize]
+                            .closest_hit_shared(r.root, &local, &mut own, &mut inner)
+                    }
                 };
                 if let Some(mut hit) = found {
                     *tfar = hit.t;
@@ -471,8 +484,8 @@ impl Tlas {
 
     #[inline(always)]
     fn any(&self, ray: &Ray, stats: &mut TraversalStats) -> bool {
-        if let Some(inst) = self.lone_identity() {
-            return self.blases[inst.blas as usize].any_hit(ray, stats);
+        if let Some((_, blas)) = self.lone_identity() {
+            return blas.any_hit(ray, stats);
         }
         self.any_from(0, ray, SharedSetup::new(ray), stats)
     }
@@ -499,10 +512,12 @@ impl Tlas {
                 let r = self.refs[leaf_ref(leaf).0];
                 let inst = &self.instances[r.inst as usize];
                 inner.instances_entered += 1;
-                if inst.custom {
-                    return self.custom_any(inst, &inst.to_object(ray), &mut inner);
-                }
-                let blas = &self.blases[inst.blas as usize];
+                let blas = match inst.object {
+                    ObjectRef::Custom(k) => {
+                        return self.custom_any(k, &inst.to_object(ray), &mut inner);
+                    }
+                    ObjectRef::Bvh(b) => &self.blases[b as usize],
+                };
                 if inst.identity {
                     blas.any_hit_shared(r.root, ray, &mut shared, &mut inner)
                 } else {
@@ -517,25 +532,20 @@ impl Tlas {
 }
 
 impl Tlas {
-    /// The closest hit of object-space ray `local` in custom instance `inst`'s structure.
+    /// The closest hit of object-space ray `local` in custom structure `k`.
     #[inline(never)]
-    fn custom_closest(
-        &self,
-        inst: &Instance,
-        local: &Ray,
-        stats: &mut TraversalStats,
-    ) -> Option<Hit> {
+    fn custom_closest(&self, k: u32, local: &Ray, stats: &mut TraversalStats) -> Option<Hit> {
         let mut own = TraversalStats::default();
-        let hit = self.customs[inst.blas as usize].intersect(local, &mut own);
+        let hit = self.customs[k as usize].intersect(local, &mut own);
         stats.add_inner(&own);
         hit
     }
 
-    /// Whether object-space ray `local` hits custom instance `inst`'s structure.
+    /// Whether object-space ray `local` hits custom structure `k`.
     #[inline(never)]
-    fn custom_any(&self, inst: &Instance, local: &Ray, stats: &mut TraversalStats) -> bool {
+    fn custom_any(&self, k: u32, local: &Ray, stats: &mut TraversalStats) -> bool {
         let mut own = TraversalStats::default();
-        let hit = self.customs[inst.blas as usize].occluded(local, &mut own);
+        let hit = self.customs[k as usize].occluded(local, &mut own);
         stats.add_inner(&own);
         hit
     }

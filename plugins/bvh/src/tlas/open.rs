@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use kinetrace_engine::Aabb;
 
-use super::{Instance, TopRef};
+use super::{Instance, ObjectRef, TopRef};
 use crate::Bvh;
 use crate::wide::{EMPTY_CHILD, LEAF_BIT};
 
@@ -57,9 +57,13 @@ pub(crate) fn open(
     if refs.len() < 2 {
         return refs;
     }
+    // The BVH of a leaf that can be opened: an inner node of an identity instance's BVH.
     let openable = |r: &TopRef| {
         let i = &instances[r.inst as usize];
-        i.identity && !i.custom && r.root & LEAF_BIT == 0
+        match i.object {
+            ObjectRef::Bvh(b) if i.identity && r.root & LEAF_BIT == 0 => Some(&blases[b as usize]),
+            _ => None,
+        }
     };
     // Non-negative areas order as their bits do.
     let key = |r: &TopRef| r.bounds.half_area().max(0.0).to_bits();
@@ -67,16 +71,18 @@ pub(crate) fn open(
     let mut heap: BinaryHeap<(u32, u32, u32)> = refs
         .iter()
         .enumerate()
-        .filter(|(_, r)| openable(r))
-        .map(|(j, r)| {
-            let tris = blases[instances[r.inst as usize].blas as usize].len();
-            (key(r), j as u32, tris as u32)
+        .filter_map(|(j, r)| {
+            let tris = openable(r)?.len();
+            Some((key(r), j as u32, tris as u32))
         })
         .collect();
     while let Some((_, j, tris)) = heap.pop() {
         let r = refs[j as usize];
         let inst = &instances[r.inst as usize];
-        let node = &blases[inst.blas as usize].wide().nodes[r.root as usize];
+        let node = &openable(&r)
+            .expect("only openable leaves are queued")
+            .wide()
+            .nodes[r.root as usize];
         let kids: Vec<TopRef> = (0..node.child.len())
             .filter(|&lane| node.child[lane] != EMPTY_CHILD)
             .map(|lane| {
@@ -103,7 +109,7 @@ pub(crate) fn open(
                 refs.push(kid);
                 refs.len() - 1
             };
-            if openable(&kid) {
+            if openable(&kid).is_some() {
                 heap.push((key(&kid), at as u32, each as u32));
             }
         }
