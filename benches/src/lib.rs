@@ -40,9 +40,7 @@ pub fn scene(name: &str) -> GltfScene {
 /// If the scene has no camera or light (every bundled protocol scene has both).
 pub fn soup(name: &str, frame: u64) -> (Vec<Triangle>, View) {
     let s = scene(name);
-    let view = s
-        .view()
-        .unwrap_or_else(|| panic!("{name}: no camera or light"));
+    let view = s.view().unwrap_or_else(|e| panic!("{e}"));
     (s.world_triangles(frame), view)
 }
 

@@ -1,27 +1,87 @@
-//! Standalone measurement of the BVH on a world-space triangle soup, for comparing with
-//! Embree on the same machine (`../shared/bench/PROTOCOL.md`): build time (median of 5) and
-//! the protocol's 1024² primary rays and shadow rays, traced with rayon over 32×32 tiles.
+//! Standalone measurement of the BVH on a scene's world-space triangle soup, for comparing
+//! with Embree on the same machine (`../shared/bench/PROTOCOL.md`): build time (median of 7)
+//! and the protocol's 1024² primary rays and shadow rays, traced with rayon over 32×32 tiles.
 //!
 //! ```text
-//! embree-bench SCENE.glb --trace single --frame 0 --dump-tris /tmp/s.tris
-//! cargo run -p kinetrace_bvh --release --example measure -- SCENE.glb /tmp/s.tris [fast|medium|high] [wt|mt]
+//! cargo run -p kinetrace_bvh --release --example measure -- assets/bunny.glb --preset medium --test wt
+//! cargo run -p kinetrace_bvh --release --example measure -- SCENE.glb --frame K --reps 9 --best --tlas
+//! cargo run -p kinetrace_bvh --release --example measure -- SCENE.glb --build-only 20 --trav-cost 1.2 --bins 16
+//! embree-bench SCENE.glb --trace single --frame K     # Embree on the same soup
 //! ```
-//! The camera and the light come from the glb (frame 0, static scenes). Prints one JSON line
-//! (build median of 7, primary and shadow medians of `REPS` = 5 frames after a warm-up, or
-//! their best with `BEST=1`). `BUILD_ONLY=N` times N builds only; `TRAV_COST` and `BINS`
-//! override the preset. `RAYON_NUM_THREADS=1` gives stable single-core numbers on a busy
-//! machine. `TLAS=1` traces through a top level holding the soup as one identity instance,
-//! to measure what the two-level step costs (bunny: 45 → 56 ms primary on 2 cores).
+//! The triangles are the scene's at `--frame` (default 0), through kinetrace's loader, in the
+//! order `embree-bench --dump-tris` writes them; the camera and the light are the file's at
+//! rest (static scenes). Prints one JSON line (build median of 7, primary and shadow medians
+//! of `--reps` frames after a warm-up, or their best with `--best`). `--build-only N` times N
+//! builds only; `--trav-cost` and `--bins` override the preset. `RAYON_NUM_THREADS=1` (rayon's
+//! own variable) gives stable single-core numbers on a busy machine. `--tlas` traces through a
+//! top level holding the soup as one identity instance, to measure what the two-level step
+//! costs. `--help` lists the flags.
 
-mod common;
-
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::Instant;
 
-use common::{camera_and_light, read_tris};
+use clap::{Parser, ValueEnum};
 use glam::{Mat4, Vec3};
 use kinetrace_bvh::{Bvh, BvhSettings, TriangleTest};
 use kinetrace_engine::{Aabb, Intersector, Ray, TraversalStats, Triangle};
+use kinetrace_gltf::GltfScene;
 use rayon::prelude::*;
+
+/// The BVH's build time and the protocol's primary and shadow rays on one frame of a scene,
+/// as one JSON line.
+#[derive(Parser)]
+struct Args {
+    /// The scene, a glTF 2.0 file (`.glb` or `.gltf`).
+    scene: PathBuf,
+    /// The frame (at the protocol's 60 fps) whose world-space triangles are measured.
+    #[arg(long, default_value_t = 0)]
+    frame: u64,
+    /// The build preset.
+    #[arg(long, value_enum, default_value_t = Preset::Medium)]
+    preset: Preset,
+    /// The ray–triangle test: watertight or Möller–Trumbore.
+    #[arg(long, value_enum, default_value_t = Test::Wt)]
+    test: Test,
+    /// Overrides the preset's SAH traversal cost.
+    #[arg(long, value_name = "COST")]
+    trav_cost: Option<f32>,
+    /// Overrides the preset's number of SAH bins.
+    #[arg(long, value_name = "N")]
+    bins: Option<u32>,
+    /// Times N builds only and prints their median and minimum; traces nothing.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    build_only: Option<u32>,
+    /// Traced frames timed after the warm-up.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    reps: u32,
+    /// Reports the best primary and shadow times of the frames instead of their medians.
+    #[arg(long)]
+    best: bool,
+    /// Traces through a top level holding the soup as one identity instance.
+    #[arg(long)]
+    tlas: bool,
+}
+
+/// [`BvhSettings`]' presets.
+#[derive(Clone, Copy, ValueEnum)]
+enum Preset {
+    /// `BvhSettings::fast()`.
+    Fast,
+    /// `BvhSettings::medium()`.
+    Medium,
+    /// `BvhSettings::high()`.
+    High,
+}
+
+/// The ray–triangle tests.
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum Test {
+    /// Watertight (the presets' own).
+    Wt,
+    /// Möller–Trumbore.
+    Mt,
+}
 
 const SIZE: u32 = 1024;
 const TILE: u32 = 32;
@@ -117,27 +177,33 @@ fn trace(accel: &dyn Intersector, cam: &Mat4, yfov: f32, light: Vec3, diag: f32)
     }
 }
 
-/// `[preset] [wt|mt]` from the command line, `TRAV_COST` and `BINS` from the environment.
-fn settings_from(args: &[String]) -> BvhSettings {
-    let mut settings = match args.get(3).map(String::as_str) {
-        Some("fast") => BvhSettings::fast(),
-        Some("high") => BvhSettings::high(),
-        _ => BvhSettings::medium(),
+/// The preset and triangle test of the command line, `--trav-cost` and `--bins` over them.
+fn settings_from(args: &Args) -> BvhSettings {
+    let mut settings = match args.preset {
+        Preset::Fast => BvhSettings::fast(),
+        Preset::High => BvhSettings::high(),
+        Preset::Medium => BvhSettings::medium(),
     };
-    if args.get(4).map(String::as_str) == Some("mt") {
+    if args.test == Test::Mt {
         settings = settings.with_triangle_test(TriangleTest::MollerTrumbore);
     }
-    if let Some(c) = env_parse("TRAV_COST") {
+    if let Some(c) = args.trav_cost {
         settings.traversal_cost = c;
     }
-    if let Some(b) = env_parse("BINS") {
+    if let Some(b) = args.bins {
         settings.bins = b;
     }
     settings
 }
 
-fn env_parse<T: std::str::FromStr>(name: &str) -> Option<T> {
-    std::env::var(name).ok().and_then(|v| v.parse().ok())
+/// The scene at `path` and its world-space triangles at `frame`.
+fn load(path: &Path, frame: u64) -> Result<(GltfScene, Vec<Triangle>), String> {
+    let scene = kinetrace_gltf::load(path).map_err(|e| e.to_string())?;
+    let tris = scene.world_triangles(frame);
+    if tris.is_empty() {
+        return Err(format!("{}: no triangles at frame {frame}", path.display()));
+    }
+    Ok((scene, tris))
 }
 
 /// Milliseconds of `n` builds.
@@ -151,17 +217,27 @@ fn build_times(tris: &[Triangle], settings: &BvhSettings, n: usize) -> Vec<f64> 
         .collect()
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let settings = settings_from(&args);
-    let tris = read_tris(&args[2]);
-    if let Some(n) = env_parse::<usize>("BUILD_ONLY") {
-        let ms = build_times(&tris, &settings, n);
+fn main() -> ExitCode {
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("measure: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    let settings = settings_from(args);
+    let (scene, tris) = load(&args.scene, args.frame)?;
+    if let Some(n) = args.build_only {
+        let ms = build_times(&tris, &settings, n as usize);
         let min = ms.iter().copied().fold(f64::MAX, f64::min);
         println!("build median {:.3} ms, min {min:.3}", median(ms));
-        return;
+        return Ok(());
     }
-    let (cam, yfov, light) = camera_and_light(&args[1]);
+    let view = scene.view().map_err(|e| e.to_string())?;
+    let (cam, yfov, light) = (Mat4::from(view.camera), view.yfov, view.light);
     let diag = Aabb::from_points(tris.iter().flatten().copied()).diagonal();
     let build_ms = median(build_times(&tris, &settings, 7));
     let bvh = Bvh::build(&tris, &settings);
@@ -175,17 +251,13 @@ fn main() {
         )],
         vec![std::sync::Arc::new(bvh.clone())],
     );
-    let accel: &dyn Intersector = if std::env::var("TLAS").is_ok() {
-        &tlas
-    } else {
-        &bvh
-    };
+    let accel: &dyn Intersector = if args.tlas { &tlas } else { &bvh };
     let _ = trace(accel, &cam, yfov, light, diag); // warm-up
-    let reps = env_parse("REPS").unwrap_or(5);
+    let reps = args.reps;
     let frames: Vec<Frame> = (0..reps)
         .map(|_| trace(accel, &cam, yfov, light, diag))
         .collect();
-    let best = std::env::var("BEST").is_ok();
+    let best = args.best;
     let pick = |v: Vec<f64>| {
         if best {
             v.iter().copied().fold(f64::MAX, f64::min)
@@ -213,4 +285,5 @@ fn main() {
         per_ray(f.shadow_stats.nodes_visited, &f.shadow_stats),
         per_ray(f.shadow_stats.ray_tri_tests, &f.shadow_stats),
     );
+    Ok(())
 }

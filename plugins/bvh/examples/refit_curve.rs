@@ -1,27 +1,61 @@
 //! The refit's quality curve over an animated protocol scene (Lauterbach et al. 2006,
-//! "RT-DEFORM"): build at frame 0, then refit to every later frame's world-space triangles
-//! and print per frame the refit time against a fresh build's, the degradation the monitor
-//! measures, and two cost proxies of the refitted tree against a fresh build of the same
-//! frame: the SAH cost, and the nodes and triangles per primary ray of a 256² image from
+//! "RT-DEFORM"): build at the first frame, then refit to every later frame's world-space
+//! triangles and print per frame the refit time against a fresh build's, the degradation the
+//! monitor measures, and two cost proxies of the refitted tree against a fresh build of the
+//! same frame: the SAH cost, and the nodes and triangles per primary ray of a 256² image from
 //! the scene's camera.
 //!
 //! ```text
-//! for k in $(seq 0 59); do embree-bench SCENE.glb --frame $k --no-warmup --dump-tris /tmp/d/s_$k.tris; done
-//! cargo run -p kinetrace_bvh --release --example refit_curve -- SCENE.glb /tmp/d/s [FRAMES]
+//! cargo run -p kinetrace_bvh --release --example refit_curve -- assets/fox.glb --frames 60
+//! cargo run -p kinetrace_bvh --release --example refit_curve -- SCENE.glb --mode auto --threshold 0.2
 //! ```
-//! `MODE=auto` refits and rebuilds past the threshold (`THRESHOLD`, default [`UpdateSettings::auto`]'s) as the
-//! plugin does; the default `MODE=refit` never rebuilds, to show the whole curve.
-//! `RAYON_NUM_THREADS=1` gives single-core times. Prints one JSON line per frame, then a
-//! summary line.
+//! The triangles of each frame (at 60 fps, `--frame` the first, default 0, then `--frames`
+//! frames in all, default 60) come through kinetrace's loader, in the order
+//! `embree-bench --dump-tris` writes them; the camera is the file's at rest. `--mode auto`
+//! refits and rebuilds past the threshold (`--threshold`, default [`UpdateSettings::auto`]'s)
+//! as the plugin does; the default `--mode refit` never rebuilds, to show the whole curve.
+//! `RAYON_NUM_THREADS=1` (rayon's own variable) gives single-core times. Prints one JSON line
+//! per frame, then a summary line. `--help` lists the flags.
 
-mod common;
-
+use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::Instant;
 
-use common::{camera_and_light, read_tris};
+use clap::{Parser, ValueEnum};
 use glam::{Mat4, Vec3};
 use kinetrace_bvh::{Bvh, BvhSettings, UpdateMode, UpdateSettings};
 use kinetrace_engine::{Intersector, Ray, TraversalStats, Triangle, UpdateAction};
+use kinetrace_gltf::GltfScene;
+
+/// The refit's time and quality, frame by frame, against a fresh build's, as JSON lines.
+#[derive(Parser)]
+struct Args {
+    /// The scene, an animated glTF 2.0 file (`.glb` or `.gltf`).
+    scene: PathBuf,
+    /// The first frame (at the protocol's 60 fps): the one the BVH is built at.
+    #[arg(long, default_value_t = 0)]
+    frame: u64,
+    /// Frames in all, the first included: the BVH is refitted to the `FRAMES - 1` after it.
+    #[arg(long, value_name = "FRAMES", default_value_t = 60, value_parser = clap::value_parser!(u64).range(2..))]
+    frames: u64,
+    /// `refit` never rebuilds (the whole curve); `auto` rebuilds past `--threshold`, as the
+    /// plugin does.
+    #[arg(long, value_enum, default_value_t = Mode::Refit)]
+    mode: Mode,
+    /// The degradation past which `--mode auto` rebuilds (the default is
+    /// `UpdateSettings::auto()`'s).
+    #[arg(long, default_value_t = UpdateSettings::auto().rebuild_threshold)]
+    threshold: f32,
+}
+
+/// The update strategies the curve is drawn with.
+#[derive(Clone, Copy, ValueEnum)]
+enum Mode {
+    /// Refit only (`UpdateMode::Refit`).
+    Refit,
+    /// Refit, rebuild past the threshold (`UpdateMode::Auto`).
+    Auto,
+}
 
 /// Edge of the image whose primary rays count the traversal work.
 const PROXY_SIZE: u32 = 256;
@@ -70,32 +104,71 @@ fn indexed(tris: &[Triangle]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     (v, f)
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let (glb, prefix) = (&args[1], &args[2]);
-    let frames: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(60);
-    let mode = match std::env::var("MODE").as_deref() {
-        Ok("auto") => UpdateMode::Auto,
-        _ => UpdateMode::Refit,
+/// The scene's camera at rest: world matrix and vertical field of view.
+fn camera(scene: &GltfScene) -> Result<(Mat4, f32), String> {
+    let node = scene.camera_node().ok_or_else(|| {
+        format!(
+            "{}: has no camera; the proxy's rays start from the file's camera",
+            scene.path.display()
+        )
+    })?;
+    match (scene.rest_world()[node], scene.nodes[node].camera) {
+        (Some(world), Some(yfov)) => Ok((Mat4::from(world), yfov)),
+        _ => Err(format!(
+            "{}: has its camera outside the scene",
+            scene.path.display()
+        )),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("refit_curve: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    let mode = match args.mode {
+        Mode::Auto => UpdateMode::Auto,
+        Mode::Refit => UpdateMode::Refit,
     };
-    let threshold = std::env::var("THRESHOLD")
-        .ok()
-        .and_then(|t| t.parse().ok())
-        .unwrap_or(UpdateSettings::auto().rebuild_threshold);
+    let threshold = args.threshold;
     let update = UpdateSettings {
         mode,
         rebuild_threshold: threshold,
         ..UpdateSettings::auto()
     };
     let settings = BvhSettings::default();
-    let (cam, yfov, _) = camera_and_light(glb);
-    let load = |k: usize| read_tris(&format!("{prefix}_{k}.tris"));
-    let first = load(0);
+    let scene = kinetrace_gltf::load(&args.scene).map_err(|e| e.to_string())?;
+    let (cam, yfov) = camera(&scene)?;
+    let path = args.scene.display();
+    let first = scene.world_triangles(args.frame);
+    if first.is_empty() {
+        return Err(format!("{path}: no triangles at frame {}", args.frame));
+    }
+    // Every frame's soup is a pose of the first: same triangles, same order.
+    let load = |k: u64| {
+        let tris = scene.world_triangles(k);
+        if tris.len() == first.len() {
+            Ok(tris)
+        } else {
+            Err(format!(
+                "{path}: {} triangles at frame {k}, {} at frame {}; the refit needs the same triangles",
+                tris.len(),
+                first.len(),
+                args.frame
+            ))
+        }
+    };
     let (v, f) = indexed(&first);
     let mut bvh = Bvh::build_indexed(&v, &f, &settings);
     let (mut refit_ms, mut build_ms, mut rebuilds) = (Vec::new(), Vec::new(), 0);
-    for k in 1..frames {
-        let tris = load(k);
+    for k in args.frame + 1..args.frame + args.frames {
+        let tris = load(k)?;
         let (v, f) = indexed(&tris);
         // Refits to the same positions give the same tree, so repeats time one refit.
         let mut probe = bvh.clone();
@@ -128,4 +201,5 @@ fn main() {
         median(refit_ms),
         median(build_ms),
     );
+    Ok(())
 }

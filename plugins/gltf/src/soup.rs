@@ -24,6 +24,16 @@ pub struct View {
     pub light: Vec3,
 }
 
+/// Why a scene has no [`View`]: the file and what it lacks.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{file}: {what}; it is traced from the file's camera and lit by its first light")]
+pub struct MissingView {
+    /// The file.
+    pub file: String,
+    /// What it lacks.
+    pub what: &'static str,
+}
+
 impl GltfScene {
     /// World-space triangles of `frame` (at the file's frame rate, the protocol's 60 fps):
     /// the scene spawned into an app with the engine's and animation's plugins, posed, and
@@ -38,15 +48,20 @@ impl GltfScene {
         triangles_of(&app, &spawned)
     }
 
-    /// The camera and first light at rest; `None` when the file has no camera or no light.
-    pub fn view(&self) -> Option<View> {
+    /// The camera and first light at rest, or what the file lacks.
+    pub fn view(&self) -> Result<View, MissingView> {
+        let missing = |what| MissingView {
+            file: self.path.display().to_string(),
+            what,
+        };
         let world = self.rest_world();
-        let cam = self.camera_node()?;
-        let light = *self.light_nodes().first()?;
-        Some(View {
-            camera: world[cam]?,
-            yfov: self.nodes[cam].camera?,
-            light: world[light]?.translation.into(),
+        let cam = self.camera_node().ok_or(missing("has no camera"))?;
+        let light = *self.light_nodes().first().ok_or(missing("has no light"))?;
+        let outside = || missing("has its camera or light outside the scene");
+        Ok(View {
+            camera: world[cam].ok_or_else(outside)?,
+            yfov: self.nodes[cam].camera.ok_or_else(outside)?,
+            light: world[light].ok_or_else(outside)?.translation.into(),
         })
     }
 }

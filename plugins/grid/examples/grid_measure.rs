@@ -3,26 +3,73 @@
 //! ray–triangle tests per ray with and without mailboxing and frustum culling.
 //!
 //! ```text
-//! embree-bench SCENE.glb --frame K --dump-tris FILE      # the world-space soup
-//! cargo run --release -p kinetrace_grid --example grid_measure -- FILE SCENE.glb [RUNS] [DENSITY]
-//! cargo run --release -p kinetrace_grid --example grid_measure -- --split FILE [RUNS] [DENSITY]
+//! cargo run --release -p kinetrace_grid --example grid_measure -- assets/bunny.glb --runs 5 --density 2
+//! cargo run --release -p kinetrace_grid --example grid_measure -- SCENE.glb --frame K --split --runs 5
+//! cargo run --release -p kinetrace_grid --example grid_measure -- SCENE.glb --cgt-only --no-macrocells
 //! ```
-//! `--split` only builds, over the soup with every triangle cut in two across its longest
-//! edge (forest's 1.39 M become 2.78 M). Timings are minimums over `RUNS` (default 5).
-//! With `GRID_MEASURE_CGT_ONLY` set, only the packets are traced (to profile them); with
-//! `GRID_MEASURE_NO_MACROCELLS` set, single rays walk cell by cell.
+//! The triangles are the scene's at `--frame` (default 0), through kinetrace's loader, in the
+//! order `embree-bench --dump-tris` writes them; the camera and the light are the file's at
+//! rest. `--split` only builds, over the soup with every triangle cut in two across its
+//! longest edge (twice the triangles). Timings are minimums over `--runs` (default 5);
+//! `--density` is λ, the references per cell. With `--cgt-only`, only the packets are traced
+//! (to profile them); with `--no-macrocells`, single rays walk cell by cell. `--help` lists
+//! the flags.
 
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::Parser;
 use glam::{Mat4, Vec3};
 use kinetrace_engine::{Intersector, Ray, RayPacket, TraversalStats, Triangle};
+use kinetrace_gltf::GltfScene;
 use kinetrace_grid::{Grid, GridSettings};
 use rayon::prelude::*;
 
-// The triangle dumps and protocol camera, read as the BVH's examples read them.
-#[path = "../../bvh/examples/common/mod.rs"]
-mod common;
-use common::{camera_and_light, read_tris};
+/// The grid's build, its single rays against its packets, and its triangle tests per ray,
+/// on one frame of a scene.
+#[derive(Parser)]
+struct Args {
+    /// The scene, a glTF 2.0 file (`.glb` or `.gltf`).
+    scene: PathBuf,
+    /// The frame (at the protocol's 60 fps) whose world-space triangles are measured.
+    #[arg(long, default_value_t = 0)]
+    frame: u64,
+    /// Runs each timing is the minimum of.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    runs: u32,
+    /// λ, the grid's density: references per cell.
+    #[arg(long, value_name = "LAMBDA", default_value_t = GridSettings::DEFAULT_DENSITY, value_parser = positive)]
+    density: f32,
+    /// Only builds, over the soup with every triangle cut in two across its longest edge.
+    #[arg(long)]
+    split: bool,
+    /// Traces only the packets (to profile them).
+    #[arg(long)]
+    cgt_only: bool,
+    /// Builds without macrocells: single rays walk cell by cell.
+    #[arg(long)]
+    no_macrocells: bool,
+}
+
+/// A finite number above zero.
+fn positive(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(_) => Err("must be finite and above 0".to_owned()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// The scene at `path` and its world-space triangles at `frame`.
+fn load(path: &Path, frame: u64) -> Result<(GltfScene, Vec<Triangle>), String> {
+    let scene = kinetrace_gltf::load(path).map_err(|e| e.to_string())?;
+    let tris = scene.world_triangles(frame);
+    if tris.is_empty() {
+        return Err(format!("{}: no triangles at frame {frame}", path.display()));
+    }
+    Ok((scene, tris))
+}
 
 const SIZE: u32 = 1024;
 const TILE: u32 = 16;
@@ -182,13 +229,22 @@ fn build_ms(tris: &[Triangle], settings: &GridSettings, runs: usize) -> (Grid, f
     (grid, best, best_copy)
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let arg = |i: usize| args.get(i).map(String::as_str);
-    if arg(1) == Some("--split") {
-        let tris = split(&read_tris(arg(2).expect("dump file")));
-        let runs = arg(3).map_or(5, |s| s.parse().unwrap());
-        let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
+fn main() -> ExitCode {
+    match run_args(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("grid_measure: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_args(args: &Args) -> Result<(), String> {
+    let (scene, tris) = load(&args.scene, args.frame)?;
+    let runs = args.runs as usize;
+    let density = args.density;
+    if args.split {
+        let tris = split(&tris);
         let (grid, ms, copy_ms) =
             build_ms(&tris, &GridSettings::default().with_density(density), runs);
         let st = grid.stats();
@@ -198,15 +254,13 @@ fn main() {
             grid.space().res,
             st.primitives
         );
-        return;
+        return Ok(());
     }
-    let tris = read_tris(arg(1).expect("dump file"));
-    let (cam, yfov, light) = camera_and_light(arg(2).expect("scene .glb"));
-    let runs = arg(3).map_or(5, |s| s.parse().unwrap());
-    let density = arg(4).map_or(GridSettings::DEFAULT_DENSITY, |s| s.parse().unwrap());
+    let view = scene.view().map_err(|e| e.to_string())?;
+    let (cam, yfov, light) = (Mat4::from(view.camera), view.yfov, view.light);
     let settings = GridSettings::default()
         .with_density(density)
-        .with_macrocells(std::env::var("GRID_MEASURE_NO_MACROCELLS").is_err());
+        .with_macrocells(!args.no_macrocells);
     let (mut grid, ms, copy_ms) = build_ms(&tris, &settings, runs);
     let st = grid.stats();
     println!(
@@ -232,7 +286,7 @@ fn main() {
         st.primitives as f64 / counts.iter().filter(|&&c| c > 0).count() as f64
     );
     let mut best = [(f64::INFINITY, f64::INFINITY); 2];
-    if std::env::var("GRID_MEASURE_CGT_ONLY").is_ok() {
+    if args.cgt_only {
         // For profiling the packets alone.
         let mut best = (f64::INFINITY, f64::INFINITY);
         for _ in 0..runs {
@@ -243,7 +297,7 @@ fn main() {
             "CGT only: primary {:.1} ms, shadow {:.1} ms",
             best.0, best.1
         );
-        return;
+        return Ok(());
     }
     let mut last = Vec::new();
     for _ in 0..runs {
@@ -289,4 +343,5 @@ fn main() {
             per_ray(&s.stats)
         );
     }
+    Ok(())
 }

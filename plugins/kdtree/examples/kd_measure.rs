@@ -1,28 +1,60 @@
-//! Standalone measurement of the kd-tree on a world-space triangle soup (the protocol of
-//! `../shared/bench/PROTOCOL.md`, primary and shadow rays of a 1024² image, rayon over
+//! Standalone measurement of the kd-tree on a scene's world-space triangle soup (the protocol
+//! of `../shared/bench/PROTOCOL.md`, primary and shadow rays of a 1024² image, rayon over
 //! 16×16 tiles): build times of the exact, approximate and lazy builds, and primary rays
 //! single and as packets (Mrays/s, ray–triangle tests and nodes per ray), shadow rays as
 //! packets.
 //!
 //! ```text
-//! embree-bench SCENE.glb --frame K --dump-tris /tmp/s.tris
-//! cargo run -p kinetrace_kdtree --release --example kd_measure -- SCENE.glb /tmp/s.tris
+//! cargo run -p kinetrace_kdtree --release --example kd_measure -- assets/bunny.glb --reps 5
+//! cargo run -p kinetrace_kdtree --release --example kd_measure -- SCENE.glb --frame K --build-only 10 --approx
 //! ```
-//! The camera and the light come from the glb's node transforms (not animated). Every time
-//! is the minimum over `REPS` (default 5) runs after a warm-up. Prints one JSON line.
-//! `BUILD_ONLY=N` times N builds only (exact, or approximate with `APPROX=1`).
+//! The triangles are the scene's at `--frame` (default 0), through kinetrace's loader, in the
+//! order `embree-bench --dump-tris` writes them; the camera and the light are the file's at
+//! rest (not animated). Every time is the minimum over `--reps` (default 5) runs after a
+//! warm-up. Prints one JSON line. `--build-only [N]` times N builds only (default 10; exact,
+//! or approximate with `--approx`). `--help` lists the flags.
 
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::Parser;
 use glam::{Mat4, Vec3};
-use kinetrace_engine::{Aabb, Hit, Intersector, Ray, RayPacket, TraversalStats};
+use kinetrace_engine::{Aabb, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
+use kinetrace_gltf::GltfScene;
 use kinetrace_kdtree::{KdSettings, KdTree};
 use rayon::prelude::*;
 
-// The triangle dumps and protocol camera, read as the BVH's examples read them.
-#[path = "../../bvh/examples/common/mod.rs"]
-mod common;
-use common::{camera_and_light, read_tris};
+/// The kd-tree's builds and its single and packet primary rays and shadow packets on one
+/// frame of a scene, as one JSON line.
+#[derive(Parser)]
+struct Args {
+    /// The scene, a glTF 2.0 file (`.glb` or `.gltf`).
+    scene: PathBuf,
+    /// The frame (at the protocol's 60 fps) whose world-space triangles are measured.
+    #[arg(long, default_value_t = 0)]
+    frame: u64,
+    /// Runs each time is the minimum of, after a warm-up.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    reps: u32,
+    /// Times N builds only (for a profiler; N defaults to 10) and prints their minimum;
+    /// traces nothing.
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "10", value_parser = clap::value_parser!(u32).range(1..))]
+    build_only: Option<u32>,
+    /// With `--build-only`, times the approximate build instead of the exact one.
+    #[arg(long)]
+    approx: bool,
+}
+
+/// The scene at `path` and its world-space triangles at `frame`.
+fn load(path: &Path, frame: u64) -> Result<(GltfScene, Vec<Triangle>), String> {
+    let scene = kinetrace_gltf::load(path).map_err(|e| e.to_string())?;
+    let tris = scene.world_triangles(frame);
+    if tris.is_empty() {
+        return Err(format!("{}: no triangles at frame {frame}", path.display()));
+    }
+    Ok((scene, tris))
+}
 
 const SIZE: u32 = 1024;
 const TILE: u32 = 16;
@@ -103,15 +135,19 @@ fn min(v: impl Iterator<Item = f64>) -> f64 {
     v.fold(f64::INFINITY, f64::min)
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    assert!(args.len() >= 3, "usage: kd_measure SCENE.glb TRIS");
-    let reps: usize = std::env::var("REPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(5);
-    let tris = read_tris(&args[2]);
-    let (cam, yfov, light) = camera_and_light(&args[1]);
+fn main() -> ExitCode {
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("kd_measure: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    let reps = args.reps as usize;
+    let (scene, tris) = load(&args.scene, args.frame)?;
     let diag = Aabb::from_points(tris.iter().flatten().copied()).diagonal();
     let time_build = |s: &KdSettings| {
         let _ = KdTree::build(&tris, s);
@@ -123,21 +159,23 @@ fn main() {
             ms
         }))
     };
-    if let Ok(n) = std::env::var("BUILD_ONLY") {
-        // Builds only (for a profiler): `BUILD_ONLY=N`, exact unless `APPROX=1`.
-        let s = if std::env::var("APPROX").is_ok() {
+    if let Some(n) = args.build_only {
+        // Builds only (for a profiler): `--build-only N`, exact unless `--approx`.
+        let s = if args.approx {
             KdSettings::approximate()
         } else {
             KdSettings::exact()
         };
-        let ms = min((0..n.parse().unwrap_or(10)).map(|_| {
+        let ms = min((0..n).map(|_| {
             let t = Instant::now();
             drop(KdTree::build(&tris, &s));
             t.elapsed().as_secs_f64() * 1e3
         }));
         println!("{{\"build_ms_min\":{ms:.1}}}");
-        return;
+        return Ok(());
     }
+    let view = scene.view().map_err(|e| e.to_string())?;
+    let (cam, yfov, light) = (Mat4::from(view.camera), view.yfov, view.light);
     let (exact_ms, approx_ms, lazy_ms) = (
         time_build(&KdSettings::exact()),
         time_build(&KdSettings::approximate()),
@@ -152,7 +190,11 @@ fn main() {
     }));
     let mut out = format!(
         "{{\"scene\":\"{}\",\"triangles\":{},\"build_ms\":{{\"exact\":{exact_ms:.1},\"approximate\":{approx_ms:.1},\"lazy_top\":{lazy_ms:.1},\"lazy_first_frame_total\":{lazy_frame_ms:.1}}}",
-        args[1].rsplit('/').next().unwrap(),
+        args.scene
+            .to_string_lossy()
+            .rsplit('/')
+            .next()
+            .unwrap_or_default(),
         tris.len()
     );
     for (name, settings) in [
@@ -192,4 +234,5 @@ fn main() {
         out += "}";
     }
     println!("{out}}}");
+    Ok(())
 }

@@ -1,13 +1,25 @@
 //! The trace stage's own cost: ray making, packing and hit copying, with a structure that
-//! answers without tracing (a third of the pixels "hit"), at `EDGE` x `EDGE` pixels
+//! answers without tracing (a third of the pixels "hit"), at `--edge` x `--edge` pixels
 //! (default 1024), minimum of 30 passes.
 //!
 //! ```text
-//! cargo run --release -p kinetrace_trace --example stage_cost
+//! cargo run --release -p kinetrace_trace --example stage_cost -- --edge 1024
 //! ```
+//! `RAYON_NUM_THREADS` (rayon's own variable) sets the threads. `--help` lists the flags.
+use clap::Parser;
 use glam::{Affine3A, Vec3};
 use kinetrace_engine::*;
 use kinetrace_trace::*;
+
+/// The trace stage's cost without any tracing: primary and shadow passes over a structure
+/// that answers at once.
+#[derive(Parser)]
+struct Args {
+    /// The image's width and height, pixels.
+    #[arg(long, value_name = "PIXELS", default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..))]
+    edge: u32,
+}
+
 struct Nothing;
 impl Intersector for Nothing {
     fn intersect(&self, _: &Ray, _: &mut TraversalStats) -> Option<Hit> {
@@ -34,11 +46,7 @@ impl Intersector for Nothing {
     }
 }
 fn main() {
-    let e: u32 = std::env::var("EDGE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&e| e > 0)
-        .unwrap_or(1024);
+    let e = Args::parse().edge;
     let view = View::new(
         &Affine3A::from_translation(Vec3::new(0.0, 0.0, 5.0)),
         0.8,
