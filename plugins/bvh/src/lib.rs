@@ -18,12 +18,14 @@
 //! single-ray walks), `packet/` (packets of rays, SIMD over rays, run-time instruction-set
 //! dispatch: `walk.rs` the walk, `frustum.rs` its culling, `kernels.rs` the box tests and
 //! the [`Tri4`] blocks' triangles on the engine's packet core, [`kinetrace_engine::lanes`],
-//! `bvh.rs` / `tlas.rs` the two levels, `single.rs` the rays a packet leaves alone),
+//! `bvh.rs` an object's BVH, `single.rs` the rays a packet leaves alone),
 //! `refit.rs`, `quality.rs` (the refit's quality monitor), `restructure/` (the rebuild that
-//! keeps intact subtrees), `update.rs` (the per-object refit-or-rebuild choice), `tlas/` (the
-//! top level; `open.rs` opens instances into it), `bake.rs` (which small objects are traced
-//! in world space), `validate.rs`, and the systems: `plugin.rs` (shared meshes and the top
-//! level) and `deforming.rs` (deforming objects). The core knows nothing of the
+//! keeps intact subtrees), `update.rs` (the per-object refit-or-rebuild choice), `top_level/`
+//! (the top level over every object of every kind, in one place: `mod.rs` the [`Tlas`] and
+//! its single-ray walk, `open.rs` opens instances into it, `packet.rs` its packet walk,
+//! `system.rs` its rebuild and publication), `bake.rs` (which small objects are traced in
+//! world space), `validate.rs`, and the systems: `plugin.rs` (shared meshes) and
+//! `deforming.rs` (deforming objects). The core knows nothing of the
 //! ECS (it takes slices and returns data); [`BvhPlugin`] keeps it up to date with the
 //! `World`.
 //!
@@ -48,7 +50,7 @@ mod quality;
 mod refit;
 mod restructure;
 mod settings;
-mod tlas;
+mod top_level;
 mod traverse;
 mod traverse_wide;
 mod tri4;
@@ -69,10 +71,10 @@ pub use deforming::DeformingBlas;
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
 pub use node::{BvhNode, NodePair};
 pub use packet::{MAX_PACKET, MIN_PACKET};
-pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems, TopLevel};
+pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems};
 pub use restructure::{MAX_PIECES, MIN_PIECE_TRIANGLES, Restructured};
 pub use settings::{BvhSettings, TriangleTest};
-pub use tlas::{Custom, Instance, ObjectRef, Tlas, TopRef};
+pub use top_level::{Custom, Instance, ObjectRef, Tlas, TopLevel, TopRef};
 pub use tri4::Tri4;
 pub use update::{
     DEFAULT_BAKE_MAX_TRIANGLES, DEFAULT_RESTRUCTURE_TOLERANCE, UpdateMode, UpdateOutcome,

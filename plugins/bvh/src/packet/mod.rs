@@ -25,7 +25,6 @@ pub(crate) mod bvh;
 pub(crate) mod frustum;
 pub(crate) mod kernels;
 pub(crate) mod single;
-pub(crate) mod tlas;
 pub(crate) mod walk;
 
 pub use bvh::MIN_PACKET;

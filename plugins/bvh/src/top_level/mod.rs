@@ -12,6 +12,10 @@
 //! `TransformedPrimitive::Intersect`).
 
 mod open;
+mod packet;
+pub(crate) mod system;
+
+pub use system::TopLevel;
 
 use std::sync::Arc;
 
@@ -586,12 +590,12 @@ impl Intersector for Tlas {
         hits: &mut [Option<Hit>],
         stats: &mut TraversalStats,
     ) {
-        crate::packet::tlas::closest(self, rays, hits, stats);
+        packet::closest(self, rays, hits, stats);
     }
 
     /// As one packet (see `intersect_packet`).
     fn occluded_packet(&self, rays: &RayPacket, occluded: &mut [bool], stats: &mut TraversalStats) {
-        crate::packet::tlas::occluded(self, rays, occluded, stats);
+        packet::occluded(self, rays, occluded, stats);
     }
 
     fn bounds(&self) -> Aabb {

@@ -6,10 +6,14 @@
 
 use kinetrace_engine::{Hit, RayPacket, TraversalStats};
 
-use super::bvh::{CustomScratch, InstanceTriangles, walk_bvh, walk_bvh_apart, with_scratch};
-use super::frustum::Frustum;
-use super::walk::{Stack, Visitor, walk};
-use super::{LANES, MAX_PACKET, MIN_PACKET, Mask, Packet};
+use crate::packet::bvh::{
+    CustomScratch, InstanceTriangles, walk_bvh, walk_bvh_apart, with_scratch,
+};
+use crate::packet::frustum::Frustum;
+use crate::packet::walk::{Stack, Visitor, walk};
+use crate::packet::{
+    LANES, MAX_PACKET, MIN_PACKET, Mask, Packet, count, for_each, reaches_back, single,
+};
 use crate::traverse::SharedSetup;
 use crate::wide::leaf_ref;
 use crate::{Custom, Instance, ObjectRef, Tlas};
@@ -47,7 +51,7 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         if !inst.identity || blas.wide().nodes.is_empty() {
             return None;
         }
-        stats.instances_entered += u64::from(super::count(m, p.rays.chunks));
+        stats.instances_entered += u64::from(count(m, p.rays.chunks));
         Some((r.root, InstanceTriangles::new(blas, r.inst)))
     }
 
@@ -76,7 +80,7 @@ impl<'a, const ANY: bool> Visitor for InstanceLeaves<'a, ANY> {
         let q = &mut *self.object;
         q.enter(p, m, &inst.object_from_world);
         let frustum = Frustum::of_chunks(q, m);
-        stats.instances_entered += u64::from(super::count(m, p.rays.chunks));
+        stats.instances_entered += u64::from(count(m, p.rays.chunks));
         walk_bvh_apart::<ANY>(blas, r.root, q, *m, Some(&frustum), self.inner, stats);
         let mut done = 0;
         for (kc, &mk) in m.iter().enumerate().take(p.rays.chunks) {
@@ -149,7 +153,7 @@ fn custom_leaf<const ANY: bool>(
 ) -> u32 {
     let mut src = [0u16; MAX_PACKET];
     s.rays.clear();
-    super::for_each(m, p.rays.chunks, |i| {
+    for_each(m, p.rays.chunks, |i| {
         src[s.rays.len()] = i as u16;
         s.rays.push(&inst.to_object(&p.ray(i)));
     });
@@ -256,8 +260,8 @@ pub(crate) fn closest(
     hits: &mut [Option<Hit>],
     stats: &mut TraversalStats,
 ) {
-    if rays.len() < MIN_PACKET || super::reaches_back(rays) {
-        return super::single::intersect_each(tlas, rays, hits, stats);
+    if rays.len() < MIN_PACKET || reaches_back(rays) {
+        return single::intersect_each(tlas, rays, hits, stats);
     }
     trace::<false>(tlas, rays, stats, |p| {
         // PERF: zipped lanes (no bounds checks), and the entity looked up again only when
@@ -294,8 +298,8 @@ pub(crate) fn occluded(
     out: &mut [bool],
     stats: &mut TraversalStats,
 ) {
-    if rays.len() < MIN_PACKET || super::reaches_back(rays) {
-        return super::single::occluded_each(tlas, rays, out, stats);
+    if rays.len() < MIN_PACKET || reaches_back(rays) {
+        return single::occluded_each(tlas, rays, out, stats);
     }
     trace::<true>(tlas, rays, stats, |p| {
         for (i, o) in out[..rays.len()].iter_mut().enumerate() {
