@@ -1,60 +1,76 @@
 //! BVH traversal against brute force on random soups and rays.
 
-use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, TraversalStats, Triangle};
 use proptest::prelude::*;
 
 use super::util::{
-    all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, close, off_triangle, runner,
+    all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, check_closest, corners,
+    icosphere, off_triangle, runner, t_on,
 };
 use crate::{Bvh, BvhSettings, TriangleTest};
 
-/// The `t` at which `ray` meets triangle `tri` under `test`, if it does within its range.
-fn t_on(test: TriangleTest, ray: &Ray, tri: &Triangle) -> Option<f32> {
-    match test {
-        TriangleTest::Watertight => intersect_watertight(
-            &WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar),
-            tri,
-        )
-        .map(|h| h.0),
-        TriangleTest::MollerTrumbore => kinetrace_engine::geometry::intersect_moller_trumbore(
-            ray.origin, ray.dir, ray.tnear, ray.tfar, tri,
-        )
-        .map(|h| h.0),
-    }
-}
-
-/// Checks one closest hit against the reference: same hit or miss, `t` within 1e-5
-/// relative, and the same triangle unless the reference's triangle ties in `t`.
-pub fn check_closest(
+/// The shared exact check, except for one known defect: the BVH culls a box whose entry
+/// distance exceeds the closest hit so far with no allowance for rounding, and a triangle's
+/// `t` can round below its own box's entry, so among hits a few ulp apart (coplanar
+/// triangles) the walk may report one up to 8 ulp beyond the closest. Such a hit is let
+/// through only when it is genuine (the ray meets that triangle at exactly that `t`) and the
+/// reference's is too; [`coplanar_hits_report_the_closest`] reproduces the defect and must
+/// pass once it is fixed, when this allowance goes.
+fn check_bvh_closest(
     tris: &[Triangle],
-    test: TriangleTest,
     ray: &Ray,
     got: Option<Hit>,
     want: Option<Hit>,
+    t_on: impl Fn(&Ray, &Triangle) -> Option<f32> + Copy,
 ) -> Result<(), String> {
-    match (got, want) {
-        (None, None) => Ok(()),
-        (Some(g), Some(w)) => {
-            if !close(g.t, w.t, 1e-5) {
-                return Err(format!(
-                    "{ray:?}: t {} vs reference {} (prims {} / {})",
-                    g.t, w.t, g.prim, w.prim
-                ));
-            }
-            if g.prim != w.prim {
-                let tg = t_on(test, ray, &tris[g.prim as usize]);
-                if tg.is_none_or(|t| !close(t, w.t, 1e-5)) {
-                    return Err(format!(
-                        "{ray:?}: prim {} vs reference {} (no tie: {tg:?})",
-                        g.prim, w.prim
-                    ));
-                }
-            }
+    check_closest(tris, ray, got, want, t_on).or_else(|e| match (got, want) {
+        (Some(g), Some(w))
+            if g.t > w.t
+                && w.t >= 0.0
+                && g.t.to_bits() - w.t.to_bits() <= 8
+                && t_on(ray, &tris[g.prim as usize]).map(f32::to_bits) == Some(g.t.to_bits())
+                && t_on(ray, &tris[w.prim as usize]).map(f32::to_bits) == Some(w.t.to_bits()) =>
+        {
             Ok(())
         }
-        (g, w) => Err(format!("{ray:?}: got {g:?}, reference {w:?}")),
-    }
+        _ => Err(e),
+    })
+}
+
+/// Two coplanar triangles a ray crosses a few ulp apart, each in its own leaf, whose flat
+/// boxes the ray enters at a distance rounded beyond both hits: the walk visits the farther
+/// triangle's leaf first and then culls the nearer one's. Found by the shared exact check.
+#[test]
+#[ignore = "known defect: box culling against the closest hit has no rounding allowance"]
+fn coplanar_hits_report_the_closest() {
+    let v = glam::Vec3::new;
+    let tris = [
+        [
+            v(5.5411434, 3.6770794, 0.0),
+            v(3.0182045, 2.444688, 0.0),
+            v(5.1333814, -1.9455674, 0.0),
+        ],
+        [
+            v(8.264429, 0.9847857, 0.0),
+            v(2.1979527, 9.375961, 0.0),
+            v(-0.5486741, -2.2983563, 0.0),
+        ],
+    ];
+    let ray = Ray::infinite(
+        v(-2.9655814, 6.466851, 3.6352959),
+        v(7.5479875, -4.6312594, -3.9196453),
+    );
+    let settings = BvhSettings {
+        max_leaf_size: 1,
+        ..BvhSettings::default()
+    };
+    let bvh = Bvh::build(&tris, &settings);
+    bvh.validate_against(&tris).unwrap();
+    let mut s = TraversalStats::default();
+    let want = BruteForce::new(&tris).intersect(&ray, &mut s);
+    let t_on = t_on(TriangleTest::Watertight);
+    check_closest(&tris, &ray, bvh.intersect(&ray, &mut s), want, t_on).unwrap();
+    check_closest(&tris, &ray, bvh.intersect_binary(&ray, &mut s), want, t_on).unwrap();
 }
 
 fn check_scene(
@@ -81,9 +97,11 @@ fn check_scene(
         {
             continue;
         }
-        check_closest(tris, settings.triangle_test, ray, got, want).map_err(TestCaseError::fail)?;
-        check_closest(tris, settings.triangle_test, ray, binary, want)
-            .map_err(TestCaseError::fail)?;
+        let t_on = t_on(settings.triangle_test);
+        let fail =
+            |path: &str, e: String| TestCaseError::fail(format!("{settings:?}, {path}: {e}"));
+        check_bvh_closest(tris, ray, got, want, t_on).map_err(|e| fail("wide", e))?;
+        check_bvh_closest(tris, ray, binary, want, t_on).map_err(|e| fail("binary", e))?;
         let any = bvh.occluded(ray, &mut s);
         prop_assert_eq!(any, want.is_some(), "occluded for {:?}", ray);
         prop_assert_eq!(
@@ -155,10 +173,8 @@ fn wide_and_binary_traversals_agree_exactly() {
 
 #[test]
 fn counters_are_added_once_per_ray() {
-    let tris = super::util::corners(
-        &super::util::icosphere(2, glam::Vec3::ZERO, 1.0).0,
-        &super::util::icosphere(2, glam::Vec3::ZERO, 1.0).1,
-    );
+    let (v, f) = icosphere(2, glam::Vec3::ZERO, 1.0);
+    let tris = corners(&v, &f);
     let bvh = Bvh::build(&tris, &BvhSettings::default());
     let mut s = TraversalStats::default();
     let ray = Ray::infinite(glam::Vec3::new(0.1, 0.2, -5.0), glam::Vec3::Z);

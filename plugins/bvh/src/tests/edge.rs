@@ -4,8 +4,9 @@
 use glam::Vec3;
 use kinetrace_engine::{BruteForce, Intersector, Ray, TraversalStats, Triangle};
 
-use super::brute::check_closest;
-use super::util::{Rng, all_settings, brute_moller_trumbore};
+use super::util::{
+    Rng, all_settings, brute_moller_trumbore, check_closest, corners, icosphere, t_on,
+};
 use crate::{Bvh, BvhSettings, Tlas, TriangleTest};
 
 fn reference(tris: &[Triangle], test: TriangleTest, ray: &Ray) -> Option<kinetrace_engine::Hit> {
@@ -27,10 +28,11 @@ fn check_all(tris: &[Triangle], rays: &[Ray]) {
         for ray in rays {
             let want = reference(tris, settings.triangle_test, ray);
             let got = bvh.intersect(ray, &mut s);
-            check_closest(tris, settings.triangle_test, ray, got, want)
+            let t_on = t_on(settings.triangle_test);
+            check_closest(tris, ray, got, want, t_on)
                 .unwrap_or_else(|e| panic!("{settings:?}: {e}"));
             let binary = bvh.intersect_binary(ray, &mut s);
-            check_closest(tris, settings.triangle_test, ray, binary, want)
+            check_closest(tris, ray, binary, want, t_on)
                 .unwrap_or_else(|e| panic!("{settings:?}: {e}"));
             assert_eq!(
                 bvh.occluded(ray, &mut s),
@@ -184,8 +186,8 @@ fn axis_parallel_rays_in_box_planes_and_edges_are_not_lost() {
 #[test]
 fn origins_inside_boxes_and_finite_ranges() {
     let mut rng = Rng(11);
-    let (v, f) = super::util::icosphere(3, Vec3::ZERO, 2.0);
-    let mut tris = super::util::corners(&v, &f);
+    let (v, f) = icosphere(3, Vec3::ZERO, 2.0);
+    let mut tris = corners(&v, &f);
     tris.extend(
         quad_grid(6)
             .iter()
@@ -231,8 +233,8 @@ fn pathological_distributions_stay_within_the_stack() {
 
 #[test]
 fn node_layout_is_depth_first_with_children_after_parents() {
-    let (v, f) = super::util::icosphere(3, Vec3::ZERO, 1.0);
-    let bvh = Bvh::build(&super::util::corners(&v, &f), &BvhSettings::default());
+    let (v, f) = icosphere(3, Vec3::ZERO, 1.0);
+    let bvh = Bvh::build(&corners(&v, &f), &BvhSettings::default());
     let nodes = bvh.nodes();
     assert_eq!(nodes.len(), bvh.sah_ratios().len());
     for (i, n) in nodes.iter().enumerate() {

@@ -15,14 +15,12 @@ use std::sync::Arc;
 
 use bevy_ecs::entity::Entity;
 use glam::{Affine3A, Quat, Vec3};
-use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, TraversalStats, Triangle};
 use proptest::prelude::*;
 
-use super::brute::check_closest;
 use super::util::{
-    Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, camera, close, corners,
-    icosphere, off_triangle, runner,
+    Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, camera, check_closest,
+    close, corners, icosphere, off_triangle, runner, t_on, watertight_t,
 };
 use crate::{
     Bvh, BvhSettings, Instance, MAX_PACKET, MIN_PACKET, SimdLevel, Tlas, TriangleTest,
@@ -122,8 +120,8 @@ struct Counts {
 }
 
 /// Checks the packet path of `bvh` (built over `tris`) on `rays` against its single-ray
-/// path exactly and against `want` (brute force, as `brute.rs` does: ties by `t`, and
-/// Möller–Trumbore's off-triangle false positives skipped).
+/// path exactly and against `want` (brute force, as `brute.rs` does: exactly, with
+/// [`check_closest`], and Möller–Trumbore's off-triangle false positives skipped).
 fn check_bvh(
     tris: &[Triangle],
     bvh: &Bvh,
@@ -148,8 +146,10 @@ fn check_bvh(
             continue;
         }
         same_bits(ray, got, single).map_err(at)?;
-        check_closest(tris, test, ray, got, single).map_err(|e| at(format!("vs single: {e}")))?;
-        check_closest(tris, test, ray, got, w).map_err(|e| at(format!("vs brute force: {e}")))?;
+        check_closest(tris, ray, got, single, t_on(test))
+            .map_err(|e| at(format!("vs single: {e}")))?;
+        check_closest(tris, ray, got, w, t_on(test))
+            .map_err(|e| at(format!("vs brute force: {e}")))?;
         if a.single_occluded[i] != w.is_some() {
             return Err(at(format!("{ray:?}: occluded, brute force {w:?}")));
         }
@@ -742,9 +742,7 @@ impl World {
     fn t_on(&self, ray: &Ray, hit: &Hit) -> Option<f32> {
         let &(_, object_from_world, m) = self.placed.iter().find(|p| p.0 == hit.entity)?;
         let tri = self.meshes[m].get(hit.prim as usize)?;
-        let local = ray.transformed(&object_from_world);
-        let wr = WatertightRay::new(local.origin, local.dir, local.tnear, local.tfar);
-        intersect_watertight(&wr, tri).map(|h| h.0)
+        watertight_t(&ray.transformed(&object_from_world), tri)
     }
 }
 
@@ -1030,7 +1028,7 @@ fn inactive_rays_report_nothing_and_leave_the_others_alone() {
     for settings in all_settings() {
         let bvh = Bvh::build(&tris, &settings);
         let tie = |ray: &Ray, g: &Hit, w: &Hit| {
-            check_closest(&tris, settings.triangle_test, ray, Some(*g), Some(*w)).is_ok()
+            check_closest(&tris, ray, Some(*g), Some(*w), t_on(settings.triangle_test)).is_ok()
         };
         check_holes(&bvh, &live, tie).unwrap_or_else(|e| panic!("{settings:?}: {e}"));
     }

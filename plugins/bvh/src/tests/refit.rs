@@ -7,10 +7,9 @@ use glam::{Quat, Vec3};
 use kinetrace_engine::{BruteForce, Intersector, Ray, TraversalStats, Triangle, UpdateAction};
 use proptest::prelude::*;
 
-use super::brute::check_closest;
 use super::util::{
-    Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, corners, icosphere,
-    indexed_soup, off_triangle, runner,
+    Rng, all_settings, arb_rays_for, arb_triangles, brute_moller_trumbore, check_closest, corners,
+    icosphere, indexed_soup, off_triangle, runner, t_on,
 };
 use crate::build_binned::Bounds;
 use crate::{Bvh, BvhSettings, TriangleTest, UpdateSettings};
@@ -107,8 +106,8 @@ pub(super) fn check_rays(bvh: &Bvh, tris: &[Triangle], rays: &[Ray]) -> Result<(
         {
             continue;
         }
-        check_closest(tris, test, ray, got, want)?;
-        check_closest(tris, test, ray, binary, want)?;
+        check_closest(tris, ray, got, want, t_on(test))?;
+        check_closest(tris, ray, binary, want, t_on(test))?;
         if bvh.occluded(ray, &mut s) != want.is_some() {
             return Err(format!("occluded disagrees for {ray:?}"));
         }

@@ -1,10 +1,14 @@
-//! Scene and ray generators shared by the tests.
+//! Scene and ray generators and checks shared by the tests: the engine's toolkit
+//! (`kinetrace_engine::testing`, re-exported) and what only a BVH needs (its presets, the
+//! Möller–Trumbore reference, indexed soups, a camera).
 
 use glam::Vec3;
 use kinetrace_engine::geometry::intersect_moller_trumbore;
+pub use kinetrace_engine::testing::{
+    Rng, arb_rays_for, arb_triangles, check_closest, close, corners, icosphere, runner,
+    watertight_t,
+};
 use kinetrace_engine::{Hit, Ray, Triangle};
-use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 use crate::{BvhSettings, TriangleTest};
 
@@ -28,76 +32,6 @@ pub fn all_settings() -> Vec<BvhSettings> {
     out
 }
 
-fn coord() -> impl Strategy<Value = f32> {
-    -10.0f32..10.0
-}
-
-fn point() -> impl Strategy<Value = Vec3> {
-    (coord(), coord(), coord()).prop_map(|(x, y, z)| Vec3::new(x, y, z))
-}
-
-/// A triangle: general, small, degenerate (two corners equal, collinear, a point), or lying
-/// in one of a few shared planes (coplanar with others).
-pub fn arb_triangle() -> impl Strategy<Value = Triangle> {
-    prop_oneof![
-        4 => (point(), point(), point()).prop_map(|(a, b, c)| [a, b, c]),
-        3 => (point(), point(), point()).prop_map(|(a, b, c)| [a, a + 0.1 * (b - a), a + 0.1 * (c - a)]),
-        1 => (point(), point()).prop_map(|(a, b)| [a, b, b]),
-        1 => (point(), point(), 0.0f32..1.0).prop_map(|(a, b, s)| [a, b, a + s * (b - a)]),
-        1 => point().prop_map(|a| [a, a, a]),
-        2 => (0..3usize, -2i32..3, point(), point(), point()).prop_map(|(axis, k, a, b, c)| {
-            let mut t = [a, b, c];
-            for p in &mut t {
-                p[axis] = k as f32;
-            }
-            t
-        }),
-    ]
-}
-
-/// A soup of `len` triangles.
-pub fn arb_triangles(len: core::ops::Range<usize>) -> impl Strategy<Value = Vec<Triangle>> {
-    prop::collection::vec(arb_triangle(), len)
-}
-
-/// A ray: random, axis-parallel, or aimed at a point of the scene's range; over `[0, inf)`
-/// or a random finite interval.
-pub fn arb_ray() -> impl Strategy<Value = Ray> {
-    let dir = prop_oneof![
-        3 => point().prop_filter("non-zero", |d| d.length() > 1e-3),
-        1 => (0..3usize, prop::bool::ANY).prop_map(|(a, s)| {
-            let mut d = Vec3::ZERO;
-            d[a] = if s { 1.0 } else { -1.0 };
-            d
-        }),
-    ];
-    let origin = (coord(), coord(), coord()).prop_map(|(x, y, z)| 1.5 * Vec3::new(x, y, z));
-    let range = prop_oneof![
-        3 => Just((0.0f32, f32::INFINITY)),
-        1 => (0.0f32..5.0, 0.0f32..30.0).prop_map(|(a, b)| (a, a + b)),
-    ];
-    (origin, dir, range).prop_map(|(o, d, (tn, tf))| Ray::new(o, d, tn, tf))
-}
-
-/// Rays aimed at points inside the soup's triangles (so that most of them hit), plus
-/// `arb_ray`s.
-pub fn arb_rays_for(tris: &[Triangle], n: usize) -> impl Strategy<Value = Vec<Ray>> + use<> {
-    let tris = tris.to_vec();
-    let aimed =
-        (point(), 0..tris.len().max(1), 0.0f32..1.0, 0.0f32..1.0).prop_map(move |(o, i, s, t)| {
-            let [a, b, c] = tris[i % tris.len()];
-            let (s, t) = if s + t > 1.0 {
-                (1.0 - s, 1.0 - t)
-            } else {
-                (s, t)
-            };
-            let target = a + s * (b - a) + t * (c - a);
-            let o = 2.0 * o;
-            Ray::infinite(o, target - o)
-        });
-    prop::collection::vec(prop_oneof![2 => aimed, 1 => arb_ray()], n)
-}
-
 /// Brute-force closest hit with Möller–Trumbore, the reference for BVHs built for it.
 pub fn brute_moller_trumbore(tris: &[Triangle], ray: &Ray) -> Option<Hit> {
     let mut tfar = ray.tfar;
@@ -112,77 +46,17 @@ pub fn brute_moller_trumbore(tris: &[Triangle], ray: &Ray) -> Option<Hit> {
     best
 }
 
-/// `a` and `b` within `rel` relative difference.
-pub fn close(a: f32, b: f32, rel: f32) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-30)
+/// The `t` at which Möller–Trumbore has `ray` meet `tri` within the ray's range.
+pub fn moller_trumbore_t(ray: &Ray, tri: &Triangle) -> Option<f32> {
+    intersect_moller_trumbore(ray.origin, ray.dir, ray.tnear, ray.tfar, tri).map(|h| h.0)
 }
 
-/// The shared seeded generator (splitmix64).
-pub use kinetrace_engine::testing::Rng;
-
-/// A closed icosphere of radius `r` around `c`, subdivided `levels` times: vertices and
-/// faces (shared vertices, consistent outward winding).
-pub fn icosphere(levels: u32, c: Vec3, r: f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let t = (1.0 + 5.0f32.sqrt()) / 2.0;
-    let mut v: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = std::collections::HashMap::new();
-        let mut split = |a: u32, b: u32, v: &mut Vec<Vec3>| {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
-                v.len() as u32 - 1
-            })
-        };
-        let mut next = Vec::with_capacity(f.len() * 4);
-        for [a, b, c] in f {
-            let (ab, bc, ca) = (
-                split(a, b, &mut v),
-                split(b, c, &mut v),
-                split(c, a, &mut v),
-            );
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = next;
+/// The triangle test a BVH built for `test` runs, as the `t_on` of [`check_closest`].
+pub fn t_on(test: TriangleTest) -> fn(&Ray, &Triangle) -> Option<f32> {
+    match test {
+        TriangleTest::Watertight => watertight_t,
+        TriangleTest::MollerTrumbore => moller_trumbore_t,
     }
-    (v.into_iter().map(|p| c + r * p).collect(), f)
 }
 
 /// A soup as indexed vertices and faces (three vertices a triangle, in order), for the
@@ -193,11 +67,6 @@ pub fn indexed_soup(tris: &[Triangle]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
         .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
         .collect();
     (v, f)
-}
-
-/// Corners of indexed faces.
-pub fn corners(v: &[Vec3], f: &[[u32; 3]]) -> Vec<Triangle> {
-    f.iter().map(|t| t.map(|i| v[i as usize])).collect()
 }
 
 /// True when `hit` is one of Möller–Trumbore's false positives: on a (nearly) collinear
@@ -211,18 +80,6 @@ pub fn off_triangle(tris: &[Triangle], ray: &Ray, hit: Option<Hit>) -> bool {
         let p = ray.at(h.t);
         !(p.cmpge(b.min - pad).all() && p.cmple(b.max + pad).all())
     })
-}
-
-/// A proptest runner with a fixed seed and no failure persistence.
-pub fn runner(cases: u32) -> TestRunner {
-    TestRunner::new_with_rng(
-        Config {
-            cases,
-            failure_persistence: None,
-            ..Config::default()
-        },
-        TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]),
-    )
 }
 
 /// A pinhole camera's `w x h` tile from `eye` towards `target`, `fov` radians across:

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use glam::Vec3;
 use kinetrace_engine::{Intersector, Ray, TraversalStats};
 
-use super::util::{Rng, icosphere};
+use super::util::{Rng, corners, icosphere};
 use crate::{Bvh, BvhSettings};
 
 /// Faces around each edge and each vertex.
@@ -55,7 +55,7 @@ fn faces_origin(v: &[Vec3], t: [u32; 3], o: Vec3) -> bool {
 /// Shoots `rays` rays at edge points and vertices of the closed mesh `(v, f)`; returns the
 /// misses.
 fn misses(v: &[Vec3], f: &[[u32; 3]], rays: usize, seed: u64) -> usize {
-    let tris = super::util::corners(v, f);
+    let tris = corners(v, f);
     let bvh = Bvh::build(&tris, &BvhSettings::default());
     bvh.validate_against(&tris).unwrap();
     let adj = adjacency(v, f);

@@ -4,7 +4,7 @@
 use glam::Vec3;
 use kinetrace_engine::{Intersector, Ray, TraversalStats, Triangle};
 
-use super::util::{Rng, camera, check_all, check_cells, sphere};
+use super::util::{Rng, camera, check_all, check_cells, uv_sphere};
 use crate::{Grid, GridSettings};
 
 fn rays_at(rng: &mut Rng, tris: &[Triangle], n: usize, spread: f32) -> Vec<Ray> {
@@ -105,7 +105,7 @@ fn flat_scene_gets_one_cell_across() {
 #[test]
 fn one_huge_triangle_across_the_grid() {
     let mut rng = Rng(3);
-    let mut tris = sphere(Vec3::ZERO, 1.0, 12);
+    let mut tris = uv_sphere(12, Vec3::ZERO, 1.0);
     tris.push([
         Vec3::new(-50.0, -3.0, -50.0),
         Vec3::new(50.0, 3.0, -50.0),
@@ -136,7 +136,7 @@ fn one_huge_triangle_across_the_grid() {
 #[test]
 fn teapot_in_a_stadium() {
     let mut rng = Rng(4);
-    let mut tris = sphere(Vec3::new(3.0, 0.2, -1.0), 0.05, 24);
+    let mut tris = uv_sphere(24, Vec3::new(3.0, 0.2, -1.0), 0.05);
     let s = 100.0;
     tris.push([
         Vec3::new(-s, 0.0, -s),

@@ -6,7 +6,9 @@ use glam::Vec3;
 use kinetrace_engine::{BruteForce, Intersector, Ray, TraversalStats, Triangle};
 use proptest::prelude::*;
 
-use super::util::{Rng, arb_rays_for, arb_triangles, camera, runner, same_closest, sphere};
+use super::util::{
+    Rng, arb_rays_for, arb_triangles, camera, check_closest, runner, uv_sphere, watertight_t,
+};
 use crate::{Grid, GridSettings};
 
 /// Single-ray counters of `rays` with macrocells `on`, after checking every answer against
@@ -21,11 +23,12 @@ fn walk(
     let reference = BruteForce::new(tris);
     let (mut s, mut r) = (TraversalStats::default(), TraversalStats::default());
     for ray in rays {
-        same_closest(
+        check_closest(
             tris,
             ray,
             grid.intersect(ray, &mut s),
             reference.intersect(ray, &mut r),
+            watertight_t,
         )?;
         if grid.occluded(ray, &mut s) != reference.occluded(ray, &mut r) {
             return Err(format!("occluded {ray:?}"));
@@ -69,7 +72,7 @@ fn a_teapot_in_an_empty_hall_is_reached_in_fewer_steps() {
     let c = Vec3::new(3.0, 0.2, -1.0);
     // A detailed sphere, and a small triangle at each corner of a 200-wide hall, so the grid
     // spans the hall and nearly every block is empty.
-    let mut tris = sphere(c, 0.5, 24);
+    let mut tris = uv_sphere(24, c, 0.5);
     for k in 0..8 {
         let corner = Vec3::new(
             if k & 1 == 0 { -100.0 } else { 100.0 },
@@ -104,7 +107,7 @@ fn a_teapot_in_an_empty_hall_is_reached_in_fewer_steps() {
 #[test]
 fn rays_leave_through_blocks_cut_by_the_grid_side() {
     let mut rng = Rng(12);
-    let mut tris = sphere(Vec3::splat(-9.0), 0.7, 16);
+    let mut tris = uv_sphere(16, Vec3::splat(-9.0), 0.7);
     tris.push([
         Vec3::splat(10.0),
         Vec3::new(9.9, 10.0, 10.0),

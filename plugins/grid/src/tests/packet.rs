@@ -11,15 +11,15 @@ use glam::Vec3;
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
 
 use super::util::{
-    Rng, all_settings, camera, check_all, check_grid, packet_answers, shadow_rays, sphere,
+    Rng, all_settings, camera, check_all, check_grid, packet_answers, shadow_rays, uv_sphere,
 };
 use crate::{Grid, GridSettings, SimdLevel, set_simd_level, simd_level};
 
 /// Spheres of different sizes over a floor: occluders for shadow rays, silhouettes for tiles.
 fn scene() -> Vec<Triangle> {
-    let mut tris = sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 16);
-    tris.extend(sphere(Vec3::new(-2.0, 0.5, 1.0), 0.5, 8));
-    tris.extend(sphere(Vec3::new(1.5, 0.3, -1.5), 0.3, 6));
+    let mut tris = uv_sphere(16, Vec3::new(0.0, 1.0, 0.0), 1.0);
+    tris.extend(uv_sphere(8, Vec3::new(-2.0, 0.5, 1.0), 0.5));
+    tris.extend(uv_sphere(6, Vec3::new(1.5, 0.3, -1.5), 0.3));
     let s = 6.0;
     tris.push([
         Vec3::new(-s, 0.0, -s),

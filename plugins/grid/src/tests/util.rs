@@ -1,10 +1,12 @@
-//! Generators and checks shared by the tests.
+//! Generators and checks shared by the tests: the engine's toolkit
+//! (`kinetrace_engine::testing`, re-exported) and what only the grid needs (its variants,
+//! the full grid check, the cell check, a tiled camera, shadow rays).
 
 use glam::{UVec3, Vec3};
-use kinetrace_engine::geometry::{WatertightRay, intersect_watertight};
+pub use kinetrace_engine::testing::{
+    Rng, arb_rays_for, arb_triangles, check_closest, runner, uv_sphere, watertight_t,
+};
 use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
-use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 use crate::build::for_each_cell;
 use crate::{Grid, GridSettings, tri_box_overlap};
@@ -21,107 +23,6 @@ pub fn all_settings() -> Vec<GridSettings> {
                 .with_frustum_cull(cull);
             s.parallel_threshold = if density > 1.0 { 0 } else { usize::MAX };
             out.push(s);
-        }
-    }
-    out
-}
-
-fn coord() -> impl Strategy<Value = f32> {
-    -10.0f32..10.0
-}
-
-fn point() -> impl Strategy<Value = Vec3> {
-    (coord(), coord(), coord()).prop_map(|(x, y, z)| Vec3::new(x, y, z))
-}
-
-/// A triangle: general, small, degenerate (two corners equal, collinear, a point), or in
-/// one of a few shared axis planes (coplanar with others, on cell boundaries).
-pub fn arb_triangle() -> impl Strategy<Value = Triangle> {
-    prop_oneof![
-        4 => (point(), point(), point()).prop_map(|(a, b, c)| [a, b, c]),
-        3 => (point(), point(), point()).prop_map(|(a, b, c)| [a, a + 0.1 * (b - a), a + 0.1 * (c - a)]),
-        1 => (point(), point()).prop_map(|(a, b)| [a, b, b]),
-        1 => (point(), point(), 0.0f32..1.0).prop_map(|(a, b, s)| [a, b, a + s * (b - a)]),
-        1 => point().prop_map(|a| [a, a, a]),
-        2 => (0..3usize, -2i32..3, point(), point(), point()).prop_map(|(axis, k, a, b, c)| {
-            let mut t = [a, b, c];
-            for p in &mut t {
-                p[axis] = k as f32;
-            }
-            t
-        }),
-    ]
-}
-
-/// A soup of triangles.
-pub fn arb_triangles(len: core::ops::Range<usize>) -> impl Strategy<Value = Vec<Triangle>> {
-    prop::collection::vec(arb_triangle(), len)
-}
-
-/// A ray: random, axis-parallel, with zero components, or aimed at a triangle; over
-/// `[0, inf)` or a finite interval.
-pub fn arb_rays_for(tris: &[Triangle], n: usize) -> impl Strategy<Value = Vec<Ray>> + use<> {
-    let tris = tris.to_vec();
-    let dir = prop_oneof![
-        3 => point().prop_filter("non-zero", |d| d.length() > 1e-3),
-        1 => (0..3usize, prop::bool::ANY).prop_map(|(a, s)| {
-            let mut d = Vec3::ZERO;
-            d[a] = if s { 1.0 } else { -1.0 };
-            d
-        }),
-        1 => (0..3usize, point()).prop_map(|(a, mut d)| { d[a] = 0.0; d }),
-    ];
-    let origin = point().prop_map(|p| 1.5 * p);
-    let range = prop_oneof![
-        3 => Just((0.0f32, f32::INFINITY)),
-        1 => (0.0f32..5.0, 0.0f32..30.0).prop_map(|(a, b)| (a, a + b)),
-    ];
-    let free = (origin, dir, range).prop_map(|(o, d, (tn, tf))| Ray::new(o, d, tn, tf));
-    let aimed =
-        (point(), 0..tris.len().max(1), 0.0f32..1.0, 0.0f32..1.0).prop_map(move |(o, i, s, t)| {
-            if tris.is_empty() {
-                return Ray::infinite(o, Vec3::X);
-            }
-            let [a, b, c] = tris[i % tris.len()];
-            let (s, t) = if s + t > 1.0 {
-                (1.0 - s, 1.0 - t)
-            } else {
-                (s, t)
-            };
-            let o = 2.0 * o;
-            Ray::infinite(o, a + s * (b - a) + t * (c - a) - o)
-        });
-    prop::collection::vec(prop_oneof![2 => aimed, 1 => free], n)
-}
-
-/// A seeded proptest runner without failure persistence.
-pub fn runner(cases: u32) -> TestRunner {
-    TestRunner::new_with_rng(
-        Config {
-            cases,
-            failure_persistence: None,
-            ..Config::default()
-        },
-        TestRng::from_seed(RngAlgorithm::ChaCha, &[11; 32]),
-    )
-}
-
-/// The shared seeded generator (splitmix64).
-pub use kinetrace_engine::testing::Rng;
-
-/// A UV sphere of `n x 2n` quads (as triangles) of radius `r` around `c`.
-pub fn sphere(c: Vec3, r: f32, n: u32) -> Vec<Triangle> {
-    let at = |i: u32, j: u32| {
-        let th = std::f32::consts::PI * i as f32 / n as f32;
-        let ph = std::f32::consts::PI * j as f32 / n as f32;
-        c + r * Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
-    };
-    let mut out = Vec::new();
-    for i in 0..n {
-        for j in 0..2 * n {
-            let (a, b, cc, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-            out.push([a, b, cc]);
-            out.push([a, cc, d]);
         }
     }
     out
@@ -158,44 +59,6 @@ pub fn shadow_rays(reference: &BruteForce, rays: &[Ray], light: Vec3, eps: f32) 
             Ray::new(p, d.normalize(), eps, d.length() * (1.0 - 1e-4))
         })
         .collect()
-}
-
-/// The watertight `t` of `ray` on `tri` within the ray's range.
-pub fn t_on(ray: &Ray, tri: &Triangle) -> Option<f32> {
-    intersect_watertight(
-        &WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar),
-        tri,
-    )
-    .map(|h| h.0)
-}
-
-/// `got` has exactly `want`'s `t`, and its triangle, or another triangle the ray meets at
-/// that very `t` (a tie).
-pub fn same_closest(
-    tris: &[Triangle],
-    ray: &Ray,
-    got: Option<Hit>,
-    want: Option<Hit>,
-) -> Result<(), String> {
-    match (got, want) {
-        (None, None) => Ok(()),
-        (Some(g), Some(w)) if g.t.to_bits() == w.t.to_bits() => {
-            if g.prim == w.prim {
-                if (g.u.to_bits(), g.v.to_bits()) != (w.u.to_bits(), w.v.to_bits()) {
-                    return Err(format!("{ray:?}: barycentrics {g:?} vs {w:?}"));
-                }
-                return Ok(());
-            }
-            match t_on(ray, &tris[g.prim as usize]) {
-                Some(t) if t.to_bits() == w.t.to_bits() => Ok(()),
-                t => Err(format!(
-                    "{ray:?}: prim {} vs {} without a tie ({t:?})",
-                    g.prim, w.prim
-                )),
-            }
-        }
-        (g, w) => Err(format!("{ray:?}: got {g:?}, want {w:?}")),
-    }
 }
 
 /// What one traversal variant counted on a batch.
@@ -264,9 +127,9 @@ pub fn check_grid(
     for (i, ray) in rays.iter().enumerate() {
         let at = |e: String| format!("ray {i} of {}: {e}", rays.len());
         let want = reference.intersect(ray, &mut s);
-        same_closest(tris, ray, single[i], want)
+        check_closest(tris, ray, single[i], want, watertight_t)
             .map_err(|e| at(format!("single vs brute: {e}")))?;
-        same_closest(tris, ray, packet[i], single[i])
+        check_closest(tris, ray, packet[i], single[i], watertight_t)
             .map_err(|e| at(format!("packet vs single: {e}")))?;
         if single_occ[i] != want.is_some() || packet_occ[i] != want.is_some() {
             return Err(at(format!(

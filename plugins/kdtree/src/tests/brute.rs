@@ -3,7 +3,9 @@
 use kinetrace_engine::{BruteForce, Intersector, Ray, TraversalStats, Triangle};
 use proptest::prelude::*;
 
-use super::util::{all_settings, arb_rays_for, arb_triangles, check_closest, runner};
+use super::util::{
+    all_settings, arb_rays_for, arb_triangles, check_closest, runner, uv_sphere, watertight_t,
+};
 use crate::{KdSettings, KdTree};
 
 /// Builds `tris` with `settings`, validates the tree, and checks every ray's closest and
@@ -15,7 +17,8 @@ pub fn check_scene(tris: &[Triangle], rays: &[Ray], settings: &KdSettings) -> Re
     for ray in rays {
         let want = reference.intersect(ray, &mut s);
         let got = kd.intersect(ray, &mut s);
-        check_closest(tris, ray, got, want).map_err(|e| format!("{settings:?}: {e}"))?;
+        check_closest(tris, ray, got, want, watertight_t)
+            .map_err(|e| format!("{settings:?}: {e}"))?;
         if kd.occluded(ray, &mut s) != want.is_some() {
             return Err(format!(
                 "{settings:?}: occluded for {ray:?}: reference {want:?}"
@@ -43,7 +46,7 @@ fn single_rays_match_brute_force_for_every_build() {
 
 #[test]
 fn counters_are_added_once_per_ray_and_the_tree_culls() {
-    let tris = super::util::sphere(16, glam::Vec3::ZERO, 1.0);
+    let tris = uv_sphere(16, glam::Vec3::ZERO, 1.0);
     let kd = KdTree::build(&tris, &KdSettings::default());
     let mut s = TraversalStats::default();
     let ray = Ray::infinite(glam::Vec3::new(0.1, 0.2, -5.0), glam::Vec3::Z);

@@ -6,7 +6,7 @@ use kinetrace_engine::{Intersector, Ray, TraversalStats, Triangle};
 
 use super::brute::check_scene;
 use super::packet::check_packets;
-use super::util::{Rng, all_settings, sphere};
+use super::util::{Rng, all_settings, uv_sphere};
 use crate::build::Strategy;
 use crate::{KdSettings, KdTree};
 
@@ -132,7 +132,7 @@ fn one_huge_triangle_among_many_small_ones() {
 
 #[test]
 fn a_teapot_in_a_stadium() {
-    let mut tris = sphere(12, Vec3::new(30.0, 2.0, -40.0), 0.05);
+    let mut tris = uv_sphere(12, Vec3::new(30.0, 2.0, -40.0), 0.05);
     // The stadium: a floor and four far walls.
     let s = 500.0;
     let quad = |a: Vec3, b: Vec3, c: Vec3, d: Vec3| [[a, b, c], [a, c, d]];
@@ -212,8 +212,8 @@ fn rays_parallel_to_and_lying_in_split_planes() {
 #[test]
 fn the_sah_tree_costs_no_more_than_a_median_tree() {
     let mut rng = Rng(7);
-    let mut tris = sphere(20, Vec3::ZERO, 1.0);
-    tris.extend(sphere(6, Vec3::new(5.0, 0.0, 0.0), 0.2));
+    let mut tris = uv_sphere(20, Vec3::ZERO, 1.0);
+    tris.extend(uv_sphere(6, Vec3::new(5.0, 0.0, 0.0), 0.2));
     for _ in 0..300 {
         let a = Vec3::new(-8.0, -3.0, -3.0) + rng.cube();
         tris.push([a, a + 0.05 * rng.cube(), a + 0.05 * rng.cube()]);
@@ -240,7 +240,7 @@ fn the_sah_tree_costs_no_more_than_a_median_tree() {
 
 #[test]
 fn build_statistics_add_up() {
-    let tris = sphere(16, Vec3::ZERO, 1.0);
+    let tris = uv_sphere(16, Vec3::ZERO, 1.0);
     let kd = KdTree::build(&tris, &KdSettings::default());
     let s = kd.build_stats();
     assert_eq!(s.leaves, s.inner_nodes + 1, "{s:?}");
@@ -269,8 +269,8 @@ fn build_statistics_add_up() {
 
 #[test]
 fn parallel_and_sequential_builds_make_the_same_tree() {
-    let mut tris = sphere(24, Vec3::ZERO, 1.0);
-    tris.extend(sphere(8, Vec3::new(3.0, 0.0, 0.0), 0.3));
+    let mut tris = uv_sphere(24, Vec3::ZERO, 1.0);
+    tris.extend(uv_sphere(8, Vec3::new(3.0, 0.0, 0.0), 0.3));
     for base in [KdSettings::exact(), KdSettings::approximate()] {
         let seq = KdTree::build(
             &tris,

@@ -14,7 +14,9 @@ use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, TraversalStats, Triang
 use proptest::prelude::*;
 use rayon::prelude::*;
 
-use super::util::{Rng, all_settings, arb_rays_for, arb_triangles, check_closest, runner, sphere};
+use super::util::{
+    Rng, all_settings, arb_rays_for, arb_triangles, check_closest, runner, uv_sphere, watertight_t,
+};
 use crate::{KdSettings, KdTree, SimdLevel, set_simd_level, simd_level};
 
 /// Traces `rays` through `kd` as packets and one by one, and compares: packets against
@@ -41,14 +43,10 @@ pub(super) fn check_packets(
     for (i, ray) in rays.iter().enumerate() {
         let at = |e: String| format!("ray {i} of {}: {e}", rays.len());
         let want = reference.intersect(ray, &mut s);
-        check_closest(tris, ray, single[i], want).map_err(at)?;
-        check_closest(tris, ray, many[i], single[i]).map_err(at)?;
-        if let (Some(g), Some(w)) = (many[i], single[i])
-            && g.prim == w.prim
-            && (g.u.to_bits(), g.v.to_bits()) != (w.u.to_bits(), w.v.to_bits())
-        {
-            return Err(at(format!("packet {g:?} vs single {w:?}")));
-        }
+        check_closest(tris, ray, single[i], want, watertight_t)
+            .map_err(|e| at(format!("single vs brute force: {e}")))?;
+        check_closest(tris, ray, many[i], single[i], watertight_t)
+            .map_err(|e| at(format!("packet vs single: {e}")))?;
         if many_occ[i] != single_occ[i] || single_occ[i] != want.is_some() {
             return Err(at(format!(
                 "occluded: packet {} single {} reference {want:?}",
@@ -82,8 +80,8 @@ fn random_packets_match_single_rays_and_brute_force() {
 
 /// Two spheres over a floor and a back wall: what a camera sees.
 fn room() -> Vec<Triangle> {
-    let mut tris = sphere(24, Vec3::new(0.0, 1.0, 0.0), 1.0);
-    tris.extend(sphere(10, Vec3::new(2.0, 0.5, 1.0), 0.5));
+    let mut tris = uv_sphere(24, Vec3::new(0.0, 1.0, 0.0), 1.0);
+    tris.extend(uv_sphere(10, Vec3::new(2.0, 0.5, 1.0), 0.5));
     let s = 6.0;
     tris.push([
         Vec3::new(-s, 0.0, -s),
@@ -280,7 +278,7 @@ fn the_lazy_tree_traced_from_several_threads_gives_the_same_hits() {
         for (i, h) in got {
             for (j, g) in h.iter().enumerate() {
                 let k = i * 256 + j;
-                check_closest(&tris, &rays[k], *g, want[k]).unwrap();
+                check_closest(&tris, &rays[k], *g, want[k], watertight_t).unwrap();
             }
         }
         assert!(lazy.lazy_subtrees().0 > 0);

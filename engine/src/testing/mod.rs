@@ -1,8 +1,21 @@
 //! What the structures' tests share (the `testing` feature, enabled by their
-//! dev-dependencies): the seeded generator of their non-proptest scenes, so that one seed means
-//! one scene in every crate.
+//! dev-dependencies), so that one seed means one set of cases and one check means one
+//! standard in every crate: the seeded generator of their non-proptest scenes ([`Rng`]),
+//! the seeded proptest runner and strategies ([`runner`], [`arb_triangles`],
+//! [`arb_rays_for`], ...), closed meshes ([`uv_sphere`], [`icosphere`]), and the exact
+//! reference check of a closest hit ([`check_closest`]).
 
 use glam::Vec3;
+
+mod check;
+mod shapes;
+mod strategies;
+
+pub use check::{check_closest, close, watertight_t};
+pub use shapes::{corners, icosphere, uv_sphere};
+pub use strategies::{
+    SEED, arb_ray, arb_rays_for, arb_triangle, arb_triangles, coord, point, runner,
+};
 
 /// Splitmix64 (Steele, Lea and Flood 2014): the seeded generator of the non-proptest tests.
 #[derive(Debug, Clone)]
