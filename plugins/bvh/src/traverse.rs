@@ -38,6 +38,25 @@ pub(crate) const EXIT_PAD: f32 =
 pub(crate) const BACK_PAD: f32 =
     8.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
+/// Relative allowance, `64 eps`, beyond the closest hit so far within which a box is still
+/// entered. A triangle's computed `t` can round below its own box's computed entry (the
+/// triangle test and the slab test round differently), so culling every box entered beyond
+/// `tfar` exactly can skip the leaf holding the closest of hits a few ulp apart (coplanar
+/// triangles; the shared exact check found it). Only the rare boxes entered within the
+/// allowance cost a visit; triangles are still accepted only within `tfar`.
+pub(crate) const CULL_SLACK: f32 = 64.0 * f32::EPSILON;
+
+/// `1 + CULL_SLACK`: the packets' form of the allowance, for their non-negative `tfar`
+/// (and `-inf` once occluded, which it keeps).
+pub(crate) const CULL_PAD: f32 = 1.0 + CULL_SLACK;
+
+/// The distance within which a single ray whose closest hit so far is `tfar` still enters a
+/// box ([`CULL_SLACK`]; `tfar` itself when it is infinite).
+#[inline(always)]
+pub(crate) fn cull_bound(tfar: f32) -> f32 {
+    tfar + tfar.abs() * CULL_SLACK
+}
+
 /// The absolute exit slack of a ray starting at `tnear` (0 unless `tnear < 0`).
 #[inline(always)]
 pub(crate) fn back_slack(tnear: f32) -> f32 {
@@ -318,18 +337,20 @@ pub(crate) fn walk_closest(
     let slab = SlabRay::new(ray.origin, ray.dir, ray.tnear);
     let (mut visited, mut boxes) = (0u64, 1u64);
     let mut tfar = ray.tfar;
+    let mut cull = cull_bound(tfar);
     let mut stack = [(0u32, 0.0f32); MAX_DEPTH];
     let mut sp = 0usize;
     let mut node = *root;
-    let mut live = slab.enter_node(root, tfar) != MISS;
+    let mut live = slab.enter_node(root, cull) != MISS;
     while live {
         visited += 1;
         if node.is_leaf() {
             leaf(node.prim_range(), &mut tfar);
+            cull = cull_bound(tfar);
         } else {
             let l = node.left_first as usize;
             let (a, b) = (&nodes[l], &nodes[l + 1]);
-            let (da, db) = (slab.enter_node(a, tfar), slab.enter_node(b, tfar));
+            let (da, db) = (slab.enter_node(a, cull), slab.enter_node(b, cull));
             boxes += 2;
             let ((near, dn), (far, df)) = if da <= db {
                 ((a, da), (l + 1, db))
@@ -349,7 +370,7 @@ pub(crate) fn walk_closest(
         while sp > 0 {
             sp -= 1;
             let (i, d) = stack[sp];
-            if d <= tfar {
+            if d <= cull {
                 node = nodes[i as usize];
                 live = true;
                 break;
@@ -373,7 +394,7 @@ pub(crate) fn walk_any(
     };
     let slab = SlabRay::new(ray.origin, ray.dir, ray.tnear);
     let (mut visited, mut boxes) = (0u64, 1u64);
-    let tfar = ray.tfar;
+    let tfar = cull_bound(ray.tfar);
     let mut found = false;
     let mut stack = [0u32; MAX_DEPTH];
     let mut sp = 0usize;

@@ -13,7 +13,7 @@ use core::mem::MaybeUninit;
 use kinetrace_engine::{Ray, TraversalStats};
 
 use crate::build_binned::MAX_DEPTH;
-use crate::traverse::{EXIT_PAD, back_slack};
+use crate::traverse::{EXIT_PAD, back_slack, cull_bound};
 use crate::tri4::BlockTest;
 use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, child_bits, leaf_ref};
 
@@ -289,6 +289,7 @@ fn walk_closest_n<const BACK: bool>(
     }
     let (mut visited, mut boxes) = (0u64, 0u64);
     let mut tfar = ray.tfar;
+    let mut cull = cull_bound(tfar);
     let mut stack = Stack::<(u32, f32)>::new();
     let mut entered = Entered {
         dist: [0.0; WIDTH],
@@ -301,7 +302,7 @@ fn walk_closest_n<const BACK: bool>(
         visited += 1;
         if cur & LEAF_BIT == 0 {
             let node = &nodes[cur as usize];
-            let (tmin, bits) = slab.enter::<BACK>(node, tfar);
+            let (tmin, bits) = slab.enter::<BACK>(node, cull);
             boxes += WIDTH as u64;
             if bits != 0 {
                 entered.gather(node, &tmin, bits);
@@ -313,6 +314,7 @@ fn walk_closest_n<const BACK: bool>(
             }
         } else {
             leaf(cur, &mut tfar);
+            cull = cull_bound(tfar);
         }
         // Pop the next entry that a closer hit has not ruled out.
         loop {
@@ -322,7 +324,7 @@ fn walk_closest_n<const BACK: bool>(
                 return;
             }
             let (r, d) = stack.pop(&mut sp);
-            if d <= tfar {
+            if d <= cull {
                 cur = r;
                 break;
             }
@@ -370,11 +372,12 @@ fn walk_any_n<const BACK: bool>(
     };
     let mut sp = 0usize;
     let mut cur = start;
+    let cull = cull_bound(ray.tfar);
     let found = loop {
         visited += 1;
         if cur & LEAF_BIT == 0 {
             let node = &nodes[cur as usize];
-            let (tmin, bits) = slab.enter::<BACK>(node, ray.tfar);
+            let (tmin, bits) = slab.enter::<BACK>(node, cull);
             boxes += WIDTH as u64;
             // PERF: nearest first for any-hit too: faster shadow rays than visiting the
             // children in lane order (measured in 0d3fb83).

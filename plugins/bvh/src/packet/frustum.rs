@@ -13,6 +13,7 @@
 //! a child that a ray of the packet would enter.
 
 use super::{LANES, Packet};
+use crate::traverse::CULL_PAD;
 use crate::traverse::EXIT_PAD;
 use crate::wide::{WIDTH, WideNode, child_bits};
 
@@ -120,8 +121,9 @@ impl Frustum {
             inv_far: [padded(0), padded(1), padded(2)],
             finite,
             tnear: lo[6],
-            // Closest-hit walks lower `tfar` as they go; the initial bound stays valid.
-            tfar: hi[7],
+            // Closest-hit walks lower `tfar` as they go; the initial bound stays valid. With
+            // the rays' culling allowance, as their own box tests take it.
+            tfar: hi[7] * CULL_PAD,
         }
     }
 

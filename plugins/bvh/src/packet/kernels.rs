@@ -8,6 +8,7 @@
 use kinetrace_engine::lanes::{record_hits, watertight_chunk};
 
 use super::{LANES, Packet};
+use crate::traverse::CULL_PAD;
 use crate::tri4::Tri4;
 
 /// The rays of chunk `c` set in `active` that enter the box `b` (`[min x, max x, min y,
@@ -79,7 +80,7 @@ fn slab_chunk(
     let mut enter = [false; LANES];
     for l in 0..LANES {
         let mut tmin = tnear[l];
-        let mut tmax = tfar[l];
+        let mut tmax = tfar[l] * CULL_PAD;
         for a in 0..3 {
             let (near, far) = planes(a, inv[a][l] < 0.0);
             let tn = (near - o[a][l]) * inv[a][l];

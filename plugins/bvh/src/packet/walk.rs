@@ -14,6 +14,7 @@ use super::frustum::Frustum;
 use super::kernels::{bits, box_chunk, box_chunk_octant, moller_trumbore_chunk, watertight_tri4};
 use super::{CHUNKS, LANES, Mask, Packet, count};
 use crate::build_binned::MAX_DEPTH;
+use crate::traverse::CULL_PAD;
 use crate::traverse_wide::WideSlab;
 use crate::tri4::{BlockTest, MollerTrumbore4, Tri4, WatertightRay4};
 use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, leaf_ref};
@@ -345,7 +346,7 @@ fn closer_than(p: &Packet, m: &mut Mask, d: f32) -> bool {
     for (k, mk) in m.iter_mut().enumerate().take(p.rays.chunks) {
         if *mk != 0 {
             let t = p.rays.tfar.chunk(k);
-            let before: [bool; LANES] = core::array::from_fn(|l| t[l] < d);
+            let before: [bool; LANES] = core::array::from_fn(|l| t[l] * CULL_PAD < d);
             *mk &= !bits(&before);
             any |= *mk;
         }

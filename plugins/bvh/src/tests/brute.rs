@@ -1,6 +1,6 @@
 //! BVH traversal against brute force on random soups and rays.
 
-use kinetrace_engine::{BruteForce, Hit, Intersector, Ray, TraversalStats, Triangle};
+use kinetrace_engine::{BruteForce, Intersector, Ray, TraversalStats, Triangle};
 use proptest::prelude::*;
 
 use super::util::{
@@ -9,39 +9,11 @@ use super::util::{
 };
 use crate::{Bvh, BvhSettings, TriangleTest};
 
-/// The shared exact check, except for one known defect: the BVH culls a box whose entry
-/// distance exceeds the closest hit so far with no allowance for rounding, and a triangle's
-/// `t` can round below its own box's entry, so among hits a few ulp apart (coplanar
-/// triangles) the walk may report one up to 8 ulp beyond the closest. Such a hit is let
-/// through only when it is genuine (the ray meets that triangle at exactly that `t`) and the
-/// reference's is too; [`coplanar_hits_report_the_closest`] reproduces the defect and must
-/// pass once it is fixed, when this allowance goes.
-fn check_bvh_closest(
-    tris: &[Triangle],
-    ray: &Ray,
-    got: Option<Hit>,
-    want: Option<Hit>,
-    t_on: impl Fn(&Ray, &Triangle) -> Option<f32> + Copy,
-) -> Result<(), String> {
-    check_closest(tris, ray, got, want, t_on).or_else(|e| match (got, want) {
-        (Some(g), Some(w))
-            if g.t > w.t
-                && w.t >= 0.0
-                && g.t.to_bits() - w.t.to_bits() <= 8
-                && t_on(ray, &tris[g.prim as usize]).map(f32::to_bits) == Some(g.t.to_bits())
-                && t_on(ray, &tris[w.prim as usize]).map(f32::to_bits) == Some(w.t.to_bits()) =>
-        {
-            Ok(())
-        }
-        _ => Err(e),
-    })
-}
-
 /// Two coplanar triangles a ray crosses a few ulp apart, each in its own leaf, whose flat
-/// boxes the ray enters at a distance rounded beyond both hits: the walk visits the farther
-/// triangle's leaf first and then culls the nearer one's. Found by the shared exact check.
+/// boxes the ray enters at a distance rounded beyond both hits: without the culling
+/// allowance ([`crate::traverse::CULL_SLACK`]) the walk visited the farther triangle's leaf
+/// first and then culled the nearer one's. Found by the shared exact check.
 #[test]
-#[ignore = "known defect: box culling against the closest hit has no rounding allowance"]
 fn coplanar_hits_report_the_closest() {
     let v = glam::Vec3::new;
     let tris = [
@@ -100,8 +72,8 @@ fn check_scene(
         let t_on = t_on(settings.triangle_test);
         let fail =
             |path: &str, e: String| TestCaseError::fail(format!("{settings:?}, {path}: {e}"));
-        check_bvh_closest(tris, ray, got, want, t_on).map_err(|e| fail("wide", e))?;
-        check_bvh_closest(tris, ray, binary, want, t_on).map_err(|e| fail("binary", e))?;
+        check_closest(tris, ray, got, want, t_on).map_err(|e| fail("wide", e))?;
+        check_closest(tris, ray, binary, want, t_on).map_err(|e| fail("binary", e))?;
         let any = bvh.occluded(ray, &mut s);
         prop_assert_eq!(any, want.is_some(), "occluded for {:?}", ray);
         prop_assert_eq!(
