@@ -215,35 +215,16 @@ pub(crate) fn walk<V: Visitor>(
             while b != 0 {
                 let i = b.trailing_zeros() as usize;
                 b &= b - 1;
-                let mut cm = [0u16; CHUNKS];
-                let mut any = 0u16;
-                if let Some([x, y, z]) = octant {
-                    let b = &node.bounds;
-                    let bx = [
-                        b[x][i],
-                        b[x ^ 1][i],
-                        b[y][i],
-                        b[y ^ 1][i],
-                        b[z][i],
-                        b[z ^ 1][i],
-                    ];
-                    for k in 0..nc {
-                        if m[k] != 0 {
-                            boxes += u64::from(m[k].count_ones());
-                            cm[k] = box_chunk_octant(p, k, &bx, m[k]);
-                            any |= cm[k];
-                        }
+                let (cm, any) = match octant {
+                    Some(axes) => {
+                        let bx = octant_planes(node, i, axes);
+                        child_rays(p, nc, &m, &bx, &mut boxes, box_chunk_octant)
                     }
-                } else {
-                    let bx = core::array::from_fn(|j| node.bounds[j][i]);
-                    for k in 0..nc {
-                        if m[k] != 0 {
-                            boxes += u64::from(m[k].count_ones());
-                            cm[k] = box_chunk(p, k, &bx, m[k]);
-                            any |= cm[k];
-                        }
+                    None => {
+                        let bx = core::array::from_fn(|j| node.bounds[j][i]);
+                        child_rays(p, nc, &m, &bx, &mut boxes, box_chunk)
                     }
-                }
+                };
                 if any != 0 {
                     // PERF: the child's node or leaf block asked into the cache as it goes
                     // onto the stack (forest's BVHs are some 60 MB); nodes alone gained less
@@ -257,14 +238,7 @@ pub(crate) fn walk<V: Visitor>(
                             None => v.prefetch(child),
                         }
                     }
-                    let d = tmin[i];
-                    let mut j = sp;
-                    while j > base && stack[j - 1].1 <= d {
-                        stack[j] = stack[j - 1];
-                        j -= 1;
-                    }
-                    stack[j] = (node.child[i], d, cm);
-                    sp += 1;
+                    push_in_order(stack, base, &mut sp, (child, tmin[i], cm));
                 }
             }
             if sp > base {
@@ -304,22 +278,82 @@ pub(crate) fn walk<V: Visitor>(
             }
             sp -= 1;
             let (r, d, mut mm) = stack[sp];
-            if V::ANY {
-                for k in 0..nc {
-                    mm[k] &= alive[k];
-                }
-                if mm[..nc].iter().all(|&x| x == 0) {
-                    continue;
-                }
-            } else if !closer_than(p, &mut mm, d) {
-                continue;
+            if still_wanted::<V>(p, nc, &mut mm, &alive, d) {
+                (cur, m) = (r, mm);
+                break;
             }
-            (cur, m) = (r, mm);
-            break;
         }
     }
     stats.nodes_visited += visited;
     stats.ray_box_tests += boxes;
+}
+
+/// Child `i`'s planes as rays whose directions share the signs of the frustum's
+/// [`Frustum::octant`] `[x, y, z]` meet them: `[entry x, exit x, entry y, ...]`.
+#[inline(always)]
+fn octant_planes(node: &WideNode, i: usize, [x, y, z]: [usize; 3]) -> [f32; 6] {
+    let b = &node.bounds;
+    [
+        b[x][i],
+        b[x ^ 1][i],
+        b[y][i],
+        b[y ^ 1][i],
+        b[z][i],
+        b[z ^ 1][i],
+    ]
+}
+
+/// The rays of `m` (in its first `nc` chunks) that enter the box `bx` by `kernel`
+/// ([`box_chunk`] or [`box_chunk_octant`]), chunk by chunk, and whether any does; counts
+/// the box tests.
+#[inline(always)]
+fn child_rays(
+    p: &Packet,
+    nc: usize,
+    m: &Mask,
+    bx: &[f32; 6],
+    boxes: &mut u64,
+    kernel: impl Fn(&Packet, usize, &[f32; 6], u16) -> u16,
+) -> (Mask, u16) {
+    let mut cm = [0u16; CHUNKS];
+    let mut any = 0u16;
+    for k in 0..nc {
+        if m[k] != 0 {
+            *boxes += u64::from(m[k].count_ones());
+            cm[k] = kernel(p, k, bx, m[k]);
+            any |= cm[k];
+        }
+    }
+    (cm, any)
+}
+
+/// Pushes `entry` among the entries above `base`, kept farthest first by their entry
+/// bounds (of equal bounds, the one pushed earlier nearer the top).
+#[inline(always)]
+fn push_in_order(stack: &mut Stack, base: usize, sp: &mut usize, entry: (u32, f32, Mask)) {
+    let mut j = *sp;
+    while j > base && stack[j - 1].1 <= entry.1 {
+        stack[j] = stack[j - 1];
+        j -= 1;
+    }
+    stack[j] = entry;
+    *sp += 1;
+}
+
+/// Keeps in a popped entry's rays `mm` (its first `nc` chunks) those that may still find
+/// something in it (any-hit:
+/// not yet occluded; closest-hit: their closest hit so far lies beyond its entry bound
+/// `d`); whether any is left.
+#[inline(always)]
+fn still_wanted<V: Visitor>(p: &Packet, nc: usize, mm: &mut Mask, alive: &Mask, d: f32) -> bool {
+    if V::ANY {
+        for k in 0..nc {
+            mm[k] &= alive[k];
+        }
+        !mm[..nc].iter().all(|&x| x == 0)
+    } else {
+        closer_than(p, mm, d)
+    }
 }
 
 /// Clears from `alive` the rays an any-hit walk has finished (`tfar = -inf`).
