@@ -225,22 +225,7 @@ impl SimdTask for ShadowBand<'_> {
         let mut stats = TraversalStats::default();
         let y1 = y0 + (occ.len() / width) as u32;
         let mut packet = RayPacket::boxed();
-        // Toward a point every shadow ray starts at the light: the origins are written once;
-        // against parallel light the directions and the span are.
-        match source {
-            ShadowSource::Point(light) => {
-                for (origin, l) in packet.origin.iter_mut().zip(light.to_array()) {
-                    origin.fill(l);
-                }
-            }
-            ShadowSource::Parallel { dir, reach } => {
-                for (d, l) in packet.dir.iter_mut().zip(dir.to_array()) {
-                    d.fill(l);
-                }
-                packet.tnear.fill(0.0);
-                packet.tfar.fill(reach - tnear);
-            }
-        }
+        fill_shared_rows(&mut packet, source, tnear);
         let mut rays = Vec::new();
         let mut pix = vec![0usize; (edge * edge) as usize];
         let mut answers = vec![false; (edge * edge) as usize];
@@ -256,28 +241,16 @@ impl SimdTask for ShadowBand<'_> {
                     let cols = c0 as usize..(c0 as usize + ROW_LANES).min(px1 as usize);
                     // `shadow_ray_from` lane by lane (misses get t = 0 and are dropped).
                     let mut t = [0.0f32; ROW_LANES];
-                    let mut lit = 0usize;
-                    for (l, x) in cols.clone().enumerate() {
-                        occ[row + x] = false;
-                        let h = hits[row + x];
-                        t[l] = h.map_or(0.0, |h| h.t);
-                        lit += usize::from(h.is_some());
-                    }
+                    let lit = hit_distances(hits, occ, row, cols.clone(), &mut t);
                     if lit == 0 {
                         continue;
                     }
                     let d = view.row_dirs(&us[cols.clone()], vs[y as usize]);
-                    // The rows that vary by lane: directions and span toward a point,
-                    // origins against parallel light.
-                    let (r, rows) = match source {
-                        ShadowSource::Point(light) => {
-                            (shadow_lanes(view.origin, light, &t, &d, tnear), 5)
-                        }
-                        ShadowSource::Parallel { dir, reach } => {
-                            let o = parallel_lanes(view.origin, dir, reach, &t, &d);
-                            ([o[0], o[1], o[2], [0.0; ROW_LANES], [0.0; ROW_LANES]], 3)
-                        }
-                    };
+                    let mut r = [[0.0f32; ROW_LANES]; 5];
+                    let rows = varying_lanes(source, view.origin, &t, &d, tnear, &mut r);
+                    // PERF: the packet is filled and traced here, not in named steps: each step
+                    // that took it cost the baseline copy's hot loops reloads (measured in
+                    // a26d8bf).
                     let vary = match source {
                         ShadowSource::Point(_) => &mut packet.dir,
                         ShadowSource::Parallel { .. } => &mut packet.origin,
@@ -315,11 +288,7 @@ impl SimdTask for ShadowBand<'_> {
                 }
                 packet.set_len(n);
                 let block = ((px1 - px) * (py1 - py)) as usize;
-                let single = match trace {
-                    TraceMode::Single => true,
-                    TraceMode::Auto => 4 * n < block,
-                    TraceMode::Packet => false,
-                };
+                let single = one_at_a_time(trace, n, block);
                 let a = &mut answers[..n];
                 if single {
                     packet.rays_into(&mut rays);
@@ -327,12 +296,95 @@ impl SimdTask for ShadowBand<'_> {
                 } else {
                     accel.occluded_packet(&packet, a, &mut stats);
                 }
-                for (&o, &i) in a.iter().zip(&pix[..n]) {
-                    occ[i] = o;
-                }
+                write_answers(occ, a, &pix[..n]);
             }
         }
         stats
+    }
+}
+
+/// Writes the rows of `packet` that are the same for every shadow ray toward `source`.
+#[inline(always)]
+fn fill_shared_rows(packet: &mut RayPacket, source: ShadowSource, tnear: f32) {
+    // Toward a point every shadow ray starts at the light: the origins are written once;
+    // against parallel light the directions and the span are.
+    match source {
+        ShadowSource::Point(light) => {
+            for (origin, l) in packet.origin.iter_mut().zip(light.to_array()) {
+                origin.fill(l);
+            }
+        }
+        ShadowSource::Parallel { dir, reach } => {
+            for (d, l) in packet.dir.iter_mut().zip(dir.to_array()) {
+                d.fill(l);
+            }
+            packet.tnear.fill(0.0);
+            packet.tfar.fill(reach - tnear);
+        }
+    }
+}
+
+/// Clears the answers of the columns `cols` of the row starting at pixel `row`, writes their
+/// primary hits' `t` to `t` by lane (0 for a miss) and returns how many hit.
+#[inline(always)]
+fn hit_distances(
+    hits: &[Option<Hit>],
+    occ: &mut [bool],
+    row: usize,
+    cols: core::ops::Range<usize>,
+    t: &mut [f32; ROW_LANES],
+) -> usize {
+    let mut lit = 0usize;
+    for (l, x) in cols.enumerate() {
+        occ[row + x] = false;
+        let h = hits[row + x];
+        t[l] = h.map_or(0.0, |h| h.t);
+        lit += usize::from(h.is_some());
+    }
+    lit
+}
+
+/// Writes to `r` the rows of the shadow rays toward `source` that vary by lane, for primary
+/// rays from `eye` along `d` that hit at `t`, and returns how many of its five are in use.
+#[inline(always)]
+fn varying_lanes(
+    source: ShadowSource,
+    eye: Vec3,
+    t: &[f32; ROW_LANES],
+    d: &[[f32; ROW_LANES]; 3],
+    tnear: f32,
+    r: &mut [[f32; ROW_LANES]; 5],
+) -> usize {
+    // The rows that vary by lane: directions and span toward a point,
+    // origins against parallel light.
+    match source {
+        ShadowSource::Point(light) => {
+            *r = shadow_lanes(eye, light, t, d, tnear);
+            5
+        }
+        ShadowSource::Parallel { dir, reach } => {
+            let o = parallel_lanes(eye, dir, reach, t, d);
+            *r = [o[0], o[1], o[2], [0.0; ROW_LANES], [0.0; ROW_LANES]];
+            3
+        }
+    }
+}
+
+/// Whether a block of `block` pixels, `n` of which hit, is traced one ray at a time.
+#[inline(always)]
+fn one_at_a_time(trace: TraceMode, n: usize, block: usize) -> bool {
+    match trace {
+        TraceMode::Single => true,
+        TraceMode::Auto => 4 * n < block,
+        TraceMode::Packet => false,
+    }
+}
+
+/// Writes a block's `answers` to their pixels `pix`.
+#[inline(always)]
+fn write_answers(occ: &mut [bool], answers: &[bool], pix: &[usize]) {
+    for (&o, &i) in answers.iter().zip(pix) {
+        occ[i] = o;
     }
 }
 
