@@ -52,6 +52,7 @@ pub(crate) fn walk<const ANY: bool>(
     if s.cells() == 0 || !ray.origin.is_finite() || !ray.dir.is_finite() || ray.dir == Vec3::ZERO {
         return None;
     }
+    // The ray in grid space, clipped to the grid's box, and the first cell it meets there.
     let oc = s.to_grid(ray.origin);
     let dc = ray.dir * s.inv_cell;
     let res = s.res.as_vec3();
@@ -69,12 +70,14 @@ pub(crate) fn walk<const ANY: bool>(
     let mut step = [0i32; 3];
     let mut inv = [0.0f32; 3];
     let mut tnext = [f32::INFINITY; 3];
+    // Per axis the ray moves along: its cell step, `1 / direction` and where it leaves the
+    // cell.
     for a in 0..3 {
         if dc[a] != 0.0 {
             inv[a] = 1.0 / dc[a];
             step[a] = if dc[a] > 0.0 { 1 } else { -1 };
             let boundary = cell[a] + i32::from(dc[a] > 0.0);
-            tnext[a] = (boundary as f32 - oc[a]) * inv[a];
+            tnext[a] = crossing(boundary, oc[a], inv[a]);
         }
     }
     let mut wr = WatertightRay::new(ray.origin, ray.dir, ray.tnear, ray.tfar);
@@ -99,7 +102,7 @@ pub(crate) fn walk<const ANY: bool>(
                     // leaves the grid there first.
                     past[a] = past_block(cell[a], step[a]).min(top[a] + 1);
                     let boundary = past[a] + i32::from(step[a] < 0);
-                    tb[a] = (boundary as f32 - oc[a]) * inv[a];
+                    tb[a] = crossing(boundary, oc[a], inv[a]);
                 }
             }
             let a = if tb[0] <= tb[1] && tb[0] <= tb[2] {
@@ -118,7 +121,7 @@ pub(crate) fn walk<const ANY: bool>(
                     while tnext[b] < leave {
                         cell[b] += step[b];
                         let boundary = cell[b] + i32::from(step[b] > 0);
-                        tnext[b] = (boundary as f32 - oc[b]) * inv[b];
+                        tnext[b] = crossing(boundary, oc[b], inv[b]);
                     }
                 }
             }
@@ -127,31 +130,24 @@ pub(crate) fn walk<const ANY: bool>(
                 break;
             }
             let boundary = cell[a] + i32::from(step[a] > 0);
-            tnext[a] = (boundary as f32 - oc[a]) * inv[a];
+            tnext[a] = crossing(boundary, oc[a], inv[a]);
             idx = s.index(cell.x as u32, cell.y as u32, cell.z as u32) as i64;
             continue;
         }
-        for &r in grid.cell(idx as usize) {
-            let prim = r & !MULTI;
-            if r & MULTI != 0
-                && let Some(m) = mb.as_deref_mut()
-                && !m.insert(prim)
-            {
-                continue;
-            }
-            tests += 1;
-            if let Some((t, u, v)) = intersect_watertight(&wr, &grid.triangles[prim as usize]) {
-                best = Some(Hit::soup(t, u, v, prim));
-                if ANY {
-                    break;
-                }
-                wr.tfar = t;
-            }
-        }
+        test_cell::<ANY>(
+            grid,
+            idx as usize,
+            mb.as_deref_mut(),
+            &mut wr,
+            &mut best,
+            &mut tests,
+        );
         let texit = tnext[0].min(tnext[1]).min(tnext[2]);
         if (ANY && best.is_some()) || texit >= wr.tfar.min(tend) {
             break;
         }
+        // On to the neighbour across the boundary the ray meets first (ties to the lowest
+        // axis).
         let a = if tnext[0] <= tnext[1] && tnext[0] <= tnext[2] {
             0
         } else if tnext[1] <= tnext[2] {
@@ -165,9 +161,47 @@ pub(crate) fn walk<const ANY: bool>(
         }
         idx += stride[a] * i64::from(step[a]);
         let boundary = cell[a] + i32::from(step[a] > 0);
-        tnext[a] = (boundary as f32 - oc[a]) * inv[a];
+        tnext[a] = crossing(boundary, oc[a], inv[a]);
     }
     stats.nodes_visited += visited;
     stats.ray_tri_tests += tests;
     best
+}
+
+/// The `t` at which a ray crosses the cell boundary plane `boundary` of an axis, from `o`
+/// on that axis with `inv` = `1 / direction` (grid space).
+#[inline(always)]
+fn crossing(boundary: i32, o: f32, inv: f32) -> f32 {
+    (boundary as f32 - o) * inv
+}
+
+/// Tests the triangles listed in cell `idx` against `wr`, each once (one listed in several
+/// cells is skipped when `mb` has it already), counting the tests in `tests`: a hit becomes
+/// `best` and shortens `wr`; for `ANY` the first hit ends the cell.
+#[inline(always)]
+fn test_cell<const ANY: bool>(
+    grid: &Grid,
+    idx: usize,
+    mut mb: Option<&mut Mailbox>,
+    wr: &mut WatertightRay,
+    best: &mut Option<Hit>,
+    tests: &mut u64,
+) {
+    for &r in grid.cell(idx) {
+        let prim = r & !MULTI;
+        if r & MULTI != 0
+            && let Some(m) = mb.as_deref_mut()
+            && !m.insert(prim)
+        {
+            continue;
+        }
+        *tests += 1;
+        if let Some((t, u, v)) = intersect_watertight(wr, &grid.triangles[prim as usize]) {
+            *best = Some(Hit::soup(t, u, v, prim));
+            if ANY {
+                break;
+            }
+            wr.tfar = t;
+        }
+    }
 }

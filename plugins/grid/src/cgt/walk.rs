@@ -167,10 +167,7 @@ fn march_axis(p: &Packet) -> Option<(usize, i32)> {
 /// The march's slices, bounds and planes, and each ray's last slice.
 #[inline(always)]
 fn plan(p: &mut Packet, grid: &Grid) -> Plan {
-    let valid: u32 = p.valid[..p.rays.chunks]
-        .iter()
-        .map(|v| v.count_ones())
-        .sum();
+    let valid = valid_rays(p);
     if valid == 0 {
         return Plan::Nothing;
     }
@@ -180,44 +177,15 @@ fn plan(p: &mut Packet, grid: &Grid) -> Plan {
     let axes = [ka, (ka + 1) % 3, (ka + 2) % 3];
     let res_k = grid.space.res[ka] as i32;
     let sgn = f64::from(sign);
-    // The march coordinate of every segment's start, and its extreme over the packet.
     let mut k_in = [0.0f64; kinetrace_engine::PACKET_RAYS];
-    let mut k_lo = f64::INFINITY;
-    let mut k_hi = f64::NEG_INFINITY;
-    for c in 0..p.rays.chunks {
-        let on = valid_lanes(p, c);
-        let (oc, dc, t0) = (
-            p.seg_oc[ka].chunk(c),
-            p.seg_dc[ka].chunk(c),
-            p.seg_t.chunk(c),
-        );
-        let mut lo = [f64::INFINITY; LANES];
-        let mut hi = [f64::NEG_INFINITY; LANES];
-        for l in 0..LANES {
-            let k = f64::from(oc[l]) + f64::from(t0[l]) * f64::from(dc[l]);
-            k_in[c * LANES + l] = k;
-            lo[l] = if on[l] { k } else { f64::INFINITY };
-            hi[l] = if on[l] { k } else { f64::NEG_INFINITY };
-        }
-        k_lo = lo.iter().copied().fold(k_lo, f64::min);
-        k_hi = hi.iter().copied().fold(k_hi, f64::max);
-    }
-    let (first, k0) = if sign > 0 {
-        let f = ((k_lo - MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
-        (f, f64::from(f))
-    } else {
-        let f = ((k_hi + MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
-        (f, f64::from(f + 1))
-    };
-    let slices = if sign > 0 { res_k - first } else { first + 1 };
+    let (k_lo, k_hi) = entries(p, ka, &mut k_in);
+    let (first, k0, slices) = first_slice(sign, k_lo, k_hi, res_k);
     let mut lines = ChunkLines::empty();
     let mut max_last = -1;
-    let o0 = {
-        let c = p.valid.iter().position(|&v| v != 0).expect("a valid ray");
-        let i = c * LANES + p.valid[c].trailing_zeros() as usize;
-        [0, 1, 2].map(|a| p.seg_oc[a].0[i])
-    };
+    let o0 = first_origin(p);
     let mut scattered = false;
+    // Each ray's line across the march, its segment's march range and slices, gathered
+    // into its chunk's bounds; whether the rays start from more than one point.
     for c in 0..p.rays.chunks {
         let on = valid_lanes(p, c);
         let mut line = [[0.0f64; LANES]; 4];
@@ -252,35 +220,14 @@ fn plan(p: &mut Packet, grid: &Grid) -> Plan {
     let planes = ChunkPlanes::from_lines(&lines.l, &lines.s_in, &lines.s_out, MARCH_PAD);
     let res = grid.space.res;
     let (ru, rv) = (f64::from(res[axes[1]]), f64::from(res[axes[2]]));
-    // Rays from one point (a pinhole camera's, `scattered` false) are bounded well by their
-    // lines; others (shadow rays from scattered hit points) only where their segments are.
-    // The packet's line bounds: [a_min_u, b_min_u, a_max_u, b_max_u, then v].
-    let pl: [f64; 8] = core::array::from_fn(|q| {
-        let x = lines.l[q].iter().copied();
-        if q % 4 < 2 {
-            x.fold(f64::INFINITY, f64::min)
-        } else {
-            x.fold(f64::NEG_INFINITY, f64::max)
-        }
-    });
+    let pl = packet_lines(&lines);
     // Scattered: the cells the chunks' slice boxes hold in all, before any hit. Otherwise
     // the average line box over the slices the packet may visit (not times the slices:
     // primary packets stop at their hits, long before the last slice).
     let cells = if scattered {
-        let mut cells = 0.0;
-        for j in 0..=max_last {
-            if let Some(b) = lines.slice_box(j, lines.active(j)) {
-                let w = (b[1].min(ru) - b[0].max(0.0)).max(0.0) + 1.0;
-                let h = (b[3].min(rv) - b[2].max(0.0)).max(0.0) + 1.0;
-                cells += w * h;
-            }
-        }
-        cells
+        scattered_cells(&lines, max_last, ru, rv)
     } else {
-        let mid = f64::from(max_last + 1) / 2.0;
-        let width =
-            |b: &[f64]| (b[2] - b[0]) + (b[3] - b[1]) * mid + b[1].abs().max(b[3].abs()) + 1.0;
-        width(&pl[..4]) * width(&pl[4..])
+        line_cells(&pl, max_last)
     };
     if cells > MAX_CELLS_PER_RAY * valid as f64 {
         return Plan::Single;
@@ -295,6 +242,108 @@ fn plan(p: &mut Packet, grid: &Grid) -> Plan {
         packet_lines: (!scattered).then_some(pl),
         max_last,
     })
+}
+
+/// The number of valid rays.
+#[inline(always)]
+fn valid_rays(p: &Packet) -> u32 {
+    p.valid[..p.rays.chunks]
+        .iter()
+        .map(|v| v.count_ones())
+        .sum()
+}
+
+/// The march coordinate of every segment's start (into `k_in`, by ray), and its extreme over
+/// the packet: `(k_lo, k_hi)`.
+#[inline(always)]
+fn entries(p: &Packet, ka: usize, k_in: &mut [f64; kinetrace_engine::PACKET_RAYS]) -> (f64, f64) {
+    let mut k_lo = f64::INFINITY;
+    let mut k_hi = f64::NEG_INFINITY;
+    for c in 0..p.rays.chunks {
+        let on = valid_lanes(p, c);
+        let (oc, dc, t0) = (
+            p.seg_oc[ka].chunk(c),
+            p.seg_dc[ka].chunk(c),
+            p.seg_t.chunk(c),
+        );
+        let mut lo = [f64::INFINITY; LANES];
+        let mut hi = [f64::NEG_INFINITY; LANES];
+        for l in 0..LANES {
+            let k = f64::from(oc[l]) + f64::from(t0[l]) * f64::from(dc[l]);
+            k_in[c * LANES + l] = k;
+            lo[l] = if on[l] { k } else { f64::INFINITY };
+            hi[l] = if on[l] { k } else { f64::NEG_INFINITY };
+        }
+        k_lo = lo.iter().copied().fold(k_lo, f64::min);
+        k_hi = hi.iter().copied().fold(k_hi, f64::max);
+    }
+    (k_lo, k_hi)
+}
+
+/// The march's first slice: the one holding the packet's first segment start (`k_lo`, or
+/// `k_hi` marching down, `sign` < 0), less the margin, within the `res_k` slices; the plane
+/// `k0` where the march coordinate `s` is 0 (that slice's near side); and the number of
+/// slices from it to the grid's far side.
+#[inline(always)]
+fn first_slice(sign: i32, k_lo: f64, k_hi: f64, res_k: i32) -> (i32, f64, i32) {
+    let (first, k0) = if sign > 0 {
+        let f = ((k_lo - MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
+        (f, f64::from(f))
+    } else {
+        let f = ((k_hi + MARCH_PAD).floor() as i32).clamp(0, res_k - 1);
+        (f, f64::from(f + 1))
+    };
+    let slices = if sign > 0 { res_k - first } else { first + 1 };
+    (first, k0, slices)
+}
+
+/// The first valid ray's origin (grid space).
+#[inline(always)]
+fn first_origin(p: &Packet) -> [f32; 3] {
+    let c = p.valid.iter().position(|&v| v != 0).expect("a valid ray");
+    let i = c * LANES + p.valid[c].trailing_zeros() as usize;
+    [0, 1, 2].map(|a| p.seg_oc[a].0[i])
+}
+
+/// The packet's line bounds: `[a_min_u, b_min_u, a_max_u, b_max_u, then v]`, over the
+/// chunks' bounds in `lines`.
+///
+/// Rays from one point (a pinhole camera's, `scattered` false) are bounded well by their
+/// lines; others (shadow rays from scattered hit points) only where their segments are.
+#[inline(always)]
+fn packet_lines(lines: &ChunkLines) -> [f64; 8] {
+    core::array::from_fn(|q| {
+        let x = lines.l[q].iter().copied();
+        if q % 4 < 2 {
+            x.fold(f64::INFINITY, f64::min)
+        } else {
+            x.fold(f64::NEG_INFINITY, f64::max)
+        }
+    })
+}
+
+/// The cells the chunks' slice boxes hold in all over the slices `0..=max_last`, clipped to
+/// the `ru` by `rv` cells across the march.
+#[inline(always)]
+fn scattered_cells(lines: &ChunkLines, max_last: i32, ru: f64, rv: f64) -> f64 {
+    let mut cells = 0.0;
+    for j in 0..=max_last {
+        if let Some(b) = lines.slice_box(j, lines.active(j)) {
+            let w = (b[1].min(ru) - b[0].max(0.0)).max(0.0) + 1.0;
+            let h = (b[3].min(rv) - b[2].max(0.0)).max(0.0) + 1.0;
+            cells += w * h;
+        }
+    }
+    cells
+}
+
+/// The cells of the packet's line box `pl` ([`packet_lines`]) at the middle of the slices
+/// `0..=max_last`.
+#[inline(always)]
+fn line_cells(pl: &[f64; 8], max_last: i32) -> f64 {
+    let mid = f64::from(max_last + 1) / 2.0;
+    let width = |b: &[f64]| (b[2] - b[0]) + (b[3] - b[1]) * mid + b[1].abs().max(b[3].abs()) + 1.0;
+    width(&pl[..4]) * width(&pl[4..])
 }
 
 /// Per 16-ray chunk, the bounds of its rays' lines across the march (`U = a + b s`, as
