@@ -37,11 +37,13 @@ pub fn scene(name: &str) -> GltfScene {
 ///
 /// # Panics
 ///
-/// If the scene has no camera or light (every bundled protocol scene has both).
+/// If the scene does not load, draws nothing, or has no camera or light (every bundled
+/// protocol scene has both).
 pub fn soup(name: &str, frame: u64) -> (Vec<Triangle>, View) {
-    let s = scene(name);
+    let (s, tris) =
+        kinetrace_gltf::load_soup(&asset(name), frame).unwrap_or_else(|e| panic!("{e}"));
     let view = s.view().unwrap_or_else(|e| panic!("{e}"));
-    (s.world_triangles(frame), view)
+    (tris, view)
 }
 
 /// The protocol's primary rays of a `size x size` image, one [`RayPacket`] per `edge x edge`

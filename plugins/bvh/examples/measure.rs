@@ -17,7 +17,7 @@
 //! top level holding the soup as one identity instance, to measure what the two-level step
 //! costs. `--help` lists the flags.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -25,7 +25,6 @@ use clap::{Parser, ValueEnum};
 use glam::{Mat4, Vec3};
 use kinetrace_bvh::{Bvh, BvhSettings, TriangleTest};
 use kinetrace_engine::{Aabb, Intersector, Ray, TraversalStats, Triangle};
-use kinetrace_gltf::GltfScene;
 use rayon::prelude::*;
 
 /// The BVH's build time and the protocol's primary and shadow rays on one frame of a scene,
@@ -196,16 +195,6 @@ fn settings_from(args: &Args) -> BvhSettings {
     settings
 }
 
-/// The scene at `path` and its world-space triangles at `frame`.
-fn load(path: &Path, frame: u64) -> Result<(GltfScene, Vec<Triangle>), String> {
-    let scene = kinetrace_gltf::load(path).map_err(|e| e.to_string())?;
-    let tris = scene.world_triangles(frame);
-    if tris.is_empty() {
-        return Err(format!("{}: no triangles at frame {frame}", path.display()));
-    }
-    Ok((scene, tris))
-}
-
 /// Milliseconds of `n` builds.
 fn build_times(tris: &[Triangle], settings: &BvhSettings, n: usize) -> Vec<f64> {
     (0..n)
@@ -229,7 +218,8 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), String> {
     let settings = settings_from(args);
-    let (scene, tris) = load(&args.scene, args.frame)?;
+    let (scene, tris) =
+        kinetrace_gltf::load_soup(&args.scene, args.frame).map_err(|e| e.to_string())?;
     if let Some(n) = args.build_only {
         let ms = build_times(&tris, &settings, n as usize);
         let min = ms.iter().copied().fold(f64::MAX, f64::min);

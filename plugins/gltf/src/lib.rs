@@ -42,6 +42,6 @@ pub use error::GltfError;
 pub use load::load;
 pub use mesh::{PrimitiveData, triangulate};
 pub use scene::{GltfScene, NodeData, SkinData};
-pub use soup::{MissingView, View, triangles_of};
+pub use soup::{MissingView, SoupError, View, load_soup, triangles_of};
 pub use spawn::{NodeName, SpawnedScene};
 pub use summary::SceneSummary;

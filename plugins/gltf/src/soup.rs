@@ -24,6 +24,39 @@ pub struct View {
     pub light: Vec3,
 }
 
+/// Why [`load_soup`] has no triangles to give.
+#[derive(Debug, thiserror::Error)]
+pub enum SoupError {
+    /// The file did not load.
+    #[error(transparent)]
+    Load(#[from] crate::GltfError),
+    /// It loaded but draws no triangle at that frame.
+    #[error("{file}: no triangles at frame {frame}")]
+    Empty {
+        /// The file.
+        file: String,
+        /// The frame asked for.
+        frame: u64,
+    },
+}
+
+/// Loads the glTF file at `path` and its world-space triangles at `frame`
+/// ([`GltfScene::world_triangles`]), refusing a scene that draws none.
+pub fn load_soup(
+    path: &std::path::Path,
+    frame: u64,
+) -> Result<(GltfScene, Vec<Triangle>), SoupError> {
+    let scene = crate::load(path)?;
+    let tris = scene.world_triangles(frame);
+    if tris.is_empty() {
+        return Err(SoupError::Empty {
+            file: path.display().to_string(),
+            frame,
+        });
+    }
+    Ok((scene, tris))
+}
+
 /// Why a scene has no [`View`]: the file and what it lacks.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("{file}: {what}; it is traced from the file's camera and lit by its first light")]

@@ -15,14 +15,13 @@
 //! (to profile them); with `--no-macrocells`, single rays walk cell by cell. `--help` lists
 //! the flags.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::Parser;
 use glam::{Mat4, Vec3};
 use kinetrace_engine::{Intersector, Ray, RayPacket, TraversalStats, Triangle};
-use kinetrace_gltf::GltfScene;
 use kinetrace_grid::{Grid, GridSettings};
 use rayon::prelude::*;
 
@@ -59,16 +58,6 @@ fn positive(s: &str) -> Result<f32, String> {
         Ok(_) => Err("must be finite and above 0".to_owned()),
         Err(e) => Err(e.to_string()),
     }
-}
-
-/// The scene at `path` and its world-space triangles at `frame`.
-fn load(path: &Path, frame: u64) -> Result<(GltfScene, Vec<Triangle>), String> {
-    let scene = kinetrace_gltf::load(path).map_err(|e| e.to_string())?;
-    let tris = scene.world_triangles(frame);
-    if tris.is_empty() {
-        return Err(format!("{}: no triangles at frame {frame}", path.display()));
-    }
-    Ok((scene, tris))
 }
 
 const SIZE: u32 = 1024;
@@ -240,7 +229,8 @@ fn main() -> ExitCode {
 }
 
 fn run_args(args: &Args) -> Result<(), String> {
-    let (scene, tris) = load(&args.scene, args.frame)?;
+    let (scene, tris) =
+        kinetrace_gltf::load_soup(&args.scene, args.frame).map_err(|e| e.to_string())?;
     let runs = args.runs as usize;
     let density = args.density;
     if args.split {

@@ -14,14 +14,13 @@
 //! warm-up. Prints one JSON line. `--build-only [N]` times N builds only (default 10; exact,
 //! or approximate with `--approx`). `--help` lists the flags.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::Parser;
 use glam::{Mat4, Vec3};
-use kinetrace_engine::{Aabb, Hit, Intersector, Ray, RayPacket, TraversalStats, Triangle};
-use kinetrace_gltf::GltfScene;
+use kinetrace_engine::{Aabb, Hit, Intersector, Ray, RayPacket, TraversalStats};
 use kinetrace_kdtree::{KdSettings, KdTree};
 use rayon::prelude::*;
 
@@ -44,16 +43,6 @@ struct Args {
     /// With `--build-only`, times the approximate build instead of the exact one.
     #[arg(long)]
     approx: bool,
-}
-
-/// The scene at `path` and its world-space triangles at `frame`.
-fn load(path: &Path, frame: u64) -> Result<(GltfScene, Vec<Triangle>), String> {
-    let scene = kinetrace_gltf::load(path).map_err(|e| e.to_string())?;
-    let tris = scene.world_triangles(frame);
-    if tris.is_empty() {
-        return Err(format!("{}: no triangles at frame {frame}", path.display()));
-    }
-    Ok((scene, tris))
 }
 
 const SIZE: u32 = 1024;
@@ -147,7 +136,8 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), String> {
     let reps = args.reps as usize;
-    let (scene, tris) = load(&args.scene, args.frame)?;
+    let (scene, tris) =
+        kinetrace_gltf::load_soup(&args.scene, args.frame).map_err(|e| e.to_string())?;
     let diag = Aabb::from_points(tris.iter().flatten().copied()).diagonal();
     let time_build = |s: &KdSettings| {
         let _ = KdTree::build(&tris, s);
