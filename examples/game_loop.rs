@@ -37,6 +37,7 @@ fn cube() -> TriangleMesh {
         positions,
         normals: None,
         indices,
+        ..Default::default()
     }
 }
 
@@ -73,12 +74,11 @@ fn main() {
         ],
         normals: None,
         indices: vec![[0, 2, 1], [0, 3, 2]],
+        ..Default::default()
     });
     world.spawn((
         floor,
-        TraceMaterial {
-            base_color: Vec4::new(0.8, 0.8, 0.75, 1.0),
-        },
+        TraceMaterial::color(Vec4::new(0.8, 0.8, 0.75, 1.0)),
         Transform::IDENTITY,
     ));
     let cube = TraceMesh::new(cube());
@@ -94,7 +94,7 @@ fn main() {
             world
                 .spawn((
                     cube.clone(),
-                    TraceMaterial { base_color: color },
+                    TraceMaterial::color(color),
                     Transform::IDENTITY,
                 ))
                 .id()

@@ -37,6 +37,7 @@ fn sheet(name: &str, n: u32) -> TraceMesh {
         positions,
         normals: None,
         indices,
+        ..Default::default()
     })
 }
 

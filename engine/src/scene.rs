@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use bevy_ecs::prelude::*;
-use glam::{Vec3, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 
 use crate::light::PlacedLight;
 
@@ -23,6 +23,11 @@ pub struct TriangleMesh {
     pub normals: Option<Vec<Vec3>>,
     /// Triangles as vertex indices, each `< positions.len()`.
     pub indices: Vec<[u32; 3]>,
+    /// Texture coordinate sets (`TEXCOORD_0`, `TEXCOORD_1`, ...), each one per vertex;
+    /// `(0, 0)` is the image's top-left corner.
+    pub tex_coords: Vec<Vec<Vec2>>,
+    /// Linear RGBA vertex colours (`COLOR_0`), one per vertex, when the source had them.
+    pub colors: Option<Vec<Vec4>>,
 }
 
 impl TriangleMesh {
@@ -156,21 +161,6 @@ pub struct ObjectUpdate {
     pub ms: f64,
     /// The kind of structure updated.
     pub structure: crate::accel::AccelKind,
-}
-
-/// Surface description (glTF metallic-roughness, of which kinetrace uses the base colour).
-#[derive(Component, Debug, Clone, Copy, PartialEq)]
-pub struct TraceMaterial {
-    /// Linear RGBA base colour factor.
-    pub base_color: Vec4,
-}
-
-impl Default for TraceMaterial {
-    fn default() -> Self {
-        Self {
-            base_color: Vec4::ONE,
-        }
-    }
 }
 
 /// A perspective camera looking down its entity's local -Z with +Y up.

@@ -29,6 +29,7 @@ pub fn square() -> TraceMesh {
         ],
         normals: None,
         indices: vec![[0, 1, 2], [0, 2, 3]],
+        ..Default::default()
     })
 }
 

@@ -112,6 +112,7 @@ pub fn triangle_mesh(name: &str, mesh: &Mesh) -> Result<TriangleMesh, BridgeErro
         positions,
         normals,
         indices,
+        ..Default::default()
     })
 }
 

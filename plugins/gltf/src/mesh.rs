@@ -143,15 +143,14 @@ fn load_primitive(
             positions,
             normals,
             indices,
+            ..Default::default()
         }),
-        material: TraceMaterial {
-            base_color: Vec4::from(
-                primitive
-                    .material()
-                    .pbr_metallic_roughness()
-                    .base_color_factor(),
-            ),
-        },
+        material: TraceMaterial::color(Vec4::from(
+            primitive
+                .material()
+                .pbr_metallic_roughness()
+                .base_color_factor(),
+        )),
         influences: influences.map(Arc::new),
         targets: targets.into(),
     })

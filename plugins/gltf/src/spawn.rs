@@ -128,7 +128,7 @@ impl GltfScene {
             {
                 let child = world.spawn((
                     TraceMesh(primitive.mesh.clone()),
-                    primitive.material,
+                    primitive.material.clone(),
                     Transform::IDENTITY,
                     NodeName(primitive.mesh.name.clone()),
                     ChildOf(id),

@@ -42,9 +42,7 @@ fn nodes_meshes_and_matrix() {
     );
     assert_eq!(
         scene.meshes[1][0].material,
-        TraceMaterial {
-            base_color: Vec4::new(0.5, 0.25, 1.0, 1.0)
-        }
+        TraceMaterial::color(Vec4::new(0.5, 0.25, 1.0, 1.0))
     );
     assert_eq!(scene.meshes[0][0].material, TraceMaterial::default());
     let order: Vec<usize> = scene.depth_first().into_iter().map(|(n, _)| n).collect();

@@ -83,7 +83,7 @@ fn shade_frame(
     let map: EntityHashMap<ShadeObject> = objects
         .iter()
         .map(|(e, m, posed, g, mat)| {
-            let base = mat.copied().unwrap_or_default().base_color;
+            let base = mat.map_or(glam::Vec4::ONE, |m| m.base_color);
             (e, ShadeObject::new(&m.0, posed, g.affine(), base))
         })
         .collect();

@@ -10,6 +10,7 @@ fn mesh(positions: Vec<Vec3>, normals: Option<Vec<Vec3>>) -> TriangleMesh {
         positions,
         normals,
         indices: Vec::new(),
+        ..Default::default()
     }
 }
 

@@ -58,6 +58,7 @@ fn skinned_app() -> (App, Rig) {
         positions: vec![Vec3::new(0.0, 2.0, 0.0), Vec3::ZERO],
         normals: Some(vec![Vec3::Y, Vec3::X]),
         indices: vec![[0, 1, 1]],
+        ..Default::default()
     };
     let influences = JointInfluences::new(vec![(
         vec![[1, 0, 0, 0], [0, 0, 0, 0]],

@@ -21,6 +21,7 @@ fn ball(name: &str, levels: u32) -> TraceMesh {
         positions,
         normals: None,
         indices,
+        ..Default::default()
     })
 }
 

@@ -28,6 +28,7 @@ fn sheet(n: u32) -> TraceMesh {
             .collect(),
         normals: None,
         indices: f,
+        ..Default::default()
     })
 }
 

@@ -25,6 +25,7 @@ fn quad() -> TraceMesh {
         ],
         normals: None,
         indices: vec![[0, 1, 2], [0, 2, 3]],
+        ..Default::default()
     })
 }
 
