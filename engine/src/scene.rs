@@ -294,8 +294,12 @@ pub struct Framebuffer {
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// Pixels, `width * height` of them.
+    /// Pixels, `width * height` of them, 8-bit sRGB with alpha 255.
     pub pixels: Vec<[u8; 4]>,
+    /// The same pixels as linear RGB before clamping and encoding (exposure applied), for
+    /// HDR outputs: filled only while the shading is asked to keep them
+    /// (`kinetrace_shade::ShadingParams::hdr`), else empty.
+    pub hdr: Vec<[f32; 3]>,
 }
 
 /// What a frame cost and did: the literature's counters and the milliseconds per stage.

@@ -54,6 +54,7 @@ mod tests {
             width: 2,
             height: 1,
             pixels: vec![[255, 0, 0, 255], [0, 0, 255, 255]],
+            ..Framebuffer::default()
         };
         write_png(&fb, &path).unwrap();
         let img = image::open(&path).unwrap().to_rgba8();
@@ -62,6 +63,7 @@ mod tests {
             width: 3,
             height: 1,
             pixels: vec![[0; 4]],
+            ..Framebuffer::default()
         };
         assert!(write_png(&bad, &dir.path().join("b.png")).is_err());
         assert!(!dir.path().join("b.png").exists());

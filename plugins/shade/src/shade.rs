@@ -75,6 +75,9 @@ pub struct ShadingParams {
     pub sky_top: Vec3,
     /// Sky colour at the bottom of the image.
     pub sky_bottom: Vec3,
+    /// Keep the linear colours in [`kinetrace_engine::Framebuffer::hdr`] too (for HDR and
+    /// EXR outputs).
+    pub hdr: bool,
 }
 
 impl Default for ShadingParams {
@@ -83,6 +86,7 @@ impl Default for ShadingParams {
             ambient: 0.12,
             sky_top: Vec3::new(0.25, 0.45, 0.8),
             sky_bottom: Vec3::new(0.8, 0.85, 0.9),
+            hdr: false,
         }
     }
 }
