@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use glam::{Mat4, Quat, Vec3};
+use glam::{Mat4, Quat, Vec2, Vec3, Vec4};
 use gltf::accessor::{self, Accessor, DataType, Dimensions, Item};
 use gltf::animation::util::{MorphTargetWeights, Rotations};
 use gltf::buffer;
@@ -122,6 +122,68 @@ impl<'s> Reader<'s> {
         })
     }
 
+    /// `VEC2` texture coordinates (`TEXCOORD_n`): floats, or normalised unsigned bytes or
+    /// shorts (glTF 2.0 §3.7.2.1: `c / 255`, `c / 65535`).
+    pub fn tex_coords(
+        &self,
+        accessor: Accessor<'_>,
+        used_as: &str,
+    ) -> Result<Vec<Vec2>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Vec2, &FLOAT_OR_UNORM)?;
+        self.check_normalized(&accessor, used_as)?;
+        let a = &accessor;
+        Ok(match accessor.data_type() {
+            DataType::U8 => self
+                .items::<[u8; 2]>(a, used_as)?
+                .map(|c| Vec2::from(c.map(unorm8)))
+                .collect(),
+            DataType::U16 => self
+                .items::<[u16; 2]>(a, used_as)?
+                .map(|c| Vec2::from(c.map(unorm16)))
+                .collect(),
+            _ => self
+                .items::<[f32; 2]>(a, used_as)?
+                .map(Vec2::from)
+                .collect(),
+        })
+    }
+
+    /// `VEC3` or `VEC4` vertex colours (`COLOR_n`): floats, or normalised unsigned bytes or
+    /// shorts, as RGBA (a `VEC3` colour gets alpha 1).
+    pub fn colors(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<Vec4>, GltfError> {
+        let dimensions = match accessor.dimensions() {
+            Dimensions::Vec3 => Dimensions::Vec3,
+            _ => Dimensions::Vec4,
+        };
+        self.check(&accessor, used_as, dimensions, &FLOAT_OR_UNORM)?;
+        self.check_normalized(&accessor, used_as)?;
+        let a = &accessor;
+        let rgb = |c: [f32; 3]| Vec3::from(c).extend(1.0);
+        Ok(match (dimensions, accessor.data_type()) {
+            (Dimensions::Vec3, DataType::U8) => self
+                .items::<[u8; 3]>(a, used_as)?
+                .map(|c| rgb(c.map(unorm8)))
+                .collect(),
+            (Dimensions::Vec3, DataType::U16) => self
+                .items::<[u16; 3]>(a, used_as)?
+                .map(|c| rgb(c.map(unorm16)))
+                .collect(),
+            (Dimensions::Vec3, _) => self.items::<[f32; 3]>(a, used_as)?.map(rgb).collect(),
+            (_, DataType::U8) => self
+                .items::<[u8; 4]>(a, used_as)?
+                .map(|c| Vec4::from(c.map(unorm8)))
+                .collect(),
+            (_, DataType::U16) => self
+                .items::<[u16; 4]>(a, used_as)?
+                .map(|c| Vec4::from(c.map(unorm16)))
+                .collect(),
+            _ => self
+                .items::<[f32; 4]>(a, used_as)?
+                .map(Vec4::from)
+                .collect(),
+        })
+    }
+
     /// `MAT4` floats, column-major (inverse bind matrices).
     pub fn mat4(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<Mat4>, GltfError> {
         self.check(&accessor, used_as, Dimensions::Mat4, &[DataType::F32])?;
@@ -189,6 +251,19 @@ impl<'s> Reader<'s> {
         Ok(())
     }
 
+    /// Integer components of texture coordinates and colours must be normalised (glTF 2.0
+    /// §3.7.2.1).
+    fn check_normalized(&self, accessor: &Accessor<'_>, used_as: &str) -> Result<(), GltfError> {
+        if accessor.data_type() == DataType::F32 || accessor.normalized() {
+            return Ok(());
+        }
+        Err(self.fail(
+            accessor,
+            used_as,
+            format!("is {:?} but not normalized", accessor.data_type()),
+        ))
+    }
+
     /// `count` elements of `size` bytes from `offset` in `view` lie inside the view, and the
     /// view inside its buffer.
     fn check_range(
@@ -249,3 +324,16 @@ const NORMALIZED_OR_FLOAT: [DataType; 5] = [
     DataType::I16,
     DataType::U16,
 ];
+
+/// What glTF allows for texture coordinates and vertex colours.
+const FLOAT_OR_UNORM: [DataType; 3] = [DataType::F32, DataType::U8, DataType::U16];
+
+/// A normalised unsigned byte as a float: `c / 255`, correctly rounded.
+fn unorm8(c: u8) -> f32 {
+    f32::from(c) / 255.0
+}
+
+/// A normalised unsigned short as a float: `c / 65535`, correctly rounded.
+fn unorm16(c: u16) -> f32 {
+    f32::from(c) / 65535.0
+}

@@ -4,8 +4,8 @@
 //! GLB header length below 12, a `POSITION` index past the accessors (read by its schema
 //! validation before the index is checked), an animation channel target with a bad node or
 //! path (its validation skips channel targets), and a relative buffer URI that
-//! percent-decodes to invalid UTF-8. Those are checked here first. Only buffers are loaded:
-//! kinetrace reads geometry, so images are never decoded.
+//! percent-decodes to invalid UTF-8. Those are checked here first. Only buffers are loaded
+//! here; the images that materials use are read and decoded later (`image`).
 
 use std::path::Path;
 
@@ -180,6 +180,12 @@ fn check_buffer_uris(path: &Path, document: &Document) -> Result<(), GltfError> 
 }
 
 fn percent_decodes_to_utf8(uri: &str) -> bool {
+    percent_decode(uri).is_some()
+}
+
+/// `uri` with its `%XX` escapes decoded (a `%` not followed by two hex digits is kept), or
+/// `None` when the result is not UTF-8.
+pub(crate) fn percent_decode(uri: &str) -> Option<String> {
     let bytes = uri.as_bytes();
     let mut decoded = Vec::with_capacity(bytes.len());
     let mut i = 0;
@@ -200,7 +206,7 @@ fn percent_decodes_to_utf8(uri: &str) -> bool {
             }
         }
     }
-    String::from_utf8(decoded).is_ok()
+    String::from_utf8(decoded).ok()
 }
 
 #[cfg(test)]
@@ -212,5 +218,9 @@ mod tests {
         assert!(percent_decodes_to_utf8("a%20b.bin"));
         assert!(percent_decodes_to_utf8("100%.bin"));
         assert!(!percent_decodes_to_utf8("%FF.bin"));
+        assert_eq!(
+            percent_decode("my%20file.png").as_deref(),
+            Some("my file.png")
+        );
     }
 }

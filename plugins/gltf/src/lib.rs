@@ -12,6 +12,11 @@
 //! [`MorphTargets`]: kinetrace_animation::MorphTargets
 //! [`PosedVertices`]: kinetrace_engine::PosedVertices
 //!
+//! Materials bring their base colour and emissive textures (PNG or JPEG, from the GLB, a data
+//! URI or a file beside the glTF, decoded once and shared), samplers and
+//! `KHR_texture_transform`, and their alpha mode; meshes their texture coordinate sets and
+//! vertex colours. An image that is missing or cannot be decoded is a warning, not an error.
+//!
 //! ```no_run
 //! use bevy_app::App;
 //! use kinetrace_animation::AnimationPlugin;
@@ -30,7 +35,9 @@ mod accessor;
 mod animation;
 mod document;
 mod error;
+mod image;
 mod load;
+mod material;
 mod mesh;
 mod scene;
 mod skins_morphs;

@@ -1,6 +1,7 @@
 //! `load`: a glTF 2.0 file (`.gltf` or `.glb`) to a [`GltfScene`]. Nodes keep their TRS (or
 //! their matrix decomposed with glam); meshes are loaded once and shared by every node that
-//! uses them; animations become clips and per-node tracks.
+//! uses them; materials are made once, with their images decoded once and shared; animations
+//! become clips and per-node tracks.
 
 use std::path::Path;
 
@@ -14,6 +15,7 @@ use kinetrace_engine::{Aabb, LightKind, TraceLight};
 use crate::accessor::Reader;
 use crate::animation::load_animations;
 use crate::document::{Source, open};
+use crate::material::Materials;
 use crate::mesh::load_mesh;
 use crate::skins_morphs::{check_joint_indices, load_skins};
 use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
@@ -24,7 +26,8 @@ use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
 /// and lines, non-finite positions or transforms, indices out of range, a node hierarchy that
 /// is not a forest, malformed animation samplers, and skin or morph data that does not fit
 /// (joint indices past the skin, counts that differ from the vertices', non-finite weights,
-/// deltas or inverse bind matrices). It never panics.
+/// deltas or inverse bind matrices). It never panics. A texture whose image is missing or
+/// cannot be decoded is left out, with a warning (its material keeps its factors).
 pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
     let Source { document, buffers } = open(path)?;
     let reader = Reader {
@@ -32,9 +35,10 @@ pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
         buffers: &buffers,
     };
     let mut warnings = Vec::new();
+    let mut materials = Materials::new(path, &document, &buffers);
     let meshes = document
         .meshes()
-        .map(|mesh| load_mesh(reader, mesh, &mut warnings))
+        .map(|mesh| load_mesh(reader, mesh, &mut materials, &mut warnings))
         .collect::<Result<Vec<_>, _>>()?;
     let mut nodes = document
         .nodes()

@@ -1,12 +1,15 @@
-//! glTF meshes to triangle meshes: positions, optional normals, and indices (or `0..n` when
-//! the primitive has none), with their skin influences and morph targets (`deform`), strips
-//! and fans converted to triangle lists (glTF 2.0
-//! §3.7.2.1 winding: strip triangle `k` is `(k, k+1, k+2)` for even `k`, `(k+1, k, k+2)` for
-//! odd, fan triangle `k` is `(0, k+1, k+2)`).
+//! glTF meshes to triangle meshes: positions, optional normals, texture coordinate sets
+//! (`TEXCOORD_0`, `TEXCOORD_1`, ... up to the first missing one) and vertex colours
+//! (`COLOR_0`), and indices (or `0..n` when the primitive has none), with their materials,
+//! skin influences and morph targets (`deform`), strips and fans converted to triangle lists
+//! (glTF 2.0 §3.7.2.1 winding: strip triangle `k` is `(k, k+1, k+2)` for even `k`,
+//! `(k+1, k, k+2)` for odd, fan triangle `k` is `(0, k+1, k+2)`). Texture coordinates are
+//! floats or normalised unsigned bytes or shorts; colours `VEC3` or `VEC4` of the same.
+//! Morph targets' `TEXCOORD_n` and `COLOR_n` deltas are not read.
 
 use std::sync::Arc;
 
-use glam::Vec4;
+use glam::{Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
 use gltf::{Mesh as GltfMesh, Primitive, Semantic};
 use kinetrace_animation::{JointInfluences, MorphTarget};
@@ -14,6 +17,7 @@ use kinetrace_engine::{TraceMaterial, TriangleMesh};
 
 use crate::GltfError;
 use crate::accessor::Reader;
+use crate::material::{self, Materials};
 use crate::skins_morphs::{At, load_influences, load_targets};
 
 /// One drawable primitive of a glTF mesh. Every node that uses the mesh shares `mesh`,
@@ -22,8 +26,11 @@ use crate::skins_morphs::{At, load_influences, load_targets};
 pub struct PrimitiveData {
     /// Object-space triangles (bind pose, base positions), shared by all instances.
     pub mesh: Arc<TriangleMesh>,
-    /// The primitive's material (base colour factor; white when it has none).
+    /// The primitive's material: base colour, emission and alpha mode, with their textures
+    /// (the default white material when it has none).
     pub material: TraceMaterial,
+    /// The material's name, `material N` when it has none, `default` without a material.
+    pub material_name: String,
     /// Every `JOINTS_n`/`WEIGHTS_n` set, when it has `JOINTS_0`/`WEIGHTS_0`; used when the
     /// node drawing it has a skin.
     pub influences: Option<Arc<JointInfluences>>,
@@ -43,11 +50,13 @@ impl PrimitiveData {
     }
 }
 
-/// Loads every primitive of `mesh`; `warnings` collects what was dropped (normals that do not
-/// fit, a trailing partial triangle).
+/// Loads every primitive of `mesh`, with its material from `materials`; `warnings` collects
+/// what was dropped (attributes that do not fit, a trailing partial triangle, images that
+/// cannot be decoded).
 pub(crate) fn load_mesh(
     reader: Reader<'_>,
     mesh: GltfMesh<'_>,
+    materials: &mut Materials<'_>,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<PrimitiveData>, GltfError> {
     let count = mesh.primitives().len();
@@ -61,7 +70,7 @@ pub(crate) fn load_mesh(
             } else {
                 base_name.clone()
             };
-            load_primitive(reader, mesh.index(), &primitive, name, warnings)
+            load_primitive(reader, mesh.index(), &primitive, name, materials, warnings)
         })
         .collect()
 }
@@ -71,6 +80,7 @@ fn load_primitive(
     mesh: usize,
     primitive: &Primitive<'_>,
     name: String,
+    materials: &mut Materials<'_>,
     warnings: &mut Vec<String>,
 ) -> Result<PrimitiveData, GltfError> {
     let p = primitive.index();
@@ -129,7 +139,14 @@ fn load_primitive(
             raw.len() % 3
         ));
     }
-    let normals = load_normals(reader, primitive, positions.len(), &at("NORMAL"), warnings);
+    let n = positions.len();
+    let normals = load_normals(reader, primitive, n, &at("NORMAL"), warnings);
+    let tex_coords = load_tex_coords(reader, primitive, n, &at(""), warnings);
+    let colors = load_colors(reader, primitive, n, &at("COLOR_0"), warnings);
+    let gltf_material = primitive.material();
+    let material = materials.get(&gltf_material, warnings);
+    let here = format!("{}: {}", path.display(), at("").trim_end());
+    material::check_tex_coords(&here, &gltf_material, &material, tex_coords.len(), warnings);
     let place = At {
         path,
         mesh,
@@ -143,14 +160,11 @@ fn load_primitive(
             positions,
             normals,
             indices,
-            ..Default::default()
+            tex_coords,
+            colors,
         }),
-        material: TraceMaterial::color(Vec4::from(
-            primitive
-                .material()
-                .pbr_metallic_roughness()
-                .base_color_factor(),
-        )),
+        material,
+        material_name: material::name(&gltf_material),
         influences: influences.map(Arc::new),
         targets: targets.into(),
     })
@@ -163,21 +177,92 @@ fn load_normals(
     vertex_count: usize,
     used_as: &str,
     warnings: &mut Vec<String>,
-) -> Option<Vec<glam::Vec3>> {
+) -> Option<Vec<Vec3>> {
     let accessor = primitive.get(&Semantic::Normals)?;
-    let problem = match reader.vec3(accessor, used_as) {
-        Ok(normals) if normals.len() != vertex_count => {
-            format!("{} normals for {vertex_count} vertices", normals.len())
+    let read = reader.vec3(accessor, used_as);
+    fitting(read, vertex_count, "normals", Vec3::is_finite)
+        .map_err(|problem| ignored(reader, used_as, &problem, warnings))
+        .ok()
+}
+
+/// Every `TEXCOORD_n` from `n = 0` up to the first missing one, each one per vertex and
+/// finite. A set that does not fit is dropped with a warning, and so are the sets after it
+/// (set `n` must stay at index `n`), as are sets after a gap. `at` names the primitive.
+fn load_tex_coords(
+    reader: Reader<'_>,
+    primitive: &Primitive<'_>,
+    vertex_count: usize,
+    at: &str,
+    warnings: &mut Vec<String>,
+) -> Vec<Vec<Vec2>> {
+    let mut sets = Vec::new();
+    while let Some(accessor) = primitive.get(&Semantic::TexCoords(sets.len() as u32)) {
+        let used_as = format!("{at}TEXCOORD_{}", sets.len());
+        let read = reader.tex_coords(accessor, &used_as);
+        match fitting(read, vertex_count, "texture coordinates", Vec2::is_finite) {
+            Ok(set) => sets.push(set),
+            Err(problem) => {
+                ignored(reader, &used_as, &problem, warnings);
+                break;
+            }
         }
-        Ok(normals) if normals.iter().any(|n| !n.is_finite()) => "not finite".to_owned(),
-        Ok(normals) => return Some(normals),
-        Err(e) => e.to_string(),
-    };
+    }
+    let later = primitive
+        .attributes()
+        .filter_map(|(semantic, _)| match semantic {
+            Semantic::TexCoords(n) if n as usize > sets.len() => Some(n),
+            _ => None,
+        });
+    for n in later {
+        let problem = format!("TEXCOORD_{} is missing or dropped", sets.len());
+        ignored(reader, &format!("{at}TEXCOORD_{n}"), &problem, warnings);
+    }
+    sets
+}
+
+/// `COLOR_0` when it is present, one per vertex and finite; else `None` with a warning.
+fn load_colors(
+    reader: Reader<'_>,
+    primitive: &Primitive<'_>,
+    vertex_count: usize,
+    used_as: &str,
+    warnings: &mut Vec<String>,
+) -> Option<Vec<Vec4>> {
+    let accessor = primitive.get(&Semantic::Colors(0))?;
+    let read = reader.colors(accessor, used_as);
+    fitting(read, vertex_count, "colours", Vec4::is_finite)
+        .map_err(|problem| ignored(reader, used_as, &problem, warnings))
+        .ok()
+}
+
+/// `read` when it has one finite value per vertex; else what is wrong (`what` names the
+/// values).
+fn fitting<T: Copy>(
+    read: Result<Vec<T>, GltfError>,
+    vertex_count: usize,
+    what: &str,
+    finite: impl Fn(T) -> bool,
+) -> Result<Vec<T>, String> {
+    match read {
+        Ok(values) if values.len() != vertex_count => Err(format!(
+            "{} {what} for {vertex_count} vertices",
+            values.len()
+        )),
+        Ok(values) if !values.iter().all(|&v| finite(v)) => Err("not finite".to_owned()),
+        Ok(values) => Ok(values),
+        Err(GltfError::Accessor {
+            accessor, problem, ..
+        }) => Err(format!("accessor {accessor} {problem}")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// The warning that the attribute `used_as` was dropped because of `problem`.
+fn ignored(reader: Reader<'_>, used_as: &str, problem: &str, warnings: &mut Vec<String>) {
     warnings.push(format!(
         "{}: {used_as} ignored: {problem}",
         reader.path.display()
     ));
-    None
 }
 
 /// Triangle lists from the indices of a `TRIANGLES`, `TRIANGLE_STRIP` or `TRIANGLE_FAN`

@@ -1,11 +1,13 @@
 //! What `kinetrace info` prints about a scene: counts of meshes, primitives and triangles
-//! (unique and as drawn), instances, clips, skins, morph targets, the camera and the light.
+//! (unique and as drawn), instances, textures, masked materials, clips, skins, morph targets,
+//! the camera and the light.
 
 use std::collections::BTreeSet;
 use std::fmt;
+use std::sync::Arc;
 
 use kinetrace_animation::ClipInfo;
-use kinetrace_engine::{Aabb, LightKind, TraceLight};
+use kinetrace_engine::{Aabb, AlphaMode, LightKind, TraceLight};
 
 use crate::GltfScene;
 
@@ -24,6 +26,12 @@ pub struct SceneSummary {
     pub drawn_triangles: usize,
     /// Scene nodes that draw a mesh.
     pub instances: usize,
+    /// The distinct textures the file's primitives use (base colour and emissive), in first
+    /// use: name, width and height in texels.
+    pub textures: Vec<(String, u32, u32)>,
+    /// The masked materials the file's primitives use (`BLEND` included, drawn as masks), in
+    /// first use: name and cutoff.
+    pub masked_materials: Vec<(String, f32)>,
     /// The animations.
     pub clips: Vec<ClipInfo>,
     /// Skins in the file (posed each frame by linear blend skinning).
@@ -59,6 +67,8 @@ impl GltfScene {
             unique_triangles: distinct.iter().map(|&m| triangles(m)).sum(),
             drawn_triangles: drawn.iter().map(|&m| triangles(m)).sum(),
             instances: drawn.len(),
+            textures: self.textures(),
+            masked_materials: self.masked_materials(),
             clips: self.clips.clone(),
             skins: self.skins.len(),
             morph_targets: self
@@ -80,6 +90,33 @@ impl GltfScene {
     }
 }
 
+impl GltfScene {
+    fn textures(&self) -> Vec<(String, u32, u32)> {
+        let mut seen = BTreeSet::new();
+        self.meshes
+            .iter()
+            .flatten()
+            .flat_map(|p| [&p.material.base_color_texture, &p.material.emissive_texture])
+            .flatten()
+            .filter(|t| seen.insert(Arc::as_ptr(&t.texture)))
+            .map(|t| (t.texture.name.clone(), t.texture.width, t.texture.height))
+            .collect()
+    }
+
+    fn masked_materials(&self) -> Vec<(String, f32)> {
+        let mut seen = BTreeSet::new();
+        self.meshes
+            .iter()
+            .flatten()
+            .filter_map(|p| match p.material.alpha {
+                AlphaMode::Mask { cutoff } => Some((p.material_name.clone(), cutoff)),
+                AlphaMode::Opaque => None,
+            })
+            .filter(|(name, _)| seen.insert(name.clone()))
+            .collect()
+    }
+}
+
 impl fmt::Display for SceneSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "{}", self.file)?;
@@ -96,6 +133,7 @@ impl fmt::Display for SceneSummary {
             thousands(self.unique_triangles),
             thousands(self.drawn_triangles)
         )?;
+        self.fmt_materials(f)?;
         self.fmt_clips(f)?;
         let skinning = if self.skins > 0 {
             " (posed each frame: linear blend skinning)"
@@ -171,6 +209,25 @@ impl fmt::Display for SceneSummary {
 }
 
 impl SceneSummary {
+    fn fmt_materials(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.textures.is_empty() {
+            writeln!(f, "  textures:      none")?;
+        } else {
+            writeln!(f, "  textures:      {}", self.textures.len())?;
+        }
+        for (name, width, height) in &self.textures {
+            writeln!(f, "    {name:?}, {width} x {height}")?;
+        }
+        if self.masked_materials.is_empty() {
+            return writeln!(f, "  alpha masks:   none");
+        }
+        writeln!(f, "  alpha masks:   {}", self.masked_materials.len())?;
+        for (name, cutoff) in &self.masked_materials {
+            writeln!(f, "    {name:?}, cutoff {cutoff:.3}")?;
+        }
+        Ok(())
+    }
+
     fn fmt_clips(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.clips.is_empty() {
             return writeln!(f, "  clips:         none");
