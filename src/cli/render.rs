@@ -1,11 +1,18 @@
-//! `kinetrace render`: frames of a scene to PNG files; and the no-argument demo.
+//! `kinetrace render`: frames of a scene to image files, in the format the output's extension
+//! names (`kinetrace_shade::FrameOutput`): `.png` (one file; one per frame with `{frame}` in
+//! the name; an animated PNG for several frames without it), `.apng` and `.gif` (every frame
+//! in one animation, 30 frames a second, repeating), `.hdr` and `.exr` (linear float pixels;
+//! several frames need `{frame}`). Any other extension is refused before anything renders.
+//! Multi-frame renders draw a progress bar on stderr when it is a terminal. And the
+//! no-argument demo.
 
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
 use kinetrace::Error;
 use kinetrace::prelude::*;
-use kinetrace::shade::PngOutput;
+use kinetrace::shade::FrameOutput;
 
 /// Arguments of `render`.
 #[derive(Args, Debug)]
@@ -21,8 +28,11 @@ pub struct RenderArgs {
     /// Image size.
     #[arg(long, default_value = "1024x1024", value_parser = super::parse_size)]
     pub size: (u32, u32),
-    /// Output PNG; `{frame}` in the name is replaced by the frame number. Several frames
-    /// without `{frame}` get `_NNNN` before the extension.
+    /// Output file; its extension chooses the format. `.png`: one PNG, or with `{frame}` in
+    /// the name (replaced by the frame number) one PNG per frame; several frames without
+    /// `{frame}` make one animated PNG. `.apng`, `.gif`: every frame in one animation (30 fps,
+    /// looping; GIF has 256 colours a frame). `.hdr` (Radiance), `.exr` (OpenEXR): linear
+    /// float pixels, `{frame}` required for several frames.
     #[arg(long)]
     pub out: PathBuf,
     /// How the scene plays.
@@ -76,24 +86,6 @@ pub fn demo() -> Result<(), Error> {
     Ok(())
 }
 
-fn pattern_for(out: &Path, several: bool) -> String {
-    let s = out.to_string_lossy().into_owned();
-    if !several || s.contains("{frame}") {
-        return s;
-    }
-    match (out.file_stem(), out.extension()) {
-        (Some(stem), Some(ext)) => out
-            .with_file_name(format!(
-                "{}_{{frame}}.{}",
-                stem.to_string_lossy(),
-                ext.to_string_lossy()
-            ))
-            .to_string_lossy()
-            .into_owned(),
-        _ => format!("{s}_{{frame}}.png"),
-    }
-}
-
 fn render(
     scene: &Path,
     frames: std::ops::Range<u64>,
@@ -111,6 +103,11 @@ fn render(
             dir.display()
         )));
     }
+    let count = frames.end - frames.start;
+    // The format, before anything loads or renders: a wrong extension (or a frame pattern
+    // the format cannot take) is a usage error naming the file.
+    let output =
+        FrameOutput::new(out.to_string_lossy(), count).map_err(|e| Error::Usage(e.to_string()))?;
     let settings = RenderSettings {
         width,
         height,
@@ -119,28 +116,60 @@ fn render(
     let mut sa = kinetrace::scene_app(scene, settings, kinetrace::Stages::Shaded)?;
     options.apply(&mut sa, scene)?;
     print_warnings(&sa);
-    let pattern = pattern_for(out, frames.end - frames.start > 1);
-    sa.app.insert_resource(PngOutput::new(pattern));
-    println!(
+    sa.app.insert_resource(output);
+    let progress = (count > 1).then(|| progress_bar(count));
+    // Table lines go to stdout with the bar (on stderr) out of the way.
+    let table = |line: String| match &progress {
+        Some(bar) => bar.suspend(|| println!("{line}")),
+        None => println!("{line}"),
+    };
+    table(format!(
         "{:>6} {:>10} {:>10} {:>10} {:>10} {:>10}",
         "frame", "update_ms", "primary_ms", "shadow_ms", "shade_ms", "output_ms"
-    );
+    ));
     for frame in frames {
         sa.app.world_mut().resource_mut::<FrameClock>().frame = frame;
         sa.app.update();
         let world = sa.app.world_mut();
-        if let Some(e) = world.resource_mut::<PngOutput>().error.take() {
+        if let Some(e) = world.resource_mut::<FrameOutput>().error.take() {
+            if let Some(bar) = &progress {
+                bar.abandon();
+            }
             return Err(e.into());
         }
         let s = world.resource::<FrameStats>();
-        println!(
+        table(format!(
             "{:>6} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}",
             frame, s.update_ms, s.primary_ms, s.shadow_ms, s.shade_ms, s.output_ms
-        );
+        ));
+        if let Some(bar) = &progress {
+            bar.inc(1);
+        }
     }
-    Ok(std::mem::take(
-        &mut sa.app.world_mut().resource_mut::<PngOutput>().written,
-    ))
+    if let Some(bar) = &progress {
+        bar.set_message("writing");
+    }
+    let mut output = sa.app.world_mut().resource_mut::<FrameOutput>();
+    let finished = output.finish();
+    if let Some(bar) = &progress {
+        bar.finish_and_clear();
+    }
+    finished?;
+    Ok(std::mem::take(&mut output.written))
+}
+
+/// The bar of a render of `count` frames: frame n/N, elapsed and ETA, on stderr (indicatif's
+/// default target, hidden when stderr is not a terminal or `TERM` is `dumb`).
+fn progress_bar(count: u64) -> ProgressBar {
+    let style = ProgressStyle::with_template(
+        "{spinner} [{bar:30}] frame {pos}/{len}  {elapsed_precise} elapsed, ETA {eta}  {msg}",
+    )
+    .expect("a valid template")
+    .progress_chars("=> ");
+    let bar = ProgressBar::new(count).with_style(style);
+    // Elapsed time and the spinner move during long frames too.
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    bar
 }
 
 /// Prints the warnings the loader collected (default camera, headlight, ...).
