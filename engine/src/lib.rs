@@ -22,7 +22,7 @@ pub use accel::{
 };
 pub use geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
 pub use light::{LightKind, PlacedLight, TraceLight};
-pub use material::{AlphaMask, AlphaMode, TextureRef, TraceMaterial};
+pub use material::{AlphaMask, AlphaMasked, AlphaMode, TextureRef, TraceMaterial};
 pub use scene::*;
 pub use schedule::{
     ClockSource, EnginePlugin, EngineSystems, FrameClock, ObjectsOf, OwnPropagation, Stage,
@@ -38,7 +38,7 @@ pub mod prelude {
     };
     pub use crate::geometry::{Aabb, Hit, PACKET_RAYS, Ray, RayPacket, Triangle};
     pub use crate::light::{LightKind, PlacedLight, TraceLight};
-    pub use crate::material::{AlphaMode, TextureRef, TraceMaterial};
+    pub use crate::material::{AlphaMasked, AlphaMode, TextureRef, TraceMaterial};
     pub use crate::scene::*;
     pub use crate::schedule::{
         ClockSource, EnginePlugin, EngineSystems, FrameClock, ObjectsOf, OwnPropagation, Stage,

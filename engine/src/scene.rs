@@ -203,6 +203,25 @@ pub struct RenderSettings {
     pub trace: TraceMode,
     /// Packet edge in pixels (4, 8 or 16: 16, 64 or 256 rays per packet).
     pub packet: u32,
+    /// Samples per pixel, a square (1, 4, 9, 16, ...): the image is traced at
+    /// [`RenderSettings::spp_edge`] times its width and height, each pixel's samples at the
+    /// centres of a regular grid of strata within it, and the shading averages them. At 1 the
+    /// one sample is the pixel's centre.
+    pub spp: u32,
+}
+
+impl RenderSettings {
+    /// Samples along each side of a pixel: the square root of [`RenderSettings::spp`]
+    /// (rounded, at least 1).
+    pub fn spp_edge(&self) -> u32 {
+        ((self.spp.max(1) as f64).sqrt().round() as u32).max(1)
+    }
+
+    /// The traced image's size: the pixels' times [`RenderSettings::spp_edge`].
+    pub fn sample_size(&self) -> (u32, u32) {
+        let k = self.spp_edge();
+        (self.width * k, self.height * k)
+    }
 }
 
 impl Default for RenderSettings {
@@ -214,6 +233,7 @@ impl Default for RenderSettings {
             shadows: true,
             trace: TraceMode::Auto,
             packet: 8,
+            spp: 1,
         }
     }
 }
@@ -257,11 +277,13 @@ impl TraceMode {
 /// What the trace stage found for each pixel, row 0 at the top.
 #[derive(Resource, Debug, Default, Clone)]
 pub struct TraceResult {
-    /// Width in pixels.
+    /// Width in samples (pixels times `spp_edge`).
     pub width: u32,
-    /// Height in pixels.
+    /// Height in samples (pixels times `spp_edge`).
     pub height: u32,
-    /// Primary hit per pixel.
+    /// Samples along each side of a pixel ([`RenderSettings::spp_edge`]; 0 is taken as 1).
+    pub spp_edge: u32,
+    /// Primary hit per sample (per pixel at one sample per pixel), row-major.
     pub primary: Vec<Option<Hit>>,
     /// Shadow-ray answer per pixel toward the first light, `lights[0]` (the protocol's point
     /// light in its one-light scenes); false where the primary ray missed, and everywhere

@@ -225,6 +225,10 @@ impl Plugin for EnginePlugin {
                     .in_set(UpdateSystems::Objects),
             )
             .add_systems(PostUpdate, begin_frame.in_set(EngineSystems::BeginFrame))
+            .add_systems(
+                PostUpdate,
+                crate::material::update_alpha_masks.in_set(UpdateSystems::Choose),
+            )
             .add_systems(PostUpdate, end_update.in_set(EngineSystems::EndUpdate))
             .add_systems(Last, advance_clock);
     }

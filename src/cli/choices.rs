@@ -40,6 +40,25 @@ impl From<Trace> for TraceMode {
     }
 }
 
+/// `--shade`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Shade {
+    /// The first hit's flat colour, no shadow rays (the literature's "raycast only").
+    Raycast,
+    /// Textures, every light with its shadow rays, emission.
+    #[default]
+    Full,
+}
+
+impl From<Shade> for kinetrace::shade::ShadeMode {
+    fn from(s: Shade) -> Self {
+        match s {
+            Shade::Raycast => Self::Raycast,
+            Shade::Full => Self::Full,
+        }
+    }
+}
+
 /// `--simd`.
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Simd {

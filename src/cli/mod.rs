@@ -167,6 +167,14 @@ pub struct SceneArgs {
     /// Ray packets or single rays (auto: packets for coherent rays).
     #[arg(long, value_enum, default_value_t, help_heading = "Tracing")]
     pub trace: choices::Trace,
+    /// Samples per pixel: a square (1, 4, 9, 16, ... 256), on a regular grid of strata within
+    /// each pixel, traced as coherent packets and averaged; 1 traces each pixel's centre.
+    #[arg(long, default_value_t = 1, value_parser = samples_per_pixel, help_heading = "Tracing")]
+    pub spp: u32,
+    /// Full shading (textures, every light with its shadow rays) or the first hit's flat
+    /// colour without shadow rays (raycast).
+    #[arg(long, value_enum, default_value_t, help_heading = "Tracing")]
+    pub shade: choices::Shade,
     /// Packet edge in pixels: 4, 8 or 16 (16, 64 or 256 rays).
     #[arg(long, default_value_t = 8, value_parser = packet_edge, help_heading = "Tracing")]
     pub packet: u32,
@@ -194,6 +202,20 @@ pub struct SceneArgs {
     /// The BVH's ray–triangle test.
     #[arg(long, value_enum, default_value_t, help_heading = "Structures")]
     pub triangle: choices::Triangle,
+}
+
+/// `--spp`: a square from 1 to 256.
+fn samples_per_pixel(s: &str) -> Result<u32, String> {
+    let n: u32 = s
+        .parse()
+        .map_err(|_| format!("{s:?}: expected a number of samples per pixel"))?;
+    let k = (n as f64).sqrt().round() as u32;
+    if n == 0 || n > 256 || k * k != n {
+        return Err(format!(
+            "{n}: samples per pixel must be a square from 1 to 256 (1, 4, 9, 16, ...)"
+        ));
+    }
+    Ok(n)
 }
 
 /// `--packet`: 4, 8 or 16.
@@ -229,6 +251,8 @@ impl SceneArgs {
             bake: self.bake,
             trace: self.trace.into(),
             packet: self.packet,
+            spp: self.spp,
+            shade: self.shade.into(),
             simd: self.simd.level(),
         })
     }
@@ -247,6 +271,10 @@ pub struct SceneOptions {
     pub trace: kinetrace::engine::TraceMode,
     /// Packet edge in pixels.
     pub packet: u32,
+    /// Samples per pixel (a square).
+    pub spp: u32,
+    /// Full shading or the raycast column.
+    pub shade: kinetrace::shade::ShadeMode,
     /// Cap on the packet kernels' instruction set (`None`: the best the CPU has).
     pub simd: Option<kinetrace::bvh::SimdLevel>,
     /// Which structures objects are traced through.
@@ -267,6 +295,8 @@ impl Default for SceneOptions {
             bake: None,
             trace: kinetrace::engine::TraceMode::Auto,
             packet: 8,
+            spp: 1,
+            shade: kinetrace::shade::ShadeMode::Full,
             simd: None,
             accel: kinetrace::engine::AccelMode::Auto,
             grid: kinetrace::grid::GridSettings::default(),
@@ -327,6 +357,17 @@ impl SceneOptions {
         {
             r.trace = self.trace;
             r.packet = self.packet;
+            r.spp = self.spp;
+            if self.shade == kinetrace::shade::ShadeMode::Raycast {
+                r.shadows = false;
+            }
+        }
+        if let Some(mut s) = sa
+            .app
+            .world_mut()
+            .get_resource_mut::<kinetrace::shade::ShadingSettings>()
+        {
+            s.0.mode = self.shade;
         }
         if let Some(clip) = &self.clip {
             let world = sa.app.world_mut();

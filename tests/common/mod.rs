@@ -320,6 +320,7 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
         occluded_more: Vec::new(),
         eye: Vec3::ZERO,
         exposure: 1.0,
+        spp_edge: 1,
     };
     let mut cams = world.query::<(&TraceCamera, &GlobalTransform)>();
     let Some((cam, g)) = cams.iter(world).next() else {

@@ -112,3 +112,44 @@ impl TraceMaterial {
         }
     }
 }
+
+/// The alpha mask of a mesh entity whose material is masked, kept by
+/// [`update_alpha_masks`] from its [`crate::TraceMesh`] and [`TraceMaterial`]: the top
+/// level traces such an entity through a structure that asks the mask at each candidate hit
+/// (so its holes let primary and shadow rays through); entities without one pay nothing.
+#[derive(Component, Debug, Clone)]
+pub struct AlphaMasked(pub Arc<AlphaMask>);
+
+/// Keeps [`AlphaMasked`] in step with each mesh entity's material and mesh: inserted when a
+/// masked material or a new mesh appears, removed when the material turns opaque or goes.
+pub fn update_alpha_masks(
+    mut commands: Commands,
+    changed: Query<
+        (
+            Entity,
+            &crate::TraceMesh,
+            Option<&TraceMaterial>,
+            Has<AlphaMasked>,
+        ),
+        Or<(Changed<crate::TraceMesh>, Changed<TraceMaterial>)>,
+    >,
+    mut lost_material: RemovedComponents<TraceMaterial>,
+    masked: Query<(), With<AlphaMasked>>,
+) {
+    for (entity, mesh, material, has) in &changed {
+        match material.and_then(|m| AlphaMask::new(&mesh.0, m)) {
+            Some(mask) => {
+                commands.entity(entity).insert(AlphaMasked(Arc::new(mask)));
+            }
+            None if has => {
+                commands.entity(entity).remove::<AlphaMasked>();
+            }
+            None => {}
+        }
+    }
+    for entity in lost_material.read() {
+        if masked.contains(entity) {
+            commands.entity(entity).remove::<AlphaMasked>();
+        }
+    }
+}

@@ -56,19 +56,30 @@ pub enum Wrap {
 }
 
 impl Wrap {
-    /// Texel index `i` (any integer) of a row or column of `n` texels, wrapped into `0..n`.
+    /// Coordinate `t` (in tiles) brought into the image's own tile, `[0, 1]`.
     #[inline(always)]
-    pub fn index(self, i: i64, n: u32) -> u32 {
-        let n = i64::from(n);
-        let k = match self {
-            Self::Repeat => i.rem_euclid(n),
-            Self::ClampToEdge => i.clamp(0, n - 1),
+    fn fold(self, t: f32) -> f32 {
+        match self {
+            Self::Repeat => t - t.floor(),
+            Self::ClampToEdge => t.clamp(0.0, 1.0),
             Self::MirroredRepeat => {
-                let k = i.rem_euclid(2 * n);
-                if k < n { k } else { 2 * n - 1 - k }
+                let m = t - 2.0 * (0.5 * t).floor();
+                if m > 1.0 { 2.0 - m } else { m }
             }
-        };
-        k as u32
+        }
+    }
+
+    /// A texel index one step outside `0..n` (or inside it) brought back: across the edge to
+    /// the other side for `Repeat`, onto the edge texel otherwise (a mirrored tile's first
+    /// texel is the edge one again).
+    #[inline(always)]
+    fn edge(self, i: i32, n: u32) -> u32 {
+        let last = n as i32 - 1;
+        match self {
+            Self::Repeat if i < 0 => last as u32,
+            Self::Repeat if i > last => 0,
+            _ => i.clamp(0, last) as u32,
+        }
     }
 }
 
@@ -99,19 +110,20 @@ pub struct Sampler {
 impl Sampler {
     /// `texture` at texture coordinate `uv`. A primary ray's footprint is not tracked, so
     /// the magnification filter is used throughout (a texel never smaller than a pixel is
-    /// the common case at the resolutions kinetrace renders).
+    /// the common case at the resolutions kinetrace renders). Coordinates are wrapped into
+    /// the image's tile before the texels are found (no integer division per lookup).
     #[inline]
     pub fn sample(&self, texture: &Texture, uv: Vec2) -> Vec4 {
         let (w, h) = (texture.width, texture.height);
-        let x = uv.x * w as f32;
-        let y = uv.y * h as f32;
-        if !(x.is_finite() && y.is_finite()) {
+        if !(uv.x.is_finite() && uv.y.is_finite()) {
             return texture.texel(0, 0);
         }
+        let x = self.wrap_u.fold(uv.x) * w as f32;
+        let y = self.wrap_v.fold(uv.y) * h as f32;
         match self.mag {
             Filter::Nearest => {
-                let i = self.wrap_u.index(x.floor() as i64, w);
-                let j = self.wrap_v.index(y.floor() as i64, h);
+                let i = (x as u32).min(w - 1);
+                let j = (y as u32).min(h - 1);
                 texture.texel(i, j)
             }
             Filter::Linear => {
@@ -119,9 +131,9 @@ impl Sampler {
                 let (x, y) = (x - 0.5, y - 0.5);
                 let (x0, y0) = (x.floor(), y.floor());
                 let (fx, fy) = (x - x0, y - y0);
-                let (x0, y0) = (x0 as i64, y0 as i64);
-                let (i0, i1) = (self.wrap_u.index(x0, w), self.wrap_u.index(x0 + 1, w));
-                let (j0, j1) = (self.wrap_v.index(y0, h), self.wrap_v.index(y0 + 1, h));
+                let (x0, y0) = (x0 as i32, y0 as i32);
+                let (i0, i1) = (self.wrap_u.edge(x0, w), self.wrap_u.edge(x0 + 1, w));
+                let (j0, j1) = (self.wrap_v.edge(y0, h), self.wrap_v.edge(y0 + 1, h));
                 let top = texture.texel(i0, j0).lerp(texture.texel(i1, j0), fx);
                 let bottom = texture.texel(i0, j1).lerp(texture.texel(i1, j1), fx);
                 top.lerp(bottom, fy)
@@ -159,5 +171,161 @@ impl UvTransform {
         let (s, c) = self.rotation.sin_cos();
         let rotation = Mat2::from_cols(Vec2::new(c, -s), Vec2::new(s, c));
         Affine2::from_mat2_translation(rotation * Mat2::from_diagonal(self.scale), self.offset)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4 x 2 checker: texel `(x, y)` is white when `x + y` is even, else black, with the
+    /// column index in green so that neighbours can be told apart.
+    fn checker() -> Texture {
+        let texels = (0..2)
+            .flat_map(|y| {
+                (0..4).map(move |x| {
+                    let c = if (x + y) % 2 == 0 { 1.0 } else { 0.0 };
+                    Vec4::new(c, x as f32 / 4.0, y as f32, 1.0)
+                })
+            })
+            .collect();
+        Texture::new("checker", 4, 2, texels).unwrap()
+    }
+
+    fn sampler(wrap: Wrap, filter: Filter) -> Sampler {
+        Sampler {
+            wrap_u: wrap,
+            wrap_v: wrap,
+            mag: filter,
+            min: filter,
+        }
+    }
+
+    fn close(a: Vec4, b: Vec4) -> bool {
+        (a - b).abs().max_element() < 1e-6
+    }
+
+    #[test]
+    fn nearest_picks_the_texel_the_point_falls_in() {
+        let t = checker();
+        let s = sampler(Wrap::Repeat, Filter::Nearest);
+        // Texel (2, 1): u in [0.5, 0.75), v in [0.5, 1).
+        assert_eq!(s.sample(&t, Vec2::new(0.6, 0.7)), t.texel(2, 1));
+        assert_eq!(s.sample(&t, Vec2::new(0.0, 0.0)), t.texel(0, 0));
+        // One tile over, and one tile back: the same texel.
+        assert_eq!(s.sample(&t, Vec2::new(1.6, 0.7)), t.texel(2, 1));
+        assert_eq!(s.sample(&t, Vec2::new(-0.4, -0.3)), t.texel(2, 1));
+    }
+
+    #[test]
+    fn bilinear_weights_the_four_texels_around_the_point() {
+        let t = checker();
+        let s = sampler(Wrap::Repeat, Filter::Linear);
+        // At a texel's centre: that texel alone.
+        assert!(close(s.sample(&t, Vec2::new(0.375, 0.25)), t.texel(1, 0)));
+        // Halfway between the centres of (1, 0) and (2, 0): their mean (red 0.5, green 0.375).
+        let mid = s.sample(&t, Vec2::new(0.5, 0.25));
+        assert!(close(mid, Vec4::new(0.5, 0.375, 0.0, 1.0)), "{mid}");
+        // A quarter of the way from (1, 0)'s centre toward (2, 1)'s: weights 3/4, 1/4 on
+        // each axis. u = 0.375 + 0.25 / 4, v = 0.25 + 0.5 / 4.
+        let p = s.sample(&t, Vec2::new(0.4375, 0.375));
+        let want = (t.texel(1, 0) * 0.75 + t.texel(2, 0) * 0.25) * 0.75
+            + (t.texel(1, 1) * 0.75 + t.texel(2, 1) * 0.25) * 0.25;
+        assert!(close(p, want), "{p} vs {want}");
+    }
+
+    #[test]
+    fn wrap_modes_at_the_edges() {
+        let t = checker();
+        // At u = 0 (between the centres of texel 3 of the tile before and texel 0), v at
+        // row 0's centre.
+        let at = Vec2::new(0.0, 0.25);
+        let repeat = sampler(Wrap::Repeat, Filter::Linear).sample(&t, at);
+        assert!(
+            close(repeat, (t.texel(3, 0) + t.texel(0, 0)) * 0.5),
+            "{repeat}"
+        );
+        let clamp = sampler(Wrap::ClampToEdge, Filter::Linear).sample(&t, at);
+        assert!(close(clamp, t.texel(0, 0)), "{clamp}");
+        let mirror = sampler(Wrap::MirroredRepeat, Filter::Linear).sample(&t, at);
+        assert!(close(mirror, t.texel(0, 0)), "{mirror}");
+        // Far outside: clamp keeps the edge, mirror flips every other tile, repeat tiles.
+        let n = |w| sampler(w, Filter::Nearest);
+        assert_eq!(
+            n(Wrap::ClampToEdge).sample(&t, Vec2::new(7.3, -2.0)),
+            t.texel(3, 0)
+        );
+        // u = 1.1 is 0.1 into a mirrored tile: texel 3 counted from the right, i.e. 3.
+        assert_eq!(
+            n(Wrap::MirroredRepeat).sample(&t, Vec2::new(1.1, 0.25)),
+            t.texel(3, 0)
+        );
+        // u = 1.9: 0.9 into the mirrored tile, 0.1 from its far end: texel 0.
+        assert_eq!(
+            n(Wrap::MirroredRepeat).sample(&t, Vec2::new(1.9, 0.25)),
+            t.texel(0, 0)
+        );
+        // u = 2.1: an unmirrored tile again.
+        assert_eq!(
+            n(Wrap::MirroredRepeat).sample(&t, Vec2::new(2.1, 0.25)),
+            t.texel(0, 0)
+        );
+        assert_eq!(
+            n(Wrap::MirroredRepeat).sample(&t, Vec2::new(2.6, 0.25)),
+            t.texel(2, 0)
+        );
+        assert_eq!(
+            n(Wrap::Repeat).sample(&t, Vec2::new(-0.1, 0.25)),
+            t.texel(3, 0)
+        );
+    }
+
+    #[test]
+    fn the_texture_transform_is_scale_then_rotation_then_offset() {
+        // The extension's example: the lower-left quadrant, rotated 90 degrees clockwise.
+        let m = UvTransform {
+            offset: Vec2::new(0.0, 1.0),
+            rotation: std::f32::consts::FRAC_PI_2,
+            scale: Vec2::splat(0.5),
+        }
+        .matrix();
+        let at = |u: f32, v: f32| m.transform_point2(Vec2::new(u, v));
+        assert!(at(0.0, 0.0).abs_diff_eq(Vec2::new(0.0, 1.0), 1e-6));
+        assert!(at(1.0, 0.0).abs_diff_eq(Vec2::new(0.0, 0.5), 1e-6));
+        assert!(at(0.0, 1.0).abs_diff_eq(Vec2::new(0.5, 1.0), 1e-6));
+        assert!(at(1.0, 1.0).abs_diff_eq(Vec2::new(0.5, 0.5), 1e-6));
+        // Through a TextureRef: the quad's corner (1, 0) reads the texel at (0, 0.5).
+        let t = std::sync::Arc::new(checker());
+        let r = crate::material::TextureRef {
+            transform: m,
+            ..crate::material::TextureRef::new(
+                t.clone(),
+                sampler(Wrap::ClampToEdge, Filter::Nearest),
+            )
+        };
+        assert_eq!(r.sample(Vec2::new(0.9, 0.1)), t.texel(0, 1));
+        assert_eq!(r.sample(Vec2::new(0.1, 0.9)), t.texel(1, 1));
+    }
+
+    #[test]
+    fn odd_inputs_do_not_panic() {
+        let t = checker();
+        for filter in [Filter::Nearest, Filter::Linear] {
+            for wrap in [Wrap::Repeat, Wrap::ClampToEdge, Wrap::MirroredRepeat] {
+                let s = sampler(wrap, filter);
+                for uv in [
+                    Vec2::NAN,
+                    Vec2::INFINITY,
+                    Vec2::new(-1e30, 1e30),
+                    Vec2::new(-0.0, 1.0),
+                    Vec2::new(1.0 - f32::EPSILON / 4.0, -f32::MIN_POSITIVE),
+                ] {
+                    let c = s.sample(&t, uv);
+                    assert!(c.is_finite(), "{wrap:?} {filter:?} {uv}: {c}");
+                }
+            }
+        }
+        assert!(Texture::new("x", 0, 1, vec![]).is_none());
+        assert!(Texture::new("x", 2, 1, vec![Vec4::ONE]).is_none());
     }
 }

@@ -75,6 +75,23 @@ pub fn triangle_mesh(name: &str, mesh: &Mesh) -> Result<TriangleMesh, BridgeErro
         }
         _ => None,
     };
+    let n = positions.len();
+    // Texture coordinate sets in order, stopping at the first missing or unusable one.
+    let mut tex_coords = Vec::new();
+    for attribute in [Mesh::ATTRIBUTE_UV_0, Mesh::ATTRIBUTE_UV_1] {
+        match mesh.try_attribute_option(attribute) {
+            Ok(Some(VertexAttributeValues::Float32x2(t))) if t.len() == n => {
+                tex_coords.push(t.iter().map(|&t| glam::Vec2::from(t)).collect());
+            }
+            _ => break,
+        }
+    }
+    let colors = match mesh.try_attribute_option(Mesh::ATTRIBUTE_COLOR) {
+        Ok(Some(VertexAttributeValues::Float32x4(c))) if c.len() == n => {
+            Some(c.iter().map(|&c| glam::Vec4::from(c)).collect())
+        }
+        _ => None,
+    };
     let order: Vec<usize> = match mesh.try_indices_option() {
         Ok(Some(Indices::U16(i))) => i.iter().map(|&i| usize::from(i)).collect(),
         Ok(Some(Indices::U32(i))) => i.iter().map(|&i| i as usize).collect(),
@@ -112,7 +129,8 @@ pub fn triangle_mesh(name: &str, mesh: &Mesh) -> Result<TriangleMesh, BridgeErro
         positions,
         normals,
         indices,
-        ..Default::default()
+        tex_coords,
+        colors,
     })
 }
 

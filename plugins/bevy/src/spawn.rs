@@ -150,7 +150,8 @@ fn insert_bevy_light(entity: &mut EntityWorldMut, light: &TraceLight) {
     };
 }
 
-/// A Bevy triangle-list mesh of `mesh` (positions, normals when it has them, u32 indices).
+/// A Bevy triangle-list mesh of `mesh` (positions, normals, the first two texture
+/// coordinate sets and the vertex colours when it has them, u32 indices).
 pub fn bevy_mesh(mesh: &TriangleMesh) -> Mesh {
     let mut m = Mesh::new(
         PrimitiveTopology::TriangleList,
@@ -161,6 +162,18 @@ pub fn bevy_mesh(mesh: &TriangleMesh) -> Mesh {
     if let Some(normals) = &mesh.normals {
         let normals: Vec<[f32; 3]> = normals.iter().map(|n| n.to_array()).collect();
         m.insert_attribute(Mesh::ATTRIBUTE_NORMAL, normals);
+    }
+    for (set, attribute) in mesh
+        .tex_coords
+        .iter()
+        .zip([Mesh::ATTRIBUTE_UV_0, Mesh::ATTRIBUTE_UV_1])
+    {
+        let uvs: Vec<[f32; 2]> = set.iter().map(|t| t.to_array()).collect();
+        m.insert_attribute(attribute, uvs);
+    }
+    if let Some(colors) = &mesh.colors {
+        let colors: Vec<[f32; 4]> = colors.iter().map(|c| c.to_array()).collect();
+        m.insert_attribute(Mesh::ATTRIBUTE_COLOR, colors);
     }
     m.insert_indices(Indices::U32(
         mesh.indices.iter().flatten().copied().collect(),

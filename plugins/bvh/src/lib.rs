@@ -43,6 +43,7 @@
 mod bake;
 mod build_binned;
 mod deforming;
+mod masked;
 mod node;
 mod packet;
 mod plugin;
@@ -69,6 +70,7 @@ pub use bake::Baked;
 pub use build_binned::{MAX_BINS, MAX_DEPTH};
 pub use deforming::DeformingBlas;
 pub use kinetrace_engine::simd::{SimdLevel, detected_simd_level, set_simd_level, simd_level};
+pub use masked::MaskedBvh;
 pub use node::{BvhNode, NodePair};
 pub use packet::{MAX_PACKET, MIN_PACKET};
 pub use plugin::{Blas, BlasCache, BvhPlugin, BvhSystems};

@@ -288,6 +288,84 @@ impl Bvh {
         }
     }
 
+    /// Closest hit of `ray` among the hits `keep(triangle, u, v)` accepts (`triangle` the
+    /// mesh's own index): the binary walk, asking `keep` at each candidate closer than the
+    /// closest kept so far; rejected candidates do not shorten the ray. An alpha-masked
+    /// object's traversal.
+    pub fn intersect_where(
+        &self,
+        ray: &Ray,
+        keep: impl Fn(u32, f32, f32) -> bool,
+        stats: &mut TraversalStats,
+    ) -> Option<Hit> {
+        stats.count_ray(|s| {
+            let hit = match self.triangle_test() {
+                TriangleTest::Watertight => self.closest_where::<Watertight>(ray, &keep, s),
+                TriangleTest::MollerTrumbore => self.closest_where::<MollerTrumbore>(ray, &keep, s),
+            };
+            hit.map(|(t, u, v, prim)| Hit::soup(t, u, v, prim))
+        })
+    }
+
+    /// Whether `ray` has a hit `keep(triangle, u, v)` accepts (see
+    /// [`Bvh::intersect_where`]).
+    pub fn occluded_where(
+        &self,
+        ray: &Ray,
+        keep: impl Fn(u32, f32, f32) -> bool,
+        stats: &mut TraversalStats,
+    ) -> bool {
+        stats.count_ray(|s| match self.triangle_test() {
+            TriangleTest::Watertight => self.any_where::<Watertight>(ray, &keep, s),
+            TriangleTest::MollerTrumbore => self.any_where::<MollerTrumbore>(ray, &keep, s),
+        })
+    }
+
+    fn closest_where<T: LeafTest>(
+        &self,
+        ray: &Ray,
+        keep: &impl Fn(u32, f32, f32) -> bool,
+        stats: &mut TraversalStats,
+    ) -> Option<LocalHit> {
+        let (tris, ids) = (self.triangles(), self.prim_ids());
+        let test = T::new(ray);
+        let mut best = None;
+        let mut tests = 0u64;
+        walk_closest(self.nodes(), ray, stats, |range, tfar| {
+            tests += range.len() as u64;
+            for i in range {
+                if let Some((t, u, v)) = test.test(&tris[i], *tfar)
+                    && keep(ids[i], u, v)
+                {
+                    *tfar = t;
+                    best = Some((t, u, v, ids[i]));
+                }
+            }
+        });
+        stats.ray_tri_tests += tests;
+        best
+    }
+
+    fn any_where<T: LeafTest>(
+        &self,
+        ray: &Ray,
+        keep: &impl Fn(u32, f32, f32) -> bool,
+        stats: &mut TraversalStats,
+    ) -> bool {
+        let (tris, ids) = (self.triangles(), self.prim_ids());
+        let test = T::new(ray);
+        let mut tests = 0u64;
+        let found = walk_any(self.nodes(), ray, stats, |range| {
+            range.into_iter().any(|i| {
+                tests += 1;
+                test.test(&tris[i], ray.tfar)
+                    .is_some_and(|(_, u, v)| keep(ids[i], u, v))
+            })
+        });
+        stats.ray_tri_tests += tests;
+        found
+    }
+
     fn closest<T: LeafTest>(&self, ray: &Ray, stats: &mut TraversalStats) -> Option<LocalHit> {
         let tris = self.triangles();
         let test = T::new(ray);

@@ -1,10 +1,10 @@
-//! `ShadePlugin`: shading in `Stage::Shade`, PNG frames in `Stage::Output`.
+//! `ShadePlugin`: shading in `Stage::Shade`, frames written in `Stage::Output` (PNG through
+//! [`PngOutput`]; PNG, APNG, GIF, HDR or EXR through [`crate::FrameOutput`]).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use bevy_app::prelude::*;
-use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use kinetrace_engine::{
@@ -12,10 +12,11 @@ use kinetrace_engine::{
     TraceResult,
 };
 
-use crate::{ShadeError, ShadeObject, ShadingParams, shade_pixels, write_png};
+use crate::{ShadeError, ShadeObject, ShadeObjects, ShadingParams, shade_pixels, write_png};
 
 /// Shades the trace stage's hits into the [`Framebuffer`] and, when a [`PngOutput`]
-/// resource exists, writes each frame to a PNG file.
+/// resource exists, writes each frame to a PNG file; when a [`crate::FrameOutput`] exists,
+/// hands each frame to it (and asks the shading for linear pixels if its format needs them).
 pub struct ShadePlugin;
 
 impl Plugin for ShadePlugin {
@@ -28,6 +29,7 @@ impl Plugin for ShadePlugin {
                     .in_set(Stage::Output)
                     .run_if(resource_exists::<PngOutput>),
             );
+        crate::output::add_systems(app);
     }
 }
 
@@ -80,22 +82,16 @@ fn shade_frame(
     mut stats: ResMut<FrameStats>,
 ) {
     let start = Instant::now();
-    let map: EntityHashMap<ShadeObject> = objects
-        .iter()
-        .map(|(e, m, posed, g, mat)| {
-            let base = mat.map_or(glam::Vec4::ONE, |m| m.base_color);
-            (e, ShadeObject::new(&m.0, posed, g.affine(), base))
-        })
-        .collect();
-    let params = settings.0;
-    let fb = &mut *fb;
-    fb.width = result.width;
-    fb.height = result.height;
-    shade_pixels(&result, &map, &params, &mut fb.pixels);
+    let objects = ShadeObjects::new(
+        objects
+            .iter()
+            .map(|(e, m, posed, g, mat)| (e, ShadeObject::new(&m.0, posed, g.affine(), mat))),
+    );
+    shade_pixels(&result, &objects, &settings.0, &mut fb);
     stats.shade_ms = start.elapsed().as_secs_f64() * 1e3;
 }
 
-fn write_frame(
+pub(crate) fn write_frame(
     fb: Res<Framebuffer>,
     clock: Res<FrameClock>,
     mut out: ResMut<PngOutput>,

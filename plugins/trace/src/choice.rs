@@ -15,6 +15,7 @@ type ChoiceRow = (
     Has<PosedVertices>,
     Option<&'static RebuildHistory>,
     Has<Candidate>,
+    Has<kinetrace_engine::AlphaMasked>,
 );
 
 /// Marks a deforming object auto's rule found its BVH rebuilding often: it takes part in
@@ -71,8 +72,13 @@ pub(crate) fn choose_structures(
     rows: Query<ChoiceRow, With<TraceMesh>>,
 ) {
     if let AccelMode::Fixed(kind) = settings.mode {
-        let want = settings.fixed_or_bvh(kind);
-        for (entity, current, ..) in &rows {
+        for (entity, current, .., masked) in &rows {
+            // Masks are traced through the BVH only.
+            let want = if masked {
+                AccelKind::Bvh
+            } else {
+                settings.fixed_or_bvh(kind)
+            };
             if current.map(|s| s.0) != Some(want) {
                 commands.entity(entity).insert(Structure(want));
             }
@@ -80,8 +86,8 @@ pub(crate) fn choose_structures(
         return;
     }
     let mut any = false;
-    for (entity, current, deforming, history, marked) in &rows {
-        let candidate = deforming && (marked || is_candidate(&settings, history));
+    for (entity, current, deforming, history, marked, masked) in &rows {
+        let candidate = !masked && deforming && (marked || is_candidate(&settings, history));
         if candidate && !marked {
             commands.entity(entity).insert(Candidate);
         }

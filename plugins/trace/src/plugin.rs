@@ -24,7 +24,12 @@ impl Plugin for TracePlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<kinetrace_engine::AccelSettings>()
             .init_resource::<AutoTrial>()
-            .add_systems(PostUpdate, choose_structures.in_set(UpdateSystems::Choose))
+            .add_systems(
+                PostUpdate,
+                choose_structures
+                    .in_set(UpdateSystems::Choose)
+                    .after(kinetrace_engine::material::update_alpha_masks),
+            )
             .add_systems(
                 PostUpdate,
                 (
@@ -49,11 +54,12 @@ fn trace_frame(
     mut result: ResMut<TraceResult>,
     mut stats: ResMut<FrameStats>,
 ) {
-    let (w, h) = (settings.width, settings.height);
+    let (w, h) = settings.sample_size();
     let pixels = w as usize * h as usize;
     let result = &mut *result;
     result.width = w;
     result.height = h;
+    result.spp_edge = settings.spp_edge();
     // Both passes write every pixel, so the buffers are only resized, not cleared.
     result.primary.resize(pixels, None);
     result.occluded.resize(pixels, false);

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
-use kinetrace_engine::{FrameStats, ObjectAccel, SceneAccel, TraceMesh};
+use kinetrace_engine::{AlphaMasked, FrameStats, ObjectAccel, SceneAccel, TraceMesh};
 
 use crate::deforming::DeformingBlas;
 use crate::{Blas, Bvh, Instance, Tlas};
@@ -26,6 +26,7 @@ type MovedOrNew = (
         Changed<GlobalTransform>,
         Changed<Blas>,
         Changed<ObjectAccel>,
+        Changed<AlphaMasked>,
     )>,
 );
 
@@ -37,6 +38,7 @@ type Removed<'w, 's> = (
     RemovedComponents<'w, 's, TraceMesh>,
     RemovedComponents<'w, 's, Blas>,
     RemovedComponents<'w, 's, ObjectAccel>,
+    RemovedComponents<'w, 's, AlphaMasked>,
 );
 
 /// What the top level reads of an instance: a BVH, or a structure of another kind (which
@@ -47,6 +49,7 @@ type InstanceRow = (
     Option<&'static ObjectAccel>,
     &'static GlobalTransform,
     Option<&'static DeformingBlas>,
+    Option<&'static AlphaMasked>,
 );
 
 /// Rebuilds the top level when an instance moved, got a new or refitted BVH, or lost its
@@ -57,12 +60,14 @@ pub(crate) fn build_tlas(
     mut stats: ResMut<FrameStats>,
     mut built_once: Local<bool>,
     changed: Query<(), (Placed, MovedOrNew)>,
-    (mut removed_mesh, mut removed_blas, mut removed_custom): Removed,
+    (mut removed_mesh, mut removed_blas, mut removed_custom, mut removed_mask): Removed,
     instances: Query<InstanceRow, With<TraceMesh>>,
 ) {
     // Read removals first, so that they are consumed whatever else happens.
-    let removed =
-        removed_mesh.read().count() + removed_blas.read().count() + removed_custom.read().count();
+    let removed = removed_mesh.read().count()
+        + removed_blas.read().count()
+        + removed_custom.read().count()
+        + removed_mask.read().count();
     if *built_once && removed == 0 && changed.is_empty() && !top.is_changed() {
         stats.instances = top.bypass_change_detection().0.instances().len() as u64;
         return;
@@ -73,7 +78,9 @@ pub(crate) fn build_tlas(
     let mut custom_index: HashMap<*const (), u32> = HashMap::new();
     let mut customs: Vec<crate::Custom> = Vec::new();
     let mut list = Vec::with_capacity(instances.iter().len());
-    for (entity, blas, custom, transform, own) in &instances {
+    let mut masked_index: HashMap<(*const Bvh, *const kinetrace_engine::AlphaMask), u32> =
+        HashMap::new();
+    for (entity, blas, custom, transform, own, mask) in &instances {
         if let Some(custom) = custom {
             // Instances of one mesh share its structure, as they share a BVH.
             let key = Arc::as_ptr(&custom.accel).cast::<()>();
@@ -86,15 +93,34 @@ pub(crate) fn build_tlas(
             continue;
         }
         let Some(blas) = blas else { continue };
-        let k = *index.entry(Arc::as_ptr(&blas.0)).or_insert_with(|| {
-            blases.push(blas.0.clone());
-            blases.len() as u32 - 1
-        });
         // A baked entity's BVH is over its world-space triangles.
         let world_from_object = match own {
             Some(own) if own.world_space => glam::Affine3A::IDENTITY,
             _ => transform.affine(),
         };
+        if let Some(mask) = mask {
+            // A masked object is traced through its mask, as a structure of its own; its
+            // instances share one as they share the BVH.
+            let key = (Arc::as_ptr(&blas.0), Arc::as_ptr(&mask.0));
+            let k = *masked_index.entry(key).or_insert_with(|| {
+                customs.push(Arc::new(crate::MaskedBvh {
+                    bvh: blas.0.clone(),
+                    mask: mask.0.clone(),
+                }));
+                customs.len() as u32 - 1
+            });
+            list.push(Instance::new_custom(
+                world_from_object,
+                &blas.bounds(),
+                k,
+                entity,
+            ));
+            continue;
+        }
+        let k = *index.entry(Arc::as_ptr(&blas.0)).or_insert_with(|| {
+            blases.push(blas.0.clone());
+            blases.len() as u32 - 1
+        });
         list.push(Instance::new(world_from_object, &blas.bounds(), k, entity));
     }
     let tlas = Tlas::build_with_customs(&list, blases, customs);

@@ -1,69 +1,32 @@
-//! Diffuse shading with hard shadows: `base_colour x (ambient + (1 - ambient) N·L)` where the
-//! light is visible, `base_colour x ambient` in shadow, a sky gradient where the ray missed.
+//! Shading: each sample's hit lit by every light whose shadow ray got through
+//! (`albedo x (ambient + (1 - ambient) x exposure x sum of irradiance x N·L) + emission`,
+//! the albedo the base colour factor times its texture times the vertex colour), misses
+//! getting a sky gradient; or, for the raycast column, the hit object's flat colour. With
+//! several samples per pixel the samples' linear colours are averaged (a box filter).
 
-use bevy_ecs::entity::EntityHashMap;
-use glam::{Affine3A, Mat3, Vec3, Vec4};
-use kinetrace_engine::{Hit, PlacedLight, PosedVertices, TraceResult, TriangleMesh};
+mod lanes;
+mod object;
+mod srgb;
+
+use glam::Vec3;
+use kinetrace_engine::simd::dispatch;
+use kinetrace_engine::{Framebuffer, PlacedLight, TraceResult};
 use rayon::prelude::*;
 
-/// What shading needs to know of a hit entity, borrowed from the world for one frame.
-#[derive(Clone, Debug)]
-pub struct ShadeObject<'a> {
-    /// Triangles as vertex indices.
-    pub indices: &'a [[u32; 3]],
-    /// Object-space positions: the posed ones for a deforming entity, else the mesh's.
-    pub positions: &'a [Vec3],
-    /// Object-space normals, posed likewise, when the mesh has them.
-    pub normals: Option<&'a [Vec3]>,
-    /// Object to world.
-    pub world_from_object: Affine3A,
-    /// The inverse transpose of the linear part, for normals.
-    pub normal_matrix: Mat3,
-    /// Linear RGBA base colour.
-    pub base_color: Vec4,
-}
+use lanes::{RowLanes, RowLight};
+use object::Lookup;
+pub use object::{ShadeObject, ShadeObjects};
+pub use srgb::{Srgb8, linear_to_srgb8};
 
-impl<'a> ShadeObject<'a> {
-    /// The shading record of an entity with `mesh`, deformed to `posed` when it has a pose.
-    pub fn new(
-        mesh: &'a TriangleMesh,
-        posed: Option<&'a PosedVertices>,
-        world_from_object: Affine3A,
-        base_color: Vec4,
-    ) -> Self {
-        let normal_matrix = Mat3::from(world_from_object.matrix3).inverse().transpose();
-        let (positions, normals) = match PosedVertices::of(posed, mesh) {
-            Some(p) => (&p.positions[..], p.normals.as_deref()),
-            None => (&mesh.positions[..], mesh.normals.as_deref()),
-        };
-        Self {
-            indices: &mesh.indices,
-            positions,
-            normals,
-            world_from_object,
-            normal_matrix,
-            base_color,
-        }
-    }
-
-    /// World position and unit shading normal of a hit.
-    fn surface(&self, hit: &Hit) -> (Vec3, Vec3) {
-        let idx = self.indices[hit.prim as usize];
-        let [a, b, c] = idx.map(|i| self.positions[i as usize]);
-        let w = 1.0 - hit.u - hit.v;
-        let p = self
-            .world_from_object
-            .transform_point3(a * w + b * hit.u + c * hit.v);
-        let n = match self.normals {
-            Some(ns) => {
-                let [i, j, k] = idx.map(|i| ns[i as usize]);
-                i * w + j * hit.u + k * hit.v
-            }
-            None => (b - a).cross(c - a),
-        };
-        let n = (self.normal_matrix * n).normalize_or_zero();
-        (p, n)
-    }
+/// How much of the shading runs: the seed's two columns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ShadeMode {
+    /// The first hit's flat colour (the base colour factor), no lights, no textures: what
+    /// the literature's "raycast only" figures time.
+    Raycast,
+    /// Textures, vertex colours, every light with its shadows, emission.
+    #[default]
+    Full,
 }
 
 /// Shading constants.
@@ -78,6 +41,8 @@ pub struct ShadingParams {
     /// Keep the linear colours in [`kinetrace_engine::Framebuffer::hdr`] too (for HDR and
     /// EXR outputs).
     pub hdr: bool,
+    /// Full shading or the raycast column's flat colours.
+    pub mode: ShadeMode,
 }
 
 impl Default for ShadingParams {
@@ -87,88 +52,174 @@ impl Default for ShadingParams {
             sky_top: Vec3::new(0.25, 0.45, 0.8),
             sky_bottom: Vec3::new(0.8, 0.85, 0.9),
             hdr: false,
+            mode: ShadeMode::Full,
         }
     }
 }
 
-/// Linear `[0, 1]` to 8-bit sRGB.
-pub fn linear_to_srgb8(c: f32) -> u8 {
-    let c = c.clamp(0.0, 1.0);
-    let s = if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    };
-    (s * 255.0 + 0.5) as u8
-}
-
-/// Shades every pixel of `result` into `out` (RGBA8, row-major, row 0 at the top).
+/// Shades `result` into `fb`: `result`'s samples are `result.spp_edge` x `result.spp_edge`
+/// per pixel, so the image is `result.width / spp_edge` x `result.height / spp_edge` pixels
+/// (RGBA8, row-major, row 0 at the top; [`Framebuffer::hdr`] too when `params.hdr`).
 pub fn shade_pixels(
     result: &TraceResult,
-    objects: &EntityHashMap<ShadeObject<'_>>,
+    objects: &ShadeObjects<'_>,
     params: &ShadingParams,
-    out: &mut Vec<[u8; 4]>,
+    fb: &mut Framebuffer,
 ) {
-    let (w, h) = (result.width as usize, result.height as usize);
+    let k = result.spp_edge.max(1) as usize;
+    let (w, h) = (result.width as usize / k, result.height as usize / k);
+    let samples = result.width as usize * result.height as usize;
     // Each light with its shadow answers, looked up once.
     let lights: Vec<(&PlacedLight, &[bool])> = (0..result.lights.len())
-        .map(|k| (&result.lights[k], result.occluded_by(k)))
-        .filter(|(_, occ)| occ.len() == w * h)
+        .map(|l| (&result.lights[l], result.occluded_by(l)))
+        .filter(|(_, occ)| occ.len() == samples)
         .collect();
-    out.clear();
-    out.resize(w * h, [0, 0, 0, 255]);
-    out.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(y, row)| {
-            let s = if h > 1 {
-                y as f32 / (h - 1) as f32
-            } else {
-                0.0
-            };
-            let sky = params.sky_top.lerp(params.sky_bottom, s);
-            for (x, px) in row.iter_mut().enumerate() {
-                let i = y * w + x;
-                let rgb = match result.primary[i]
-                    .and_then(|hit| objects.get(&hit.entity).map(|o| (hit, o)))
-                {
-                    Some((hit, obj)) => shade_hit(result, &lights, &hit, obj, i, params),
+    let shader = Shader {
+        result,
+        objects,
+        params,
+        lights: &lights,
+        k,
+        encoder: Srgb8::new(),
+    };
+    fb.width = w as u32;
+    fb.height = h as u32;
+    fb.pixels.clear();
+    fb.pixels.resize(w * h, [0, 0, 0, 255]);
+    fb.hdr.clear();
+    if w == 0 || h == 0 || result.primary.len() != samples {
+        return;
+    }
+    if params.hdr {
+        fb.hdr.resize(w * h, [0.0; 3]);
+        fb.pixels
+            .par_chunks_mut(w)
+            .zip(fb.hdr.par_chunks_mut(w))
+            .enumerate()
+            .for_each_init(Scratch::default, |scratch, (y, (px, hdr))| {
+                shader.row(y, scratch);
+                shader.encode(&scratch.pixels, px);
+                for (o, c) in hdr.iter_mut().zip(&scratch.pixels) {
+                    *o = c.to_array();
+                }
+            });
+    } else {
+        fb.pixels.par_chunks_mut(w).enumerate().for_each_init(
+            Scratch::default,
+            |scratch, (y, px)| {
+                shader.row(y, scratch);
+                shader.encode(&scratch.pixels, px);
+            },
+        );
+    }
+}
+
+/// One frame's shading, shared by the rows.
+struct Shader<'f, 'a> {
+    result: &'f TraceResult,
+    objects: &'f ShadeObjects<'a>,
+    params: &'f ShadingParams,
+    lights: &'f [(&'f PlacedLight, &'f [bool])],
+    /// Samples per pixel along each axis.
+    k: usize,
+    encoder: Srgb8,
+}
+
+/// What each worker reuses from row to row.
+#[derive(Default)]
+struct Scratch {
+    lanes: RowLanes,
+    samples: Vec<Vec3>,
+    pixels: Vec<Vec3>,
+}
+
+impl Shader<'_, '_> {
+    /// The linear colours of output row `y`, in `scratch.pixels`.
+    fn row(&self, y: usize, scratch: &mut Scratch) {
+        let sw = self.result.width as usize;
+        let w = sw / self.k;
+        let Scratch {
+            lanes,
+            samples,
+            pixels,
+        } = scratch;
+        pixels.clear();
+        pixels.resize(w, Vec3::ZERO);
+        if self.k == 1 {
+            self.sample_row(y, lanes, pixels);
+            return;
+        }
+        samples.resize(sw, Vec3::ZERO);
+        for sy in y * self.k..(y + 1) * self.k {
+            self.sample_row(sy, lanes, samples);
+            for (x, o) in pixels.iter_mut().enumerate() {
+                *o += samples[x * self.k..(x + 1) * self.k].iter().sum::<Vec3>();
+            }
+        }
+        let inv = 1.0 / (self.k * self.k) as f32;
+        pixels.iter_mut().for_each(|c| *c *= inv);
+    }
+
+    /// The linear colours of sample row `sy` into `out` (one per sample of the row).
+    fn sample_row(&self, sy: usize, lanes: &mut RowLanes, out: &mut [Vec3]) {
+        let sw = self.result.width as usize;
+        let sh = self.result.height as usize;
+        let s = if sh > 1 {
+            sy as f32 / (sh - 1) as f32
+        } else {
+            0.0
+        };
+        let sky = self.params.sky_top.lerp(self.params.sky_bottom, s);
+        let hits = &self.result.primary[sy * sw..][..sw];
+        let mut lookup = Lookup::new(self.objects);
+        if self.params.mode == ShadeMode::Raycast {
+            for (o, hit) in out.iter_mut().zip(hits) {
+                *o = match hit.as_ref().and_then(|h| lookup.get(h.entity)) {
+                    Some(obj) => obj.base_color.truncate(),
                     None => sky,
                 };
-                *px = [
-                    linear_to_srgb8(rgb.x),
-                    linear_to_srgb8(rgb.y),
-                    linear_to_srgb8(rgb.z),
-                    255,
-                ];
+            }
+            return;
+        }
+        lanes.fill(sw, |x| {
+            match hits[x]
+                .as_ref()
+                .and_then(|h| lookup.get(h.entity).map(|o| (h, o)))
+            {
+                Some((hit, obj)) => {
+                    let (p, n) = lookup.surface(obj, hit);
+                    let albedo = obj.albedo(hit).truncate();
+                    let emission = if obj.emits() {
+                        obj.emission(hit)
+                    } else {
+                        Vec3::ZERO
+                    };
+                    [p, n, albedo, emission]
+                }
+                None => [Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, sky],
             }
         });
-}
-
-/// The colour of pixel `i`, which hit `hit` on `obj`: the base colour lit by the ambient
-/// fraction and, scaled by the camera's exposure, each light's irradiance times the cosine where its
-/// shadow ray got through (the normal turned toward the eye).
-fn shade_hit(
-    result: &TraceResult,
-    lights: &[(&PlacedLight, &[bool])],
-    hit: &Hit,
-    obj: &ShadeObject<'_>,
-    i: usize,
-    params: &ShadingParams,
-) -> Vec3 {
-    let (p, mut n) = obj.surface(hit);
-    if n.dot(result.eye - p) < 0.0 {
-        n = -n;
+        let lights: Vec<(&PlacedLight, &[bool])> = self
+            .lights
+            .iter()
+            .map(|&(l, occ)| (l, &occ[sy * sw..][..sw]))
+            .collect();
+        dispatch(RowLight {
+            lanes,
+            lights: &lights,
+            eye: self.result.eye,
+            ambient: self.params.ambient,
+            exposure: self.result.exposure,
+            out,
+        });
     }
-    let mut direct = Vec3::ZERO;
-    for &(light, occluded) in lights {
-        if !occluded[i] {
-            let (to, e) = light.toward(p);
-            direct += e * n.dot(to).max(0.0);
+
+    /// Linear colours to RGBA8.
+    #[inline]
+    fn encode(&self, row: &[Vec3], px: &mut [[u8; 4]]) {
+        let e = self.encoder;
+        for (p, c) in px.iter_mut().zip(row) {
+            *p = [e.encode(c.x), e.encode(c.y), e.encode(c.z), 255];
         }
     }
-    let base = obj.base_color.truncate();
-    base * (params.ambient + (1.0 - params.ambient) * result.exposure * direct)
 }
-
-/// A map from entity to its shading record.
-pub type ShadeObjects<'a> = EntityHashMap<ShadeObject<'a>>;

@@ -1,0 +1,255 @@
+//! What the shading reads of each drawn entity, borrowed from the world for one frame, and
+//! the lookup from a hit's entity to it.
+
+use bevy_ecs::entity::{Entity, EntityHashMap};
+use glam::{Affine3A, Mat3, Vec2, Vec3, Vec4};
+use kinetrace_engine::{Hit, PosedVertices, TextureRef, TraceMaterial, TriangleMesh};
+
+/// A texture with the mesh's coordinate set it reads.
+#[derive(Clone, Copy, Debug)]
+struct Textured<'a> {
+    texture: &'a TextureRef,
+    uvs: &'a [Vec2],
+}
+
+impl<'a> Textured<'a> {
+    /// `texture` over `mesh`'s set, or `None` when the mesh lacks the set.
+    fn of(texture: Option<&'a TextureRef>, mesh: &'a TriangleMesh) -> Option<Self> {
+        let texture = texture?;
+        let uvs = mesh.tex_coords.get(texture.tex_coord as usize)?;
+        (uvs.len() == mesh.positions.len()).then_some(Self { texture, uvs })
+    }
+
+    /// The texture at barycentrics `(w, u, v)` of corners `idx`.
+    #[inline]
+    fn sample(&self, idx: [u32; 3], [w, u, v]: [f32; 3]) -> Vec4 {
+        let [a, b, c] = idx.map(|i| self.uvs[i as usize]);
+        self.texture.sample(a * w + b * u + c * v)
+    }
+}
+
+/// What shading needs to know of a hit entity, borrowed from the world for one frame.
+#[derive(Clone, Debug)]
+pub struct ShadeObject<'a> {
+    /// Triangles as vertex indices.
+    pub indices: &'a [[u32; 3]],
+    /// Object-space positions: the posed ones for a deforming entity, else the mesh's.
+    pub positions: &'a [Vec3],
+    /// Object-space normals, posed likewise, when the mesh has them.
+    pub normals: Option<&'a [Vec3]>,
+    /// Object to world.
+    pub world_from_object: Affine3A,
+    /// The inverse transpose of the linear part, for normals.
+    pub normal_matrix: Mat3,
+    /// Linear RGBA base colour factor.
+    pub base_color: Vec4,
+    /// Linear vertex colours, one per vertex.
+    colors: Option<&'a [Vec4]>,
+    /// The base colour texture.
+    base_texture: Option<Textured<'a>>,
+    /// Linear RGB emission factor.
+    emissive: Vec3,
+    /// The emissive texture.
+    emissive_texture: Option<Textured<'a>>,
+}
+
+impl<'a> ShadeObject<'a> {
+    /// The shading record of an entity with `mesh`, deformed to `posed` when it has a pose,
+    /// drawn with `material` (white without one).
+    pub fn new(
+        mesh: &'a TriangleMesh,
+        posed: Option<&'a PosedVertices>,
+        world_from_object: Affine3A,
+        material: Option<&'a TraceMaterial>,
+    ) -> Self {
+        let normal_matrix = Mat3::from(world_from_object.matrix3).inverse().transpose();
+        let (positions, normals) = match PosedVertices::of(posed, mesh) {
+            Some(p) => (&p.positions[..], p.normals.as_deref()),
+            None => (&mesh.positions[..], mesh.normals.as_deref()),
+        };
+        let colors = mesh
+            .colors
+            .as_deref()
+            .filter(|c| c.len() == mesh.positions.len());
+        Self {
+            indices: &mesh.indices,
+            positions,
+            normals,
+            world_from_object,
+            normal_matrix,
+            base_color: material.map_or(Vec4::ONE, |m| m.base_color),
+            colors,
+            base_texture: material.and_then(|m| Textured::of(m.base_color_texture.as_ref(), mesh)),
+            emissive: material.map_or(Vec3::ZERO, |m| m.emissive),
+            emissive_texture: material
+                .and_then(|m| Textured::of(m.emissive_texture.as_ref(), mesh)),
+        }
+    }
+
+    /// World position and unit shading normal of a hit.
+    #[inline]
+    pub fn surface(&self, hit: &Hit) -> (Vec3, Vec3) {
+        let idx = self.indices[hit.prim as usize];
+        let [a, b, c] = idx.map(|i| self.positions[i as usize]);
+        let w = 1.0 - hit.u - hit.v;
+        let p = self
+            .world_from_object
+            .transform_point3(a * w + b * hit.u + c * hit.v);
+        let n = match self.normals {
+            Some(ns) => {
+                let [i, j, k] = idx.map(|i| ns[i as usize]);
+                i * w + j * hit.u + k * hit.v
+            }
+            None => (b - a).cross(c - a),
+        };
+        let n = (self.normal_matrix * n).normalize_or_zero();
+        (p, n)
+    }
+
+    /// Triangle `prim`'s corners and corner normals in world space (the geometric normal at
+    /// every corner when the mesh has none), for [`Corners::surface`].
+    #[inline]
+    pub(crate) fn corners(&self, prim: u32) -> Corners {
+        let idx = self.indices[prim as usize];
+        let [a, b, c] = idx.map(|i| self.positions[i as usize]);
+        let normals = match self.normals {
+            Some(ns) => idx.map(|i| self.normal_matrix * ns[i as usize]),
+            None => [self.normal_matrix * (b - a).cross(c - a); 3],
+        };
+        Corners {
+            points: [a, b, c].map(|p| self.world_from_object.transform_point3(p)),
+            normals,
+        }
+    }
+
+    /// Linear RGBA albedo at a hit: the factor times the vertex colour times the texture.
+    #[inline]
+    pub fn albedo(&self, hit: &Hit) -> Vec4 {
+        let mut c = self.base_color;
+        if self.colors.is_none() && self.base_texture.is_none() {
+            return c;
+        }
+        let idx = self.indices[hit.prim as usize];
+        let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
+        if let Some(colors) = self.colors {
+            let [a, b, d] = idx.map(|i| colors[i as usize]);
+            c *= a * bary[0] + b * bary[1] + d * bary[2];
+        }
+        if let Some(t) = &self.base_texture {
+            c *= t.sample(idx, bary);
+        }
+        c
+    }
+
+    /// Linear RGB emission at a hit.
+    #[inline]
+    pub fn emission(&self, hit: &Hit) -> Vec3 {
+        match &self.emissive_texture {
+            None => self.emissive,
+            Some(t) if self.emissive != Vec3::ZERO => {
+                let idx = self.indices[hit.prim as usize];
+                self.emissive
+                    * t.sample(idx, [1.0 - hit.u - hit.v, hit.u, hit.v])
+                        .truncate()
+            }
+            Some(_) => Vec3::ZERO,
+        }
+    }
+
+    /// True when the object emits light.
+    #[inline]
+    pub fn emits(&self) -> bool {
+        self.emissive != Vec3::ZERO
+    }
+}
+
+/// A triangle's corners in world space and their normals (not unit), so that the pixels
+/// that hit it one after another interpolate without fetching or transforming its vertices
+/// again.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Corners {
+    points: [Vec3; 3],
+    normals: [Vec3; 3],
+}
+
+impl Corners {
+    /// World position and shading normal (not unit) at barycentrics `(u, v)`.
+    #[inline(always)]
+    pub(crate) fn surface(&self, u: f32, v: f32) -> (Vec3, Vec3) {
+        let w = 1.0 - u - v;
+        let [a, b, c] = self.points;
+        let [i, j, k] = self.normals;
+        (a * w + b * u + c * v, i * w + j * u + k * v)
+    }
+}
+
+/// Every drawn entity's [`ShadeObject`], found by entity.
+#[derive(Debug, Default)]
+pub struct ShadeObjects<'a> {
+    objects: Vec<ShadeObject<'a>>,
+    index: EntityHashMap<u32>,
+}
+
+impl<'a> ShadeObjects<'a> {
+    /// The records of `objects`.
+    pub fn new(objects: impl IntoIterator<Item = (Entity, ShadeObject<'a>)>) -> Self {
+        let mut out = Self::default();
+        for (e, o) in objects {
+            out.index.insert(e, out.objects.len() as u32);
+            out.objects.push(o);
+        }
+        out
+    }
+
+    /// The record of `entity`.
+    #[inline]
+    pub fn get(&self, entity: Entity) -> Option<&ShadeObject<'a>> {
+        self.index.get(&entity).map(|&k| &self.objects[k as usize])
+    }
+}
+
+/// A lookup that remembers the last entity and triangle asked for: neighbouring pixels
+/// mostly hit the same object, often the same triangle, so most pixels skip the hash and
+/// many the vertex fetches.
+pub(crate) struct Lookup<'o, 'a> {
+    objects: &'o ShadeObjects<'a>,
+    last: Option<(Entity, Option<&'o ShadeObject<'a>>)>,
+    triangle: Option<(Entity, u32, Corners)>,
+}
+
+impl<'o, 'a> Lookup<'o, 'a> {
+    pub(crate) fn new(objects: &'o ShadeObjects<'a>) -> Self {
+        Self {
+            objects,
+            last: None,
+            triangle: None,
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn get(&mut self, entity: Entity) -> Option<&'o ShadeObject<'a>> {
+        match self.last {
+            Some((e, o)) if e == entity => o,
+            _ => {
+                let o = self.objects.get(entity);
+                self.last = Some((entity, o));
+                o
+            }
+        }
+    }
+
+    /// The world position and normal (not unit) of `hit` on `obj` (its entity's object).
+    #[inline(always)]
+    pub(crate) fn surface(&mut self, obj: &ShadeObject<'_>, hit: &Hit) -> (Vec3, Vec3) {
+        match &self.triangle {
+            Some((e, prim, corners)) if *e == hit.entity && *prim == hit.prim => {
+                corners.surface(hit.u, hit.v)
+            }
+            _ => {
+                let corners = obj.corners(hit.prim);
+                self.triangle = Some((hit.entity, hit.prim, corners));
+                corners.surface(hit.u, hit.v)
+            }
+        }
+    }
+}
