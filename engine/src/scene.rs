@@ -342,6 +342,9 @@ pub struct FrameStats {
     pub shadow_ms: f64,
     /// Shading into the framebuffer.
     pub shade_ms: f64,
+    /// The raycast column's flat shading of the same hits, when it is timed beside the full
+    /// shading (`kinetrace_shade::TimeRaycastColumn`); 0 otherwise.
+    pub raycast_shade_ms: f64,
     /// Handing the frame on (image files).
     pub output_ms: f64,
     /// Primary rays that hit.

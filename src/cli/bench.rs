@@ -27,6 +27,10 @@ pub struct BenchArgs {
     /// Skip the untimed warm-up pass.
     #[arg(long)]
     pub no_warmup: bool,
+    /// Trace only, as the protocol times (no shading: the two columns' fps are not
+    /// reported).
+    #[arg(long)]
+    pub trace_only: bool,
     /// One JSON object per line instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -48,6 +52,15 @@ struct Row {
     accel_ms: f64,
     primary_ms: f64,
     shadow_ms: f64,
+    /// Full shading (textures, lights, the framebuffer's bytes).
+    shade_ms: f64,
+    /// The raycast column's flat shading of the same hits.
+    raycast_shade_ms: f64,
+    /// The raycast column: update, primary rays and flat shading, as frames a second.
+    raycast_fps: f64,
+    /// The full column: update, primary and shadow rays and full shading, as frames a
+    /// second.
+    full_fps: f64,
     mrays_primary: f64,
     mrays_shadow: f64,
     box_tests_per_ray: f64,
@@ -91,6 +104,16 @@ struct Summary {
     primary_ms: f64,
     shadow_ms: f64,
     total_ms: f64,
+    /// Median full shading.
+    shade_ms: f64,
+    /// Median flat shading (the raycast column's).
+    raycast_shade_ms: f64,
+    /// Full shading over the traced part (update + primary + shadow), of the medians.
+    shade_share: f64,
+    /// Median of each frame's raycast-column fps.
+    raycast_fps: f64,
+    /// Median of each frame's full-column fps.
+    full_fps: f64,
     mrays_primary: f64,
     mrays_shadow: f64,
     box_tests_per_ray: f64,
@@ -126,6 +149,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+fn fps_of(ms: f64) -> f64 {
+    if ms > 0.0 { 1e3 / ms } else { 0.0 }
+}
+
 fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
     let rays = (s.primary.rays + s.shadow.rays).max(1) as f64;
     let mrays = |n: u64, ms: f64| if ms > 0.0 { n as f64 / (ms * 1e3) } else { 0.0 };
@@ -140,6 +167,10 @@ fn row(scene: &str, s: &FrameStats, fps: f64, pixels: u64) -> Row {
         accel_ms: s.accel_ms,
         primary_ms: s.primary_ms,
         shadow_ms: s.shadow_ms,
+        shade_ms: s.shade_ms,
+        raycast_shade_ms: s.raycast_shade_ms,
+        raycast_fps: fps_of(s.update_ms + s.primary_ms + s.raycast_shade_ms),
+        full_fps: fps_of(s.update_ms + s.primary_ms + s.shadow_ms + s.shade_ms),
         mrays_primary: mrays(pixels, s.primary_ms),
         mrays_shadow: mrays(s.hits, s.shadow_ms),
         box_tests_per_ray: (s.primary.ray_box_tests + s.shadow.ray_box_tests) as f64 / rays,
@@ -189,7 +220,13 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
         shadows: true,
         ..RenderSettings::default()
     };
-    let mut sa = kinetrace::scene_app(&args.scene, settings, kinetrace::Stages::TraceOnly)?;
+    let stages = if args.trace_only {
+        kinetrace::Stages::TraceOnly
+    } else {
+        kinetrace::Stages::Shaded
+    };
+    let mut sa = kinetrace::scene_app(&args.scene, settings, stages)?;
+    sa.app.insert_resource(kinetrace::shade::TimeRaycastColumn);
     let options = args.options.options()?;
     options.apply(&mut sa, &args.scene)?;
     let (trace, packet) = (options.trace, options.packet);
@@ -232,6 +269,15 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
                 .map(|r| r.update_ms + r.primary_ms + r.shadow_ms)
                 .collect(),
         ),
+        shade_ms: median(rows.iter().map(|r| r.shade_ms).collect()),
+        raycast_shade_ms: median(rows.iter().map(|r| r.raycast_shade_ms).collect()),
+        shade_share: median(
+            rows.iter()
+                .map(|r| r.shade_ms / (r.update_ms + r.primary_ms + r.shadow_ms).max(1e-9))
+                .collect(),
+        ),
+        raycast_fps: median(rows.iter().map(|r| r.raycast_fps).collect()),
+        full_fps: median(rows.iter().map(|r| r.full_fps).collect()),
         mrays_primary: median(rows.iter().map(|r| r.mrays_primary).collect()),
         mrays_shadow: median(rows.iter().map(|r| r.mrays_shadow).collect()),
         box_tests_per_ray: median(rows.iter().map(|r| r.box_tests_per_ray).collect()),
@@ -348,6 +394,16 @@ fn print_table(rows: &[Row], s: &Summary) {
         s.accel,
         s.triangle
     );
+    if s.shade_ms > 0.0 {
+        println!(
+            "shading {:.2} ms ({:.0} % of the traced part), flat {:.2} ms: raycast column {:.1} fps, full column {:.1} fps",
+            s.shade_ms,
+            100.0 * s.shade_share,
+            s.raycast_shade_ms,
+            s.raycast_fps,
+            s.full_fps
+        );
+    }
     if let Some(kind) = s.auto_choice {
         let tried: Vec<String> = s
             .auto_trial

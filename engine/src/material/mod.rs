@@ -40,7 +40,7 @@ impl TextureRef {
     }
 
     /// The texture at the mesh's texture coordinate `uv` (before the transform).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, uv: Vec2) -> Vec4 {
         self.sampler
             .sample(&self.texture, self.transform.transform_point2(uv))

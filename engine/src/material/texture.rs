@@ -112,7 +112,7 @@ impl Sampler {
     /// the magnification filter is used throughout (a texel never smaller than a pixel is
     /// the common case at the resolutions kinetrace renders). Coordinates are wrapped into
     /// the image's tile before the texels are found (no integer division per lookup).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, texture: &Texture, uv: Vec2) -> Vec4 {
         let (w, h) = (texture.width, texture.height);
         if !(uv.x.is_finite() && uv.y.is_finite()) {

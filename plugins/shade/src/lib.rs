@@ -17,7 +17,7 @@ pub use anim::{Animation, AnimationFormat};
 pub use error::ShadeError;
 pub use hdr::{write_exr, write_hdr};
 pub use output::{FrameOutput, OutputFormat};
-pub use plugin::{PngOutput, ShadePlugin, ShadingSettings};
+pub use plugin::{PngOutput, ShadePlugin, ShadingSettings, TimeRaycastColumn};
 pub use png::write_png;
 pub use shade::{
     ShadeMode, ShadeObject, ShadeObjects, ShadingParams, Srgb8, linear_to_srgb8, shade_pixels,

@@ -33,6 +33,12 @@ impl Plugin for ShadePlugin {
     }
 }
 
+/// With this resource, each frame is also shaded as the raycast column (flat colours, into
+/// a framebuffer of its own) and that time recorded in `FrameStats::raycast_shade_ms`, so
+/// that a benchmark reports both columns from one run.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct TimeRaycastColumn;
+
 /// Shading constants, as a resource.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct ShadingSettings(pub ShadingParams);
@@ -80,6 +86,8 @@ fn shade_frame(
     settings: Res<ShadingSettings>,
     mut fb: ResMut<Framebuffer>,
     mut stats: ResMut<FrameStats>,
+    column: Option<Res<TimeRaycastColumn>>,
+    mut raycast_fb: Local<Framebuffer>,
 ) {
     let start = Instant::now();
     let objects = ShadeObjects::new(
@@ -89,6 +97,16 @@ fn shade_frame(
     );
     shade_pixels(&result, &objects, &settings.0, &mut fb);
     stats.shade_ms = start.elapsed().as_secs_f64() * 1e3;
+    if column.is_some() {
+        let start = Instant::now();
+        let flat = ShadingParams {
+            mode: crate::ShadeMode::Raycast,
+            hdr: false,
+            ..settings.0
+        };
+        shade_pixels(&result, &objects, &flat, &mut raycast_fb);
+        stats.raycast_shade_ms = start.elapsed().as_secs_f64() * 1e3;
+    }
 }
 
 pub(crate) fn write_frame(

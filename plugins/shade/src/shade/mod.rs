@@ -9,7 +9,7 @@ mod object;
 mod srgb;
 
 use glam::Vec3;
-use kinetrace_engine::simd::dispatch;
+use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{Framebuffer, PlacedLight, TraceResult};
 use rayon::prelude::*;
 
@@ -214,12 +214,30 @@ impl Shader<'_, '_> {
         });
     }
 
-    /// Linear colours to RGBA8.
+    /// Linear colours to RGBA8, compiled for the dispatched instruction set.
     #[inline]
     fn encode(&self, row: &[Vec3], px: &mut [[u8; 4]]) {
-        let e = self.encoder;
-        for (p, c) in px.iter_mut().zip(row) {
-            *p = [e.encode(c.x), e.encode(c.y), e.encode(c.z), 255];
-        }
+        dispatch(EncodeRow {
+            encoder: self.encoder,
+            row,
+            px,
+        });
+    }
+}
+
+/// [`Srgb8::encode_row`] as a task, so that its square roots are vectorised per
+/// instruction set.
+struct EncodeRow<'r> {
+    encoder: Srgb8,
+    row: &'r [Vec3],
+    px: &'r mut [[u8; 4]],
+}
+
+impl SimdTask for EncodeRow<'_> {
+    type Out = ();
+
+    #[inline(always)]
+    fn run<S: Isa>(self) {
+        self.encoder.encode_row(self.row, self.px);
     }
 }

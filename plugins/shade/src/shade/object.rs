@@ -21,7 +21,7 @@ impl<'a> Textured<'a> {
     }
 
     /// The texture at barycentrics `(w, u, v)` of corners `idx`.
-    #[inline]
+    #[inline(always)]
     fn sample(&self, idx: [u32; 3], [w, u, v]: [f32; 3]) -> Vec4 {
         let [a, b, c] = idx.map(|i| self.uvs[i as usize]);
         self.texture.sample(a * w + b * u + c * v)

@@ -75,6 +75,14 @@ impl Srgb8 {
         let k = self.0.first[b.min(BUCKETS - 1)];
         k + u8::from(c >= self.0.starts[usize::from(k) + 1])
     }
+
+    /// Encodes a row of linear colours into opaque RGBA8 pixels.
+    #[inline(always)]
+    pub fn encode_row(self, row: &[glam::Vec3], px: &mut [[u8; 4]]) {
+        for (p, c) in px.iter_mut().zip(row) {
+            *p = [self.encode(c.x), self.encode(c.y), self.encode(c.z), 255];
+        }
+    }
 }
 
 impl Default for Srgb8 {
