@@ -234,3 +234,27 @@ fn a_material_turning_masked_or_opaque_shows_that_frame() {
 fn sheet_full() -> TriangleMesh {
     sheet(false).0
 }
+
+#[test]
+fn the_bundled_fences_holes_show_the_cube_behind_it() {
+    let mut app = common::scene_app("fence.glb", AccelMode::Auto);
+    app.update();
+    let world = app.world_mut();
+    let mut named = world.query::<(Entity, &TraceMesh, Has<AlphaMasked>)>();
+    let rows: Vec<(Entity, String, bool)> = named
+        .iter(world)
+        .map(|(e, m, masked)| (e, m.0.name.clone(), masked))
+        .collect();
+    let masked: Vec<&str> = rows.iter().filter(|r| r.2).map(|r| r.1.as_str()).collect();
+    assert_eq!(masked, ["fence"], "only the fence is masked: {rows:?}");
+    let cube = rows.iter().find(|r| r.1 == "cube").unwrap().0;
+    let fence = rows.iter().find(|r| r.1 == "fence").unwrap().0;
+    let r = app.world().resource::<TraceResult>();
+    let hits = |e: Entity| r.primary.iter().flatten().filter(|h| h.entity == e).count();
+    assert!(
+        hits(cube) > 0 && hits(fence) > 0,
+        "cube {} fence {}",
+        hits(cube),
+        hits(fence)
+    );
+}
