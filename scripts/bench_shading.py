@@ -2,7 +2,7 @@
 """The seed's two columns on the protocol's scenes: `kinetrace bench` shading every frame (the
 full column: update, primary, shadow, shading; the raycast column: update, primary, flat
 shading), beside the Embree harness's traced part (update + primary + shadow, its first
-configuration per scene), the two taking turns scene by scene. Prints a markdown table.
+configuration per scene, traced as 16-ray packets), the two taking turns scene by scene. Prints a markdown table.
 
     python3 scripts/bench_shading.py [--scenes bunny,...] [--out rows.jsonl]
 
@@ -29,7 +29,9 @@ def main():
         path = os.path.join(SCENES, scene + ".glb")
         frames = ["--frames", str(a.static_frames)] if scene in STATIC else []
         label, flags = EMBREE_CONFIGS.get(scene, [("single", [])])[0]
-        e, erows = summary([EMBREE, path, "--trace", "single"] + frames + flags)
+        # Embree's packets (its fastest mode here), with the scene's first update choice.
+        label = label.replace("single", "packet16")
+        e, erows = summary([EMBREE, path, "--trace", "packet16"] + frames + flags)
         e_total = total_median(erows)
         k, rows = summary([KT, "bench", path, "--json"] + frames)
         if log:
