@@ -23,7 +23,7 @@ fn alpha(i: usize, j: usize) -> f32 {
     match (i, j) {
         (1, 4) => 0.45,
         (4, 1) => 0.55,
-        _ if (i + j) % 2 == 0 => 0.0,
+        _ if (i + j).is_multiple_of(2) => 0.0,
         _ => 1.0,
     }
 }

@@ -120,19 +120,22 @@ impl TraceMaterial {
 #[derive(Component, Debug, Clone)]
 pub struct AlphaMasked(pub Arc<AlphaMask>);
 
+/// Mesh entities whose mesh or material changed, with what a mask is made from.
+type MaskInputs = (
+    Entity,
+    &'static crate::TraceMesh,
+    Option<&'static TraceMaterial>,
+    Has<AlphaMasked>,
+);
+
+/// What makes a mask stale: a new mesh or material.
+type MaskChanged = Or<(Changed<crate::TraceMesh>, Changed<TraceMaterial>)>;
+
 /// Keeps [`AlphaMasked`] in step with each mesh entity's material and mesh: inserted when a
 /// masked material or a new mesh appears, removed when the material turns opaque or goes.
 pub fn update_alpha_masks(
     mut commands: Commands,
-    changed: Query<
-        (
-            Entity,
-            &crate::TraceMesh,
-            Option<&TraceMaterial>,
-            Has<AlphaMasked>,
-        ),
-        Or<(Changed<crate::TraceMesh>, Changed<TraceMaterial>)>,
-    >,
+    changed: Query<MaskInputs, MaskChanged>,
     mut lost_material: RemovedComponents<TraceMaterial>,
     masked: Query<(), With<AlphaMasked>>,
 ) {

@@ -68,8 +68,9 @@ impl Srgb8 {
     /// one when `c` passed the next code's start.
     #[inline(always)]
     pub fn encode(self, c: f32) -> u8 {
-        // `max` maps NaN to 0, as the curve's clamp and cast do; the sign bit is dropped so
-        // that -0 lands in bucket 0.
+        // `max` maps NaN to 0, as the curve's clamp and cast do (`clamp` would keep NaN);
+        // the sign bit is dropped so that -0 lands in bucket 0.
+        #[allow(clippy::manual_clamp, reason = "clamp keeps NaN; max maps it to 0")]
         let c = c.max(0.0).min(1.0);
         let b = ((c.to_bits() & 0x7FFF_FFFF) >> SHIFT) as usize;
         let k = self.0.first[b.min(BUCKETS - 1)];
