@@ -274,3 +274,43 @@ fn the_triangle_test_option_reaches_the_bvh_and_agrees_with_the_default() {
     assert!(close(&wt_hits, &mt_hits), "hits {wt_hits} vs {mt_hits}");
     assert!(close(&wt_occ, &mt_occ), "occluded {wt_occ} vs {mt_occ}");
 }
+
+#[test]
+fn samples_per_pixel_must_be_a_square_and_the_frame_not_too_large() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.png");
+    let scene = common::asset("fox.glb");
+    let run = |spp: &str, size: &str| {
+        kinetrace(&[
+            "render",
+            scene.to_str().unwrap(),
+            "--spp",
+            spp,
+            "--size",
+            size,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    for (spp, size, says) in [
+        ("3", "16", "square"),
+        ("0", "16", "square"),
+        ("abc", "16", "number"),
+        ("256", "1024", "samples a frame"),
+    ] {
+        let o = run(spp, size);
+        let msg = text(&o);
+        assert!(
+            !o.status.success(),
+            "--spp {spp} --size {size} must fail: {msg}"
+        );
+        assert!(
+            !msg.contains("panicked") && msg.contains(says),
+            "{spp}: {msg}"
+        );
+        assert!(!out.exists(), "nothing written");
+    }
+    let o = run("4", "16");
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.exists());
+}

@@ -228,6 +228,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Error> {
     let mut sa = kinetrace::scene_app(&args.scene, settings, stages)?;
     sa.app.insert_resource(kinetrace::shade::TimeRaycastColumn);
     let options = args.options.options()?;
+    options.check_samples(args.size)?;
     options.apply(&mut sa, &args.scene)?;
     let (trace, packet) = (options.trace, options.packet);
     super::render::print_warnings(&sa);

@@ -226,6 +226,24 @@ fn packet_edge(s: &str) -> Result<u32, String> {
     }
 }
 
+/// The most samples a frame may trace (`--size` times `--spp`): about 3.5 GB of hits and
+/// shadow answers.
+pub const MAX_SAMPLES: u64 = 1 << 27;
+
+impl SceneOptions {
+    /// Refuses a frame of more than [`MAX_SAMPLES`] samples at `size`, before anything loads.
+    pub fn check_samples(&self, (w, h): (u32, u32)) -> Result<(), Error> {
+        let samples = u64::from(w) * u64::from(h) * u64::from(self.spp);
+        if samples > MAX_SAMPLES {
+            return Err(Error::Usage(format!(
+                "--size {w}x{h} at --spp {}: {samples} samples a frame, more than the {MAX_SAMPLES} kinetrace traces (fewer samples or a smaller image)",
+                self.spp
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl SceneArgs {
     /// The checked options.
     pub fn options(&self) -> Result<SceneOptions, Error> {

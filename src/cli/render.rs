@@ -47,14 +47,9 @@ pub fn run(args: &RenderArgs) -> Result<(), Error> {
         (None, Some(r)) => r.clone(),
         (None, None) => 0..1,
     };
-    render(
-        &args.scene,
-        frames,
-        args.size,
-        &args.out,
-        &args.options.options()?,
-    )
-    .map(|_| ())
+    let options = args.options.options()?;
+    options.check_samples(args.size)?;
+    render(&args.scene, frames, args.size, &args.out, &options).map(|_| ())
 }
 
 /// Renders the bundled demo scene's first 60 frames at 512x512 to `out/`.
