@@ -19,7 +19,7 @@ fn checker() -> Arc<Texture> {
     let texels = (0..4)
         .flat_map(|y| {
             (0..4).map(move |x| {
-                let b = if (x + y) % 2 == 0 { 1.0 } else { 0.0 };
+                let b = if (x + y).is_multiple_of(2) { 1.0 } else { 0.0 };
                 Vec4::new(x as f32 / 3.0, y as f32 / 3.0, b, 1.0)
             })
         })
@@ -29,7 +29,7 @@ fn checker() -> Arc<Texture> {
 
 /// The texel `(x, y)` of [`checker`].
 fn texel(x: u32, y: u32) -> Vec3 {
-    let b = if (x + y) % 2 == 0 { 1.0 } else { 0.0 };
+    let b = if (x + y).is_multiple_of(2) { 1.0 } else { 0.0 };
     Vec3::new(x as f32 / 3.0, y as f32 / 3.0, b)
 }
 
