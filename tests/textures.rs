@@ -16,7 +16,7 @@ use kinetrace::shade::ShadingSettings;
 
 /// 4 x 4 texels: red = column / 3, green = row / 3, blue 1 on the checker's white squares.
 fn checker() -> Arc<Texture> {
-    let texels = (0..4)
+    let texels = (0..4u32)
         .flat_map(|y| {
             (0..4).map(move |x| {
                 let b = if (x + y).is_multiple_of(2) { 1.0 } else { 0.0 };
