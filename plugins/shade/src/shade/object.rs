@@ -86,26 +86,6 @@ impl<'a> ShadeObject<'a> {
         }
     }
 
-    /// World position and unit shading normal of a hit.
-    #[inline]
-    pub fn surface(&self, hit: &Hit) -> (Vec3, Vec3) {
-        let idx = self.indices[hit.prim as usize];
-        let [a, b, c] = idx.map(|i| self.positions[i as usize]);
-        let w = 1.0 - hit.u - hit.v;
-        let p = self
-            .world_from_object
-            .transform_point3(a * w + b * hit.u + c * hit.v);
-        let n = match self.normals {
-            Some(ns) => {
-                let [i, j, k] = idx.map(|i| ns[i as usize]);
-                i * w + j * hit.u + k * hit.v
-            }
-            None => (b - a).cross(c - a),
-        };
-        let n = (self.normal_matrix * n).normalize_or_zero();
-        (p, n)
-    }
-
     /// Triangle `prim`'s corners and corner normals in world space (the geometric normal at
     /// every corner when the mesh has none), for [`Corners::surface`].
     #[inline]
