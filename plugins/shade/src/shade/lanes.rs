@@ -1,173 +1,244 @@
-//! A row of samples in structure-of-arrays form, so that the lighting (normalising, each
-//! light's irradiance and cosine, the shadow answers) runs as loops over plain `f32` slices
-//! that LLVM vectorises, compiled per instruction set through `simd::dispatch`.
+//! Sixteen samples of a row in structure-of-arrays form, so that the interpolation of a
+//! triangle's corners and the lighting (normalising, each light's irradiance and cosine, the
+//! shadow answers) run as loops over sixteen lanes that LLVM vectorises, compiled per
+//! instruction set through the row's `simd::dispatch`.
 
 use glam::Vec3;
-use kinetrace_engine::simd::{Isa, SimdTask};
 use kinetrace_engine::{LightKind, PlacedLight};
 
-/// Per-sample values of one row, by component.
-#[derive(Default)]
-pub(crate) struct RowLanes {
+use super::object::Corners;
+
+/// Samples in one chunk.
+pub(crate) const LANES: usize = 16;
+
+/// One value per sample of a chunk.
+pub(crate) type Lane = [f32; LANES];
+
+/// A chunk's samples by component.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub(crate) struct Chunk {
     /// World positions of the hits.
-    pub p: [Vec<f32>; 3],
-    /// Shading normals (not unit until [`RowLight::run`] makes them so; zero on a miss).
-    pub n: [Vec<f32>; 3],
+    pub p: [Lane; 3],
+    /// Shading normals (not unit until [`light_chunk`] makes them so; zero on a miss).
+    pub n: [Lane; 3],
     /// Linear albedo (zero on a miss).
-    pub albedo: [Vec<f32>; 3],
+    pub albedo: [Lane; 3],
     /// Linear colour added after lighting: emission on a hit, the sky on a miss.
-    pub add: [Vec<f32>; 3],
-    /// Sum of the lights' irradiance times the cosine.
-    pub direct: [Vec<f32>; 3],
+    pub add: [Lane; 3],
 }
 
-impl RowLanes {
-    /// Room for `n` samples (written by [`RowLanes::fill`]; the lights' sums are cleared by
-    /// [`RowLight::run`]).
-    fn reset(&mut self, n: usize) {
-        for v in self
-            .p
-            .iter_mut()
-            .chain(&mut self.n)
-            .chain(&mut self.albedo)
-            .chain(&mut self.add)
-            .chain(&mut self.direct)
-        {
-            v.resize(n, 0.0);
-        }
-    }
-
-    /// Writes every sample of the row: `sample(x)` gives its position, normal, albedo and
-    /// added colour (a miss: zero, zero, zero and the sky).
-    #[inline(always)]
-    pub fn fill(&mut self, n: usize, mut sample: impl FnMut(usize) -> [Vec3; 4]) {
-        self.reset(n);
-        let [px, py, pz] = &mut self.p;
-        let [nx, ny, nz] = &mut self.n;
-        let [ar, ag, ab] = &mut self.albedo;
-        let [er, eg, eb] = &mut self.add;
-        // Slices of exactly `n`, so that the stores below need no bounds checks.
-        let (px, py, pz) = (&mut px[..n], &mut py[..n], &mut pz[..n]);
-        let (nx, ny, nz) = (&mut nx[..n], &mut ny[..n], &mut nz[..n]);
-        let (ar, ag, ab) = (&mut ar[..n], &mut ag[..n], &mut ab[..n]);
-        let (er, eg, eb) = (&mut er[..n], &mut eg[..n], &mut eb[..n]);
-        for x in 0..n {
-            let [p, nrm, albedo, add] = sample(x);
-            (px[x], py[x], pz[x]) = (p.x, p.y, p.z);
-            (nx[x], ny[x], nz[x]) = (nrm.x, nrm.y, nrm.z);
-            (ar[x], ag[x], ab[x]) = (albedo.x, albedo.y, albedo.z);
-            (er[x], eg[x], eb[x]) = (add.x, add.y, add.z);
+impl Default for Chunk {
+    fn default() -> Self {
+        Self {
+            p: [[0.0; LANES]; 3],
+            n: [[0.0; LANES]; 3],
+            albedo: [[0.0; LANES]; 3],
+            add: [[0.0; LANES]; 3],
         }
     }
 }
 
-/// The lighting of one row: the normals made unit and turned toward the eye, each light's
-/// irradiance times the cosine where its shadow ray got through, then
-/// `albedo x (ambient + (1 - ambient) x exposure x direct) + add`, into `out`.
-pub(crate) struct RowLight<'r> {
-    pub lanes: &'r mut RowLanes,
-    /// Each light with its shadow answers for this row's samples.
-    pub lights: &'r [(&'r PlacedLight, &'r [bool])],
-    pub eye: Vec3,
-    pub ambient: f32,
-    pub exposure: f32,
-    pub out: &'r mut [Vec3],
+impl Chunk {
+    /// Sample `l`'s position, normal, albedo and added colour.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, [p, n, albedo, add]: [Vec3; 4]) {
+        for (lane, v) in [
+            (&mut self.p, p),
+            (&mut self.n, n),
+            (&mut self.albedo, albedo),
+            (&mut self.add, add),
+        ] {
+            lane[0][l] = v.x;
+            lane[1][l] = v.y;
+            lane[2][l] = v.z;
+        }
+    }
+
+    /// Every sample on one triangle: positions and normals interpolated from `corners` at
+    /// barycentrics `(u, v)`, as [`Corners::surface`] does one sample (the same operations
+    /// in the same order, so the same bits).
+    #[inline(always)]
+    pub fn surface(&mut self, corners: &Corners, u: &Lane, v: &Lane) {
+        let mut w = [0.0; LANES];
+        for l in 0..LANES {
+            w[l] = 1.0 - u[l] - v[l];
+        }
+        let [a, b, c] = corners.points;
+        let [i, j, k] = corners.normals;
+        for (d, (out, nrm)) in self.p.iter_mut().zip(&mut self.n).enumerate() {
+            let (a, b, c, i, j, k) = (a[d], b[d], c[d], i[d], j[d], k[d]);
+            for l in 0..LANES {
+                out[l] = a * w[l] + b * u[l] + c * v[l];
+                nrm[l] = i * w[l] + j * u[l] + k * v[l];
+            }
+        }
+    }
+
+    /// Every sample's albedo `albedo`.
+    #[inline(always)]
+    pub fn splat_albedo(&mut self, albedo: Vec3) {
+        for (lane, v) in self.albedo.iter_mut().zip(albedo.to_array()) {
+            *lane = [v; LANES];
+        }
+    }
+
+    /// Every sample's added colour `add`.
+    #[inline(always)]
+    pub fn splat_add(&mut self, add: Vec3) {
+        for (lane, v) in self.add.iter_mut().zip(add.to_array()) {
+            *lane = [v; LANES];
+        }
+    }
 }
 
-impl SimdTask for RowLight<'_> {
-    type Out = ();
+/// A light's constants for [`light_chunk`], worked out once a frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LitBy {
+    kind: LitKind,
+    color: Vec3,
+    intensity: f32,
+}
 
-    #[inline(always)]
-    fn run<S: Isa>(self) {
-        let Self {
-            lanes,
-            lights,
-            eye,
-            ambient,
-            exposure,
-            out,
-        } = self;
-        let n = out.len();
-        let [px, py, pz] = &lanes.p;
-        let [nx, ny, nz] = &mut lanes.n;
-        let (px, py, pz) = (&px[..n], &py[..n], &pz[..n]);
-        let (nx, ny, nz) = (&mut nx[..n], &mut ny[..n], &mut nz[..n]);
-        for x in 0..n {
-            let len2 = nx[x] * nx[x] + ny[x] * ny[x] + nz[x] * nz[x];
-            let inv = if len2 > 0.0 { 1.0 / len2.sqrt() } else { 0.0 };
-            let facing =
-                nx[x] * (eye.x - px[x]) + ny[x] * (eye.y - py[x]) + nz[x] * (eye.z - pz[x]);
-            let s = if facing < 0.0 { -inv } else { inv };
-            nx[x] *= s;
-            ny[x] *= s;
-            nz[x] *= s;
+#[derive(Clone, Copy, Debug)]
+enum LitKind {
+    /// Toward the light, and its coloured irradiance.
+    Directional { to: Vec3, e: Vec3 },
+    /// A point or spot light: where it is, `1 / range²` (0 without a range) and, for a spot,
+    /// its axis, the outer cone's cosine and the falloff's scale.
+    Positional {
+        at: Vec3,
+        inv_range2: f32,
+        cone: Option<(Vec3, f32, f32)>,
+    },
+}
+
+impl LitBy {
+    pub fn new(light: &PlacedLight) -> Self {
+        let l = &light.light;
+        let kind = match l.kind {
+            LightKind::Directional => LitKind::Directional {
+                to: -light.direction,
+                e: l.color * l.intensity,
+            },
+            // The range window and the spot cone as `PlacedLight::toward` has them.
+            kind => LitKind::Positional {
+                at: light.position,
+                inv_range2: l.range.filter(|&r| r > 0.0).map_or(0.0, |r| 1.0 / (r * r)),
+                cone: match kind {
+                    LightKind::Spot {
+                        inner_cone,
+                        outer_cone,
+                    } => {
+                        let (cos_outer, cos_inner) = (outer_cone.cos(), inner_cone.cos());
+                        Some((
+                            light.direction,
+                            cos_outer,
+                            1.0 / (cos_inner - cos_outer).max(1e-3),
+                        ))
+                    }
+                    _ => None,
+                },
+            },
+        };
+        Self {
+            kind,
+            color: l.color,
+            intensity: l.intensity,
         }
-        let [dr, dg, db] = &mut lanes.direct;
-        let (dr, dg, db) = (&mut dr[..n], &mut dg[..n], &mut db[..n]);
-        dr.fill(0.0);
-        dg.fill(0.0);
-        db.fill(0.0);
-        for &(light, occluded) in lights {
-            let occluded = &occluded[..n];
-            let l = &light.light;
-            let color = l.color;
-            if l.kind == LightKind::Directional {
-                let to = -light.direction;
-                let e = color * l.intensity;
-                for x in 0..n {
-                    let c = (nx[x] * to.x + ny[x] * to.y + nz[x] * to.z).max(0.0);
-                    let c = if occluded[x] { 0.0 } else { c };
-                    dr[x] += e.x * c;
-                    dg[x] += e.y * c;
-                    db[x] += e.z * c;
+    }
+}
+
+/// The lighting of a chunk: the normals made unit and turned toward the eye, each light's
+/// irradiance times the cosine where its shadow ray got through (`lights[i]` with its
+/// chunk's shadow answers), then `albedo x (ambient + (1 - ambient) x exposure x direct) +
+/// add`, by component.
+#[inline(always)]
+pub(crate) fn light_chunk(
+    chunk: &mut Chunk,
+    lights: &[(LitBy, [bool; LANES])],
+    eye: Vec3,
+    ambient: f32,
+    exposure: f32,
+) -> [Lane; 3] {
+    let [px, py, pz] = &chunk.p;
+    let [nx, ny, nz] = &mut chunk.n;
+    for x in 0..LANES {
+        let len2 = nx[x] * nx[x] + ny[x] * ny[x] + nz[x] * nz[x];
+        let inv = if len2 > 0.0 { 1.0 / len2.sqrt() } else { 0.0 };
+        let facing = nx[x] * (eye.x - px[x]) + ny[x] * (eye.y - py[x]) + nz[x] * (eye.z - pz[x]);
+        let s = if facing < 0.0 { -inv } else { inv };
+        nx[x] *= s;
+        ny[x] *= s;
+        nz[x] *= s;
+    }
+    let (mut dr, mut dg, mut db) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for (light, occluded) in lights {
+        let color = light.color;
+        let mut c = [0.0f32; LANES];
+        match light.kind {
+            LitKind::Directional { to, e } => {
+                for x in 0..LANES {
+                    let cos = (nx[x] * to.x + ny[x] * to.y + nz[x] * to.z).max(0.0);
+                    c[x] = if occluded[x] { 0.0 } else { cos };
+                }
+                for x in 0..LANES {
+                    dr[x] += e.x * c[x];
+                    dg[x] += e.y * c[x];
+                    db[x] += e.z * c[x];
                 }
                 continue;
             }
-            let at = light.position;
-            // The range window and the spot cone as `PlacedLight::toward` has them.
-            let inv_range2 = l.range.filter(|&r| r > 0.0).map_or(0.0, |r| 1.0 / (r * r));
-            let (cone, cos_outer, scale) = match l.kind {
-                LightKind::Spot {
-                    inner_cone,
-                    outer_cone,
-                } => {
-                    let (cos_outer, cos_inner) = (outer_cone.cos(), inner_cone.cos());
-                    (true, cos_outer, 1.0 / (cos_inner - cos_outer).max(1e-3))
+            LitKind::Positional {
+                at,
+                inv_range2,
+                cone,
+            } => {
+                let (mut tx, mut ty, mut tz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+                let (mut d2s, mut e) = ([0.0; LANES], [0.0; LANES]);
+                for x in 0..LANES {
+                    let (vx, vy, vz) = (at.x - px[x], at.y - py[x], at.z - pz[x]);
+                    let d2 = (vx * vx + vy * vy + vz * vz).max(f32::MIN_POSITIVE);
+                    let inv_d = 1.0 / d2.sqrt();
+                    (tx[x], ty[x], tz[x]) = (vx * inv_d, vy * inv_d, vz * inv_d);
+                    d2s[x] = d2;
+                    e[x] = light.intensity / d2;
                 }
-                _ => (false, 0.0, 0.0),
-            };
-            let axis = light.direction;
-            for x in 0..n {
-                let (vx, vy, vz) = (at.x - px[x], at.y - py[x], at.z - pz[x]);
-                let d2 = (vx * vx + vy * vy + vz * vz).max(f32::MIN_POSITIVE);
-                let inv_d = 1.0 / d2.sqrt();
-                let (tx, ty, tz) = (vx * inv_d, vy * inv_d, vz * inv_d);
-                let mut e = l.intensity / d2;
                 if inv_range2 > 0.0 {
-                    let q = d2 * inv_range2;
-                    e *= (1.0 - q * q).clamp(0.0, 1.0);
+                    for x in 0..LANES {
+                        let q = d2s[x] * inv_range2;
+                        e[x] *= (1.0 - q * q).clamp(0.0, 1.0);
+                    }
                 }
-                if cone {
-                    let a = ((-(axis.x * tx + axis.y * ty + axis.z * tz) - cos_outer) * scale)
-                        .clamp(0.0, 1.0);
-                    e *= a * a;
+                if let Some((axis, cos_outer, scale)) = cone {
+                    for x in 0..LANES {
+                        let a = ((-(axis.x * tx[x] + axis.y * ty[x] + axis.z * tz[x])
+                            - cos_outer)
+                            * scale)
+                            .clamp(0.0, 1.0);
+                        e[x] *= a * a;
+                    }
                 }
-                let c = (nx[x] * tx + ny[x] * ty + nz[x] * tz).max(0.0) * e;
-                let c = if occluded[x] { 0.0 } else { c };
-                dr[x] += color.x * c;
-                dg[x] += color.y * c;
-                db[x] += color.z * c;
+                for x in 0..LANES {
+                    let cos = (nx[x] * tx[x] + ny[x] * ty[x] + nz[x] * tz[x]).max(0.0) * e[x];
+                    c[x] = if occluded[x] { 0.0 } else { cos };
+                }
             }
         }
-        let k = (1.0 - ambient) * exposure;
-        let [ar, ag, ab] = &lanes.albedo;
-        let [er, eg, eb] = &lanes.add;
-        for x in 0..n {
-            out[x] = Vec3::new(
-                ar[x] * (ambient + k * dr[x]) + er[x],
-                ag[x] * (ambient + k * dg[x]) + eg[x],
-                ab[x] * (ambient + k * db[x]) + eb[x],
-            );
+        for x in 0..LANES {
+            dr[x] += color.x * c[x];
+            dg[x] += color.y * c[x];
+            db[x] += color.z * c[x];
         }
     }
+    let k = (1.0 - ambient) * exposure;
+    let [ar, ag, ab] = &chunk.albedo;
+    let [er, eg, eb] = &chunk.add;
+    let mut out = [[0.0; LANES]; 3];
+    for x in 0..LANES {
+        out[0][x] = ar[x] * (ambient + k * dr[x]) + er[x];
+        out[1][x] = ag[x] * (ambient + k * dg[x]) + eg[x];
+        out[2][x] = ab[x] * (ambient + k * db[x]) + eb[x];
+    }
+    out
 }

@@ -10,10 +10,10 @@ mod srgb;
 
 use glam::Vec3;
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
-use kinetrace_engine::{Framebuffer, PlacedLight, TraceResult};
+use kinetrace_engine::{Framebuffer, Hit, TraceResult};
 use rayon::prelude::*;
 
-use lanes::{RowLanes, RowLight};
+use lanes::{Chunk, LANES, LitBy, light_chunk};
 use object::Lookup;
 pub use object::{ShadeObject, ShadeObjects};
 pub use srgb::{Srgb8, linear_to_srgb8};
@@ -69,9 +69,9 @@ pub fn shade_pixels(
     let k = result.spp_edge.max(1) as usize;
     let (w, h) = (result.width as usize / k, result.height as usize / k);
     let samples = result.width as usize * result.height as usize;
-    // Each light with its shadow answers, looked up once.
-    let lights: Vec<(&PlacedLight, &[bool])> = (0..result.lights.len())
-        .map(|l| (&result.lights[l], result.occluded_by(l)))
+    // Each light's constants with its shadow answers, worked out once.
+    let lights: Vec<(LitBy, &[bool])> = (0..result.lights.len())
+        .map(|l| (LitBy::new(&result.lights[l]), result.occluded_by(l)))
         .filter(|(_, occ)| occ.len() == samples)
         .collect();
     let shader = Shader {
@@ -97,18 +97,25 @@ pub fn shade_pixels(
             .zip(fb.hdr.par_chunks_mut(w))
             .enumerate()
             .for_each_init(Scratch::default, |scratch, (y, (px, hdr))| {
-                shader.row(y, scratch);
-                shader.encode(&scratch.pixels, px);
-                for (o, c) in hdr.iter_mut().zip(&scratch.pixels) {
-                    *o = c.to_array();
-                }
+                dispatch(ShadeRow {
+                    shader: &shader,
+                    y,
+                    scratch,
+                    px,
+                    hdr: Some(hdr),
+                });
             });
     } else {
         fb.pixels.par_chunks_mut(w).enumerate().for_each_init(
             Scratch::default,
             |scratch, (y, px)| {
-                shader.row(y, scratch);
-                shader.encode(&scratch.pixels, px);
+                dispatch(ShadeRow {
+                    shader: &shader,
+                    y,
+                    scratch,
+                    px,
+                    hdr: None,
+                });
             },
         );
     }
@@ -119,49 +126,93 @@ struct Shader<'f, 'a> {
     result: &'f TraceResult,
     objects: &'f ShadeObjects<'a>,
     params: &'f ShadingParams,
-    lights: &'f [(&'f PlacedLight, &'f [bool])],
+    lights: &'f [(LitBy, &'f [bool])],
     /// Samples per pixel along each axis.
     k: usize,
     encoder: Srgb8,
 }
 
-/// What each worker reuses from row to row.
+/// What each worker reuses from row to row: linear colours by component, a sample row's
+/// and an output row's (each padded to whole chunks).
 #[derive(Default)]
 struct Scratch {
-    lanes: RowLanes,
-    samples: Vec<Vec3>,
-    pixels: Vec<Vec3>,
+    samples: [Vec<f32>; 3],
+    pixels: [Vec<f32>; 3],
+}
+
+/// Output row `y`, shaded and encoded, compiled for the dispatched instruction set (every
+/// chunk's interpolation and lighting, the averaging and the sRGB encoding are inlined
+/// into it).
+struct ShadeRow<'r, 'f, 'a> {
+    shader: &'r Shader<'f, 'a>,
+    y: usize,
+    scratch: &'r mut Scratch,
+    px: &'r mut [[u8; 4]],
+    hdr: Option<&'r mut [[f32; 3]]>,
+}
+
+impl SimdTask for ShadeRow<'_, '_, '_> {
+    type Out = ();
+
+    #[inline(always)]
+    fn run<S: Isa>(self) {
+        let Self {
+            shader,
+            y,
+            scratch,
+            px,
+            hdr,
+        } = self;
+        let k = shader.k;
+        let sw = shader.result.width as usize;
+        let w = sw / k;
+        let Scratch { samples, pixels } = scratch;
+        for c in pixels.iter_mut() {
+            c.resize(w.next_multiple_of(LANES), 0.0);
+        }
+        if k == 1 {
+            shader.sample_row(y, pixels);
+        } else {
+            for c in samples.iter_mut() {
+                c.resize(sw.next_multiple_of(LANES), 0.0);
+            }
+            for c in pixels.iter_mut() {
+                c[..w].fill(0.0);
+            }
+            for sy in y * k..(y + 1) * k {
+                shader.sample_row(sy, samples);
+                for (o, s) in pixels.iter_mut().zip(samples.iter()) {
+                    for (x, o) in o[..w].iter_mut().enumerate() {
+                        // In the order a `Vec3` sum of the pixel's samples in this row
+                        // adds them (the same bits as one pixel at a time).
+                        let mut sum = 0.0;
+                        for v in &s[x * k..(x + 1) * k] {
+                            sum += v;
+                        }
+                        *o += sum;
+                    }
+                }
+            }
+            let inv = 1.0 / (k * k) as f32;
+            for o in pixels.iter_mut() {
+                o[..w].iter_mut().for_each(|c| *c *= inv);
+            }
+        }
+        let [r, g, b] = pixels;
+        shader.encoder.encode_row::<S>([&r[..w], &g[..w], &b[..w]], px);
+        if let Some(hdr) = hdr {
+            for (x, o) in hdr.iter_mut().enumerate() {
+                *o = [r[x], g[x], b[x]];
+            }
+        }
+    }
 }
 
 impl Shader<'_, '_> {
-    /// The linear colours of output row `y`, in `scratch.pixels`.
-    fn row(&self, y: usize, scratch: &mut Scratch) {
-        let sw = self.result.width as usize;
-        let w = sw / self.k;
-        let Scratch {
-            lanes,
-            samples,
-            pixels,
-        } = scratch;
-        pixels.clear();
-        pixels.resize(w, Vec3::ZERO);
-        if self.k == 1 {
-            self.sample_row(y, lanes, pixels);
-            return;
-        }
-        samples.resize(sw, Vec3::ZERO);
-        for sy in y * self.k..(y + 1) * self.k {
-            self.sample_row(sy, lanes, samples);
-            for (x, o) in pixels.iter_mut().enumerate() {
-                *o += samples[x * self.k..(x + 1) * self.k].iter().sum::<Vec3>();
-            }
-        }
-        let inv = 1.0 / (self.k * self.k) as f32;
-        pixels.iter_mut().for_each(|c| *c *= inv);
-    }
-
-    /// The linear colours of sample row `sy` into `out` (one per sample of the row).
-    fn sample_row(&self, sy: usize, lanes: &mut RowLanes, out: &mut [Vec3]) {
+    /// The linear colours of sample row `sy` into `out` (one per sample of the row, by
+    /// component; `out`'s lengths a whole number of chunks at least the row's).
+    #[inline(always)]
+    fn sample_row(&self, sy: usize, out: &mut [Vec<f32>; 3]) {
         let sw = self.result.width as usize;
         let sh = self.result.height as usize;
         let s = if sh > 1 {
@@ -172,17 +223,94 @@ impl Shader<'_, '_> {
         let sky = self.params.sky_top.lerp(self.params.sky_bottom, s);
         let hits = &self.result.primary[sy * sw..][..sw];
         let mut lookup = Lookup::new(self.objects);
-        if self.params.mode == ShadeMode::Raycast {
-            for (o, hit) in out.iter_mut().zip(hits) {
-                *o = match hit.as_ref().and_then(|h| lookup.get(h.entity)) {
-                    Some(obj) => obj.base_color.truncate(),
-                    None => sky,
-                };
+        let mut chunk = Chunk::default();
+        let mut lights: Vec<(LitBy, [bool; LANES])> = self
+            .lights
+            .iter()
+            .map(|&(l, _)| (l, [false; LANES]))
+            .collect();
+        for x0 in (0..sw).step_by(LANES) {
+            let n = LANES.min(sw - x0);
+            let hits = &hits[x0..x0 + n];
+            let colors = if self.params.mode == ShadeMode::Raycast {
+                let mut c = [[0.0; LANES]; 3];
+                for (l, hit) in hits.iter().enumerate() {
+                    let v = match hit.as_ref().and_then(|h| lookup.get(h.entity)) {
+                        Some(obj) => obj.base_color.truncate(),
+                        None => sky,
+                    };
+                    (c[0][l], c[1][l], c[2][l]) = (v.x, v.y, v.z);
+                }
+                c
+            } else {
+                match self.fill_chunk(hits, sky, &mut lookup, &mut chunk) {
+                    Filled::Sky => [sky.x, sky.y, sky.z].map(|v| [v; LANES]),
+                    Filled::Lit => {
+                        for ((_, occ), &(_, all)) in lights.iter_mut().zip(self.lights) {
+                            occ[..n].copy_from_slice(&all[sy * sw + x0..][..n]);
+                        }
+                        light_chunk(
+                            &mut chunk,
+                            &lights,
+                            self.result.eye,
+                            self.params.ambient,
+                            self.result.exposure,
+                        )
+                    }
+                }
+            };
+            for (o, c) in out.iter_mut().zip(&colors) {
+                o[x0..x0 + n].copy_from_slice(&c[..n]);
             }
-            return;
         }
-        lanes.fill(sw, |x| {
-            match hits[x]
+    }
+
+    /// Writes the chunk's samples for `hits` (at most [`LANES`]): one triangle's samples
+    /// interpolated lane-wise, others one by one; or tells that every sample missed.
+    #[inline(always)]
+    fn fill_chunk<'o>(
+        &self,
+        hits: &[Option<Hit>],
+        sky: Vec3,
+        lookup: &mut Lookup<'o, '_>,
+        chunk: &mut Chunk,
+    ) -> Filled {
+        let Some(first) = hits.iter().flatten().next() else {
+            return Filled::Sky;
+        };
+        let one_triangle = hits
+            .iter()
+            .all(|h| h.is_some_and(|h| h.entity == first.entity && h.prim == first.prim));
+        if one_triangle && let Some(obj) = lookup.get(first.entity) {
+            let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
+            for (l, h) in hits.iter().flatten().enumerate() {
+                (u[l], v[l]) = (h.u, h.v);
+            }
+            let corners = lookup.corners(obj, first.entity, first.prim);
+            chunk.surface(&corners, &u, &v);
+            match obj.flat_albedo() {
+                Some(a) => chunk.splat_albedo(a),
+                None => {
+                    for (l, h) in hits.iter().flatten().enumerate() {
+                        let a = obj.albedo(h);
+                        (chunk.albedo[0][l], chunk.albedo[1][l], chunk.albedo[2][l]) =
+                            (a.x, a.y, a.z);
+                    }
+                }
+            }
+            match obj.flat_emission() {
+                Some(e) => chunk.splat_add(e),
+                None => {
+                    for (l, h) in hits.iter().flatten().enumerate() {
+                        let e = obj.emission(h);
+                        (chunk.add[0][l], chunk.add[1][l], chunk.add[2][l]) = (e.x, e.y, e.z);
+                    }
+                }
+            }
+            return Filled::Lit;
+        }
+        for (l, hit) in hits.iter().enumerate() {
+            let sample = match hit
                 .as_ref()
                 .and_then(|h| lookup.get(h.entity).map(|o| (h, o)))
             {
@@ -197,47 +325,17 @@ impl Shader<'_, '_> {
                     [p, n, albedo, emission]
                 }
                 None => [Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, sky],
-            }
-        });
-        let lights: Vec<(&PlacedLight, &[bool])> = self
-            .lights
-            .iter()
-            .map(|&(l, occ)| (l, &occ[sy * sw..][..sw]))
-            .collect();
-        dispatch(RowLight {
-            lanes,
-            lights: &lights,
-            eye: self.result.eye,
-            ambient: self.params.ambient,
-            exposure: self.result.exposure,
-            out,
-        });
-    }
-
-    /// Linear colours to RGBA8, compiled for the dispatched instruction set.
-    #[inline]
-    fn encode(&self, row: &[Vec3], px: &mut [[u8; 4]]) {
-        dispatch(EncodeRow {
-            encoder: self.encoder,
-            row,
-            px,
-        });
+            };
+            chunk.set(l, sample);
+        }
+        Filled::Lit
     }
 }
 
-/// [`Srgb8::encode_row`] as a task, so that its square roots are vectorised per
-/// instruction set.
-struct EncodeRow<'r> {
-    encoder: Srgb8,
-    row: &'r [Vec3],
-    px: &'r mut [[u8; 4]],
-}
-
-impl SimdTask for EncodeRow<'_> {
-    type Out = ();
-
-    #[inline(always)]
-    fn run<S: Isa>(self) {
-        self.encoder.encode_row(self.row, self.px);
-    }
+/// What [`Shader::fill_chunk`] found.
+enum Filled {
+    /// Every sample missed: the chunk is the sky.
+    Sky,
+    /// The chunk's samples are written, to be lit.
+    Lit,
 }

@@ -136,6 +136,22 @@ impl<'a> ShadeObject<'a> {
         }
     }
 
+    /// The albedo when it is the same at every hit (no vertex colours, no texture).
+    #[inline]
+    pub(crate) fn flat_albedo(&self) -> Option<Vec3> {
+        (self.colors.is_none() && self.base_texture.is_none()).then(|| self.base_color.truncate())
+    }
+
+    /// The emission when it is the same at every hit (no emissive texture, or none emitted).
+    #[inline]
+    pub(crate) fn flat_emission(&self) -> Option<Vec3> {
+        match self.emissive_texture {
+            _ if !self.emits() => Some(Vec3::ZERO),
+            None => Some(self.emissive),
+            Some(_) => None,
+        }
+    }
+
     /// True when the object emits light.
     #[inline]
     pub fn emits(&self) -> bool {
@@ -148,8 +164,8 @@ impl<'a> ShadeObject<'a> {
 /// again.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Corners {
-    points: [Vec3; 3],
-    normals: [Vec3; 3],
+    pub points: [Vec3; 3],
+    pub normals: [Vec3; 3],
 }
 
 impl Corners {
@@ -221,14 +237,18 @@ impl<'o, 'a> Lookup<'o, 'a> {
     /// The world position and normal (not unit) of `hit` on `obj` (its entity's object).
     #[inline(always)]
     pub(crate) fn surface(&mut self, obj: &ShadeObject<'_>, hit: &Hit) -> (Vec3, Vec3) {
+        self.corners(obj, hit.entity, hit.prim).surface(hit.u, hit.v)
+    }
+
+    /// The world corners of triangle `prim` of `obj` (`entity`'s object).
+    #[inline(always)]
+    pub(crate) fn corners(&mut self, obj: &ShadeObject<'_>, entity: Entity, prim: u32) -> Corners {
         match &self.triangle {
-            Some((e, prim, corners)) if *e == hit.entity && *prim == hit.prim => {
-                corners.surface(hit.u, hit.v)
-            }
+            Some((e, p, corners)) if *e == entity && *p == prim => *corners,
             _ => {
-                let corners = obj.corners(hit.prim);
-                self.triangle = Some((hit.entity, hit.prim, corners));
-                corners.surface(hit.u, hit.v)
+                let corners = obj.corners(prim);
+                self.triangle = Some((entity, prim, corners));
+                corners
             }
         }
     }

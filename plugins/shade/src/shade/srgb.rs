@@ -4,6 +4,8 @@
 
 use std::sync::LazyLock;
 
+use kinetrace_engine::simd::{Isa, SimdLevel};
+
 /// Linear `[0, 1]` to 8-bit sRGB by the exact curve (the reference the table is made from).
 pub fn linear_to_srgb8(c: f32) -> u8 {
     let c = c.clamp(0.0, 1.0);
@@ -15,43 +17,68 @@ pub fn linear_to_srgb8(c: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// Buckets: a float's exponent and top seven mantissa bits, from 0 to 1.0 (each bucket
-/// spans at most 2^-7 of its values, less than the relative step between two codes anywhere
-/// in `[0, 1]`, so a bucket holds at most one code boundary).
+/// Buckets: a float's exponent and top seven mantissa bits (each bucket spans at most 2^-7
+/// of its values, less than the relative step between two codes anywhere above
+/// [`FLOOR`], so a bucket holds at most one code boundary), from [`FLOOR`]'s bucket up to
+/// 1.0's. Every value below `FLOOR` has code 0 and falls in the first bucket.
 const SHIFT: u32 = 16;
-const BUCKETS: usize = (0x3F80_0000 >> SHIFT) + 1;
+/// A linear value below the least one with code 1 (about 1.5e-4).
+const FLOOR: f32 = 1.0e-4;
+const FIRST_BUCKET: u32 = FLOOR.to_bits() >> SHIFT;
+const BUCKETS: usize = ((1.0f32.to_bits() >> SHIFT) - FIRST_BUCKET + 1) as usize;
 
-/// The encoding table: where each code starts, and the code of each bucket's lowest value.
+/// The encoding table, per bucket: the code of its lowest value, and the least value of the
+/// next code (`+inf` past code 255), so that a value's code is the first plus one when it
+/// reaches the second.
 struct Table {
-    /// `starts[k]`: the least linear value whose code is `k` (`starts[0] = 0`), with
-    /// `starts[256] = +inf`.
-    starts: [f32; 257],
     /// The code of each bucket's lowest value.
-    first: [u8; BUCKETS],
+    first: [u32; BUCKETS],
+    /// The least linear value whose code is one more than `first`.
+    next: [f32; BUCKETS],
+}
+
+/// The least value in `[0, 1]` whose code is at least `k`, by bisection on the float's bits
+/// (the curve only rises, and so do non-negative floats' bit patterns).
+fn code_start(k: usize) -> f32 {
+    if k == 0 {
+        return 0.0;
+    }
+    if k > 255 {
+        return f32::INFINITY;
+    }
+    let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if usize::from(linear_to_srgb8(f32::from_bits(mid))) >= k {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    f32::from_bits(lo)
 }
 
 static TABLE: LazyLock<Box<Table>> = LazyLock::new(|| {
-    let mut starts = [f32::INFINITY; 257];
-    starts[0] = 0.0;
-    for (k, start) in starts.iter_mut().enumerate().take(256).skip(1) {
-        // The least c in [0, 1] with code >= k, by bisection on the float's bits (the curve
-        // only rises, and so do non-negative floats' bit patterns).
-        let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
-        while lo < hi {
-            let mid = lo + (hi - lo) / 2;
-            if usize::from(linear_to_srgb8(f32::from_bits(mid))) >= k {
-                hi = mid;
-            } else {
-                lo = mid + 1;
-            }
-        }
-        *start = f32::from_bits(lo);
+    let starts: Vec<f32> = (0..=256).map(code_start).collect();
+    assert!(
+        FLOOR < starts[1],
+        "every value below the first bucket has code 0"
+    );
+    let mut t = Box::new(Table {
+        first: [0; BUCKETS],
+        next: [0.0; BUCKETS],
+    });
+    for b in 0..BUCKETS {
+        let lowest = if b == 0 {
+            0.0
+        } else {
+            f32::from_bits((FIRST_BUCKET + b as u32) << SHIFT)
+        };
+        let k = linear_to_srgb8(lowest);
+        t.first[b] = u32::from(k);
+        t.next[b] = starts[usize::from(k) + 1];
     }
-    let mut first = [0u8; BUCKETS];
-    for (b, f) in first.iter_mut().enumerate() {
-        *f = linear_to_srgb8(f32::from_bits((b as u32) << SHIFT));
-    }
-    Box::new(Table { starts, first })
+    t
 });
 
 /// An encoder borrowing the table (made on first use).
@@ -65,24 +92,103 @@ impl Srgb8 {
     }
 
     /// [`linear_to_srgb8`]`(c)`, bit for bit, for every `c`: the bucket's first code, plus
-    /// one when `c` passed the next code's start.
+    /// one when `c` reached the next code's start.
     #[inline(always)]
     pub fn encode(self, c: f32) -> u8 {
-        // `max` maps NaN to 0, as the curve's clamp and cast do (`clamp` would keep NaN);
-        // the sign bit is dropped so that -0 lands in bucket 0.
-        #[allow(clippy::manual_clamp, reason = "clamp keeps NaN; max maps it to 0")]
-        let c = c.max(0.0).min(1.0);
-        let b = ((c.to_bits() & 0x7FFF_FFFF) >> SHIFT) as usize;
-        let k = self.0.first[b.min(BUCKETS - 1)];
-        k + u8::from(c >= self.0.starts[usize::from(k) + 1])
+        self.code(c) as u8
     }
 
-    /// Encodes a row of linear colours into opaque RGBA8 pixels.
+    /// [`Self::encode`] as a `u32`, in a form LLVM vectorises over lanes: two table loads
+    /// by one index (gathers), no byte loads.
     #[inline(always)]
-    pub fn encode_row(self, row: &[glam::Vec3], px: &mut [[u8; 4]]) {
-        for (p, c) in px.iter_mut().zip(row) {
-            *p = [self.encode(c.x), self.encode(c.y), self.encode(c.z), 255];
+    fn code(self, c: f32) -> u32 {
+        // `max` maps NaN to 0, as the curve's clamp and cast do (`clamp` would keep NaN);
+        // the sign bit is dropped so that -0 lands in the first bucket.
+        #[allow(clippy::manual_clamp, reason = "clamp keeps NaN; max maps it to 0")]
+        let c = c.max(0.0).min(1.0);
+        let b = ((c.to_bits() & 0x7FFF_FFFF) >> SHIFT).max(FIRST_BUCKET) - FIRST_BUCKET;
+        let b = (b as usize).min(BUCKETS - 1);
+        self.0.first[b] + u32::from(c >= self.0.next[b])
+    }
+
+    /// Encodes a row of linear colours, by component, into opaque RGBA8 pixels, in the
+    /// instruction set `S` (AVX2 and up: eight values at a time, the table read by gathers,
+    /// which LLVM does not emit for AVX2 from the lane loop).
+    #[inline(always)]
+    #[cfg_attr(
+        target_arch = "x86_64",
+        expect(unsafe_code, reason = "calling the AVX2 copy where S has AVX2")
+    )]
+    pub fn encode_row<S: Isa>(self, rgb: [&[f32]; 3], px: &mut [[u8; 4]]) {
+        #[cfg(target_arch = "x86_64")]
+        if S::LEVEL >= SimdLevel::Avx2 {
+            // SAFETY: a copy of the caller with `S` at AVX2 or above runs only on a CPU with
+            // AVX2 (`simd::dispatch` checked).
+            let done = unsafe { self.encode_avx2(rgb, px) };
+            return self.encode_scalar(rgb, px, done);
         }
+        self.encode_scalar(rgb, px, 0)
+    }
+
+    /// Pixels `from..` of [`Self::encode_row`], one value at a time.
+    #[inline(always)]
+    fn encode_scalar(self, [r, g, b]: [&[f32]; 3], px: &mut [[u8; 4]], from: usize) {
+        let n = px.len();
+        let (r, g, b) = (&r[..n], &g[..n], &b[..n]);
+        for x in from..n {
+            let (cr, cg, cb) = (self.code(r[x]), self.code(g[x]), self.code(b[x]));
+            px[x] = (cr | (cg << 8) | (cb << 16) | 0xFF00_0000).to_le_bytes();
+        }
+    }
+
+    /// The whole groups of eight pixels of [`Self::encode_row`] with AVX2, as
+    /// [`Self::code`] has each value (the same clamp, bucket and comparison); returns how
+    /// many pixels it wrote.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[expect(unsafe_code, reason = "AVX2 gathers from the encoding table")]
+    unsafe fn encode_avx2(self, [r, g, b]: [&[f32]; 3], px: &mut [[u8; 4]]) -> usize {
+        use core::arch::x86_64::*;
+        let n = px.len();
+        let (r, g, b) = (&r[..n], &g[..n], &b[..n]);
+        let code = |c: __m256| {
+            // `max` with the zero second: NaN becomes 0, as in `code`.
+            let c = _mm256_min_ps(_mm256_max_ps(c, _mm256_setzero_ps()), _mm256_set1_ps(1.0));
+            let bits = _mm256_and_si256(_mm256_castps_si256(c), _mm256_set1_epi32(0x7FFF_FFFF));
+            let bucket = _mm256_sub_epi32(
+                _mm256_max_epu32(
+                    _mm256_srli_epi32::<16>(bits),
+                    _mm256_set1_epi32(FIRST_BUCKET as i32),
+                ),
+                _mm256_set1_epi32(FIRST_BUCKET as i32),
+            );
+            let bucket = _mm256_min_epu32(bucket, _mm256_set1_epi32(BUCKETS as i32 - 1));
+            // SAFETY: every index is below `BUCKETS`, the tables' length.
+            let (first, next) = unsafe {
+                (
+                    _mm256_i32gather_epi32::<4>(self.0.first.as_ptr().cast(), bucket),
+                    _mm256_i32gather_ps::<4>(self.0.next.as_ptr(), bucket),
+                )
+            };
+            // All ones (-1) where `c` reached the next code.
+            let up = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GE_OQ>(c, next));
+            _mm256_sub_epi32(first, up)
+        };
+        let whole = n / 8 * 8;
+        for x in (0..whole).step_by(8) {
+            // SAFETY: `x + 8 <= n`, the length of every slice.
+            unsafe {
+                let cr = code(_mm256_loadu_ps(r.as_ptr().add(x)));
+                let cg = code(_mm256_loadu_ps(g.as_ptr().add(x)));
+                let cb = code(_mm256_loadu_ps(b.as_ptr().add(x)));
+                let p = _mm256_or_si256(
+                    _mm256_or_si256(cr, _mm256_slli_epi32::<8>(cg)),
+                    _mm256_or_si256(_mm256_slli_epi32::<16>(cb), _mm256_set1_epi32(-0x0100_0000)),
+                );
+                _mm256_storeu_si256(px.as_mut_ptr().add(x).cast(), p);
+            }
+        }
+        whole
     }
 }
 
@@ -99,10 +205,9 @@ mod tests {
     #[test]
     fn the_table_gives_the_curves_code_for_every_float_tried() {
         let enc = Srgb8::new();
-        let t = enc.0;
         // Around every code boundary, a few ulp either side.
         for k in 1..256 {
-            let at = t.starts[k].to_bits();
+            let at = code_start(k).to_bits();
             for bits in at.saturating_sub(4)..=at + 4 {
                 let c = f32::from_bits(bits);
                 assert_eq!(enc.encode(c), linear_to_srgb8(c), "{c:e} (code {k})");
@@ -125,5 +230,49 @@ mod tests {
         ] {
             assert_eq!(enc.encode(c), linear_to_srgb8(c), "{c}");
         }
+    }
+
+    struct Encode<'a> {
+        rgb: [&'a [f32]; 3],
+        px: &'a mut [[u8; 4]],
+    }
+
+    impl kinetrace_engine::simd::SimdTask for Encode<'_> {
+        type Out = ();
+        fn run<S: Isa>(self) {
+            Srgb8::new().encode_row::<S>(self.rgb, self.px);
+        }
+    }
+
+    #[test]
+    fn a_row_encodes_each_component_by_the_curve() {
+        let n = 1000;
+        let r: Vec<f32> = (0..n).map(|i| i as f32 / 997.0 - 0.001).collect();
+        let g: Vec<f32> = r.iter().map(|v| (v.abs() * 0.37).sqrt()).collect();
+        let b: Vec<f32> = r.iter().map(|v| 1.0 - v).collect();
+        let mut px = vec![[0u8; 4]; n];
+        // Every instruction set this CPU has, and odd values in the lanes.
+        let (mut r, mut g, mut b) = (r, g, b);
+        for (i, odd) in [f32::NAN, -0.0, -1.0, 2.0, f32::INFINITY, 1.0, 0.0]
+            .into_iter()
+            .enumerate()
+        {
+            r[i * 3] = odd;
+            g[i * 5 + 1] = odd;
+            b[i * 7 + 2] = odd;
+        }
+        for level in [SimdLevel::Baseline, SimdLevel::Avx2, SimdLevel::Avx512] {
+            kinetrace_engine::simd::set_simd_level(Some(level));
+            px.fill([0; 4]);
+            kinetrace_engine::simd::dispatch(Encode {
+                rgb: [&r, &g, &b],
+                px: &mut px,
+            });
+            for i in 0..n {
+                let want = [r[i], g[i], b[i]].map(linear_to_srgb8);
+                assert_eq!(px[i], [want[0], want[1], want[2], 255], "pixel {i} at {level:?}");
+            }
+        }
+        kinetrace_engine::simd::set_simd_level(None);
     }
 }
