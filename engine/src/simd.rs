@@ -104,33 +104,23 @@ pub fn simd_level() -> SimdLevel {
 }
 
 /// Marker of the level a task's copy is compiled for.
-pub trait Isa {
-    /// The level: a task may branch on it (at compile time) to call code written with
-    /// that level's intrinsics, where LLVM would not find them itself (gathers in AVX2).
-    const LEVEL: SimdLevel;
-}
+pub trait Isa {}
 
 /// Baseline marker.
 pub struct Baseline;
-impl Isa for Baseline {
-    const LEVEL: SimdLevel = SimdLevel::Baseline;
-}
+impl Isa for Baseline {}
 
 /// AVX2 marker.
 #[cfg(target_arch = "x86_64")]
 pub struct Avx2;
 #[cfg(target_arch = "x86_64")]
-impl Isa for Avx2 {
-    const LEVEL: SimdLevel = SimdLevel::Avx2;
-}
+impl Isa for Avx2 {}
 
 /// AVX-512 marker.
 #[cfg(target_arch = "x86_64")]
 pub struct Avx512;
 #[cfg(target_arch = "x86_64")]
-impl Isa for Avx512 {
-    const LEVEL: SimdLevel = SimdLevel::Avx512;
-}
+impl Isa for Avx512 {}
 
 /// Asks the CPU to bring the cache lines of `s` into its nearest cache ahead of writes to
 /// them (x86-64 `prefetch`, with the intent-to-write hint where the build has PRFCHW; a

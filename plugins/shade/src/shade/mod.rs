@@ -8,7 +8,7 @@ mod lanes;
 mod object;
 mod srgb;
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{Framebuffer, Hit, TraceResult};
 use rayon::prelude::*;
@@ -138,6 +138,8 @@ struct Shader<'f, 'a> {
 struct Scratch {
     samples: [Vec<f32>; 3],
     pixels: [Vec<f32>; 3],
+    /// Per chunk of the last sample row: every sample missed.
+    sky: Vec<bool>,
 }
 
 /// Output row `y`, shaded and encoded, compiled for the dispatched instruction set (every
@@ -166,12 +168,16 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
         let k = shader.k;
         let sw = shader.result.width as usize;
         let w = sw / k;
-        let Scratch { samples, pixels } = scratch;
+        let Scratch {
+            samples,
+            pixels,
+            sky,
+        } = scratch;
         for c in pixels.iter_mut() {
             c.resize(w.next_multiple_of(LANES), 0.0);
         }
         if k == 1 {
-            shader.sample_row(y, pixels);
+            shader.sample_row(y, pixels, sky);
         } else {
             for c in samples.iter_mut() {
                 c.resize(sw.next_multiple_of(LANES), 0.0);
@@ -180,7 +186,7 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
                 c[..w].fill(0.0);
             }
             for sy in y * k..(y + 1) * k {
-                shader.sample_row(sy, samples);
+                shader.sample_row(sy, samples, sky);
                 for (o, s) in pixels.iter_mut().zip(samples.iter()) {
                     for (x, o) in o[..w].iter_mut().enumerate() {
                         // In the order a `Vec3` sum of the pixel's samples in this row
@@ -199,7 +205,24 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
             }
         }
         let [r, g, b] = pixels;
-        shader.encoder.encode_row::<S>([&r[..w], &g[..w], &b[..w]], px);
+        if k == 1 {
+            // A chunk of sky is one colour: encoded once.
+            let c = shader.sky(y);
+            let sky_px = shader.encoder.encode_rgb(c.x, c.y, c.z);
+            for (c, px) in px.chunks_mut(LANES).enumerate() {
+                let x0 = c * LANES;
+                if sky[c] {
+                    px.fill(sky_px);
+                } else {
+                    let x1 = x0 + px.len();
+                    shader
+                        .encoder
+                        .encode_row([&r[x0..x1], &g[x0..x1], &b[x0..x1]], px);
+                }
+            }
+        } else {
+            shader.encoder.encode_row([&r[..w], &g[..w], &b[..w]], px);
+        }
         if let Some(hdr) = hdr {
             for (x, o) in hdr.iter_mut().enumerate() {
                 *o = [r[x], g[x], b[x]];
@@ -209,18 +232,26 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
 }
 
 impl Shader<'_, '_> {
-    /// The linear colours of sample row `sy` into `out` (one per sample of the row, by
-    /// component; `out`'s lengths a whole number of chunks at least the row's).
+    /// The sky's colour on sample row `sy`.
     #[inline(always)]
-    fn sample_row(&self, sy: usize, out: &mut [Vec<f32>; 3]) {
-        let sw = self.result.width as usize;
+    fn sky(&self, sy: usize) -> Vec3 {
         let sh = self.result.height as usize;
         let s = if sh > 1 {
             sy as f32 / (sh - 1) as f32
         } else {
             0.0
         };
-        let sky = self.params.sky_top.lerp(self.params.sky_bottom, s);
+        self.params.sky_top.lerp(self.params.sky_bottom, s)
+    }
+
+    /// The linear colours of sample row `sy` into `out` (one per sample of the row, by
+    /// component; `out`'s lengths a whole number of chunks at least the row's), and into
+    /// `sky_chunks` whether each chunk is all sky.
+    #[inline(always)]
+    fn sample_row(&self, sy: usize, out: &mut [Vec<f32>; 3], sky_chunks: &mut Vec<bool>) {
+        let sw = self.result.width as usize;
+        let sky = self.sky(sy);
+        sky_chunks.clear();
         let hits = &self.result.primary[sy * sw..][..sw];
         let mut lookup = Lookup::new(self.objects);
         let mut chunk = Chunk::default();
@@ -232,6 +263,16 @@ impl Shader<'_, '_> {
         for x0 in (0..sw).step_by(LANES) {
             let n = LANES.min(sw - x0);
             let hits = &hits[x0..x0 + n];
+            let all_sky = hits.iter().all(Option::is_none);
+            sky_chunks.push(all_sky);
+            if all_sky {
+                // Written for the samples' mean and the HDR output; one sample per pixel
+                // encodes the chunk from `sky_chunks`.
+                for (o, c) in out.iter_mut().zip(sky.to_array()) {
+                    o[x0..x0 + n].fill(c);
+                }
+                continue;
+            }
             let colors = if self.params.mode == ShadeMode::Raycast {
                 let mut c = [[0.0; LANES]; 3];
                 for (l, hit) in hits.iter().enumerate() {
@@ -243,30 +284,26 @@ impl Shader<'_, '_> {
                 }
                 c
             } else {
-                match self.fill_chunk(hits, sky, &mut lookup, &mut chunk) {
-                    Filled::Sky => [sky.x, sky.y, sky.z].map(|v| [v; LANES]),
-                    Filled::Lit => {
-                        for ((_, occ), &(_, all)) in lights.iter_mut().zip(self.lights) {
-                            occ[..n].copy_from_slice(&all[sy * sw + x0..][..n]);
-                        }
-                        light_chunk(
-                            &mut chunk,
-                            &lights,
-                            self.result.eye,
-                            self.params.ambient,
-                            self.result.exposure,
-                        )
-                    }
+                self.fill_chunk(hits, sky, &mut lookup, &mut chunk);
+                for ((_, occ), &(_, all)) in lights.iter_mut().zip(self.lights) {
+                    copy_lanes(&mut occ[..], &all[sy * sw + x0..][..n]);
                 }
+                light_chunk(
+                    &mut chunk,
+                    &lights,
+                    self.result.eye,
+                    self.params.ambient,
+                    self.result.exposure,
+                )
             };
             for (o, c) in out.iter_mut().zip(&colors) {
-                o[x0..x0 + n].copy_from_slice(&c[..n]);
+                copy_lanes(&mut o[x0..x0 + n], &c[..n]);
             }
         }
     }
 
-    /// Writes the chunk's samples for `hits` (at most [`LANES`]): one triangle's samples
-    /// interpolated lane-wise, others one by one; or tells that every sample missed.
+    /// Writes the chunk's samples for `hits` (at most [`LANES`], at least one a hit): one
+    /// triangle's samples interpolated lane-wise, others one by one.
     #[inline(always)]
     fn fill_chunk<'o>(
         &self,
@@ -274,25 +311,31 @@ impl Shader<'_, '_> {
         sky: Vec3,
         lookup: &mut Lookup<'o, '_>,
         chunk: &mut Chunk,
-    ) -> Filled {
+    ) {
         let Some(first) = hits.iter().flatten().next() else {
-            return Filled::Sky;
+            return;
         };
-        let one_triangle = hits
-            .iter()
-            .all(|h| h.is_some_and(|h| h.entity == first.entity && h.prim == first.prim));
-        if one_triangle && let Some(obj) = lookup.get(first.entity) {
-            let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
-            for (l, h) in hits.iter().flatten().enumerate() {
-                (u[l], v[l]) = (h.u, h.v);
+        // PERF: plain loops over the slots: `flatten` over the chunk's hits unrolled into
+        // a tangle of spilled iterator state (measured in this commit's parent).
+        let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
+        let mut one_triangle = true;
+        for (h, (u, v)) in hits.iter().zip(u.iter_mut().zip(v.iter_mut())) {
+            match h {
+                Some(h) => {
+                    (*u, *v) = (h.u, h.v);
+                    one_triangle &= h.entity == first.entity && h.prim == first.prim;
+                }
+                None => one_triangle = false,
             }
+        }
+        if one_triangle && let Some(obj) = lookup.get(first.entity) {
             let corners = lookup.corners(obj, first.entity, first.prim);
             chunk.surface(&corners, &u, &v);
             match obj.flat_albedo() {
                 Some(a) => chunk.splat_albedo(a),
                 None => {
-                    for (l, h) in hits.iter().flatten().enumerate() {
-                        let a = obj.albedo(h);
+                    for (l, h) in hits.iter().enumerate().take(LANES) {
+                        let a = h.as_ref().map_or(Vec4::ZERO, |h| obj.albedo(h));
                         (chunk.albedo[0][l], chunk.albedo[1][l], chunk.albedo[2][l]) =
                             (a.x, a.y, a.z);
                     }
@@ -301,13 +344,13 @@ impl Shader<'_, '_> {
             match obj.flat_emission() {
                 Some(e) => chunk.splat_add(e),
                 None => {
-                    for (l, h) in hits.iter().flatten().enumerate() {
-                        let e = obj.emission(h);
+                    for (l, h) in hits.iter().enumerate().take(LANES) {
+                        let e = h.as_ref().map_or(Vec3::ZERO, |h| obj.emission(h));
                         (chunk.add[0][l], chunk.add[1][l], chunk.add[2][l]) = (e.x, e.y, e.z);
                     }
                 }
             }
-            return Filled::Lit;
+            return;
         }
         for (l, hit) in hits.iter().enumerate() {
             let sample = match hit
@@ -328,14 +371,21 @@ impl Shader<'_, '_> {
             };
             chunk.set(l, sample);
         }
-        Filled::Lit
     }
 }
 
-/// What [`Shader::fill_chunk`] found.
-enum Filled {
-    /// Every sample missed: the chunk is the sky.
-    Sky,
-    /// The chunk's samples are written, to be lit.
-    Lit,
+/// `to[..from.len()] = from` for at most [`LANES`] values.
+///
+/// PERF: a whole chunk as one fixed-size copy (vector moves; a partial one only at a row's
+/// end): `copy_from_slice` of a run-time length called `memcpy` several times a chunk
+/// (measured in this commit's parent).
+#[inline(always)]
+fn copy_lanes<T: Copy>(to: &mut [T], from: &[T]) {
+    match (
+        <&mut [T; LANES]>::try_from(&mut to[..]),
+        <&[T; LANES]>::try_from(from),
+    ) {
+        (Ok(to), Ok(from)) => *to = *from,
+        _ => to[..from.len()].copy_from_slice(from),
+    }
 }

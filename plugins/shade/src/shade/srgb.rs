@@ -4,8 +4,6 @@
 
 use std::sync::LazyLock;
 
-use kinetrace_engine::simd::{Isa, SimdLevel};
-
 /// Linear `[0, 1]` to 8-bit sRGB by the exact curve (the reference the table is made from).
 pub fn linear_to_srgb8(c: f32) -> u8 {
     let c = c.clamp(0.0, 1.0);
@@ -98,8 +96,7 @@ impl Srgb8 {
         self.code(c) as u8
     }
 
-    /// [`Self::encode`] as a `u32`, in a form LLVM vectorises over lanes: two table loads
-    /// by one index (gathers), no byte loads.
+    /// [`Self::encode`] as a `u32`: two table loads by one index.
     #[inline(always)]
     fn code(self, c: f32) -> u32 {
         // `max` maps NaN to 0, as the curve's clamp and cast do (`clamp` would keep NaN);
@@ -111,84 +108,24 @@ impl Srgb8 {
         self.0.first[b] + u32::from(c >= self.0.next[b])
     }
 
-    /// Encodes a row of linear colours, by component, into opaque RGBA8 pixels, in the
-    /// instruction set `S` (AVX2 and up: eight values at a time, the table read by gathers,
-    /// which LLVM does not emit for AVX2 from the lane loop).
+    /// Encodes a row of linear colours, by component, into opaque RGBA8 pixels.
+    ///
+    /// PERF: the table read value by value; AVX2 gathers of the same loads were slower
+    /// (measured in this commit's parent, on an AVX2-only EPYC).
     #[inline(always)]
-    #[cfg_attr(
-        target_arch = "x86_64",
-        expect(unsafe_code, reason = "calling the AVX2 copy where S has AVX2")
-    )]
-    pub fn encode_row<S: Isa>(self, rgb: [&[f32]; 3], px: &mut [[u8; 4]]) {
-        #[cfg(target_arch = "x86_64")]
-        if S::LEVEL >= SimdLevel::Avx2 {
-            // SAFETY: a copy of the caller with `S` at AVX2 or above runs only on a CPU with
-            // AVX2 (`simd::dispatch` checked).
-            let done = unsafe { self.encode_avx2(rgb, px) };
-            return self.encode_scalar(rgb, px, done);
-        }
-        self.encode_scalar(rgb, px, 0)
-    }
-
-    /// Pixels `from..` of [`Self::encode_row`], one value at a time.
-    #[inline(always)]
-    fn encode_scalar(self, [r, g, b]: [&[f32]; 3], px: &mut [[u8; 4]], from: usize) {
+    pub fn encode_row(self, [r, g, b]: [&[f32]; 3], px: &mut [[u8; 4]]) {
         let n = px.len();
         let (r, g, b) = (&r[..n], &g[..n], &b[..n]);
-        for x in from..n {
-            let (cr, cg, cb) = (self.code(r[x]), self.code(g[x]), self.code(b[x]));
-            px[x] = (cr | (cg << 8) | (cb << 16) | 0xFF00_0000).to_le_bytes();
+        for x in 0..n {
+            px[x] = self.encode_rgb(r[x], g[x], b[x]);
         }
     }
 
-    /// The whole groups of eight pixels of [`Self::encode_row`] with AVX2, as
-    /// [`Self::code`] has each value (the same clamp, bucket and comparison); returns how
-    /// many pixels it wrote.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    #[expect(unsafe_code, reason = "AVX2 gathers from the encoding table")]
-    unsafe fn encode_avx2(self, [r, g, b]: [&[f32]; 3], px: &mut [[u8; 4]]) -> usize {
-        use core::arch::x86_64::*;
-        let n = px.len();
-        let (r, g, b) = (&r[..n], &g[..n], &b[..n]);
-        let code = |c: __m256| {
-            // `max` with the zero second: NaN becomes 0, as in `code`.
-            let c = _mm256_min_ps(_mm256_max_ps(c, _mm256_setzero_ps()), _mm256_set1_ps(1.0));
-            let bits = _mm256_and_si256(_mm256_castps_si256(c), _mm256_set1_epi32(0x7FFF_FFFF));
-            let bucket = _mm256_sub_epi32(
-                _mm256_max_epu32(
-                    _mm256_srli_epi32::<16>(bits),
-                    _mm256_set1_epi32(FIRST_BUCKET as i32),
-                ),
-                _mm256_set1_epi32(FIRST_BUCKET as i32),
-            );
-            let bucket = _mm256_min_epu32(bucket, _mm256_set1_epi32(BUCKETS as i32 - 1));
-            // SAFETY: every index is below `BUCKETS`, the tables' length.
-            let (first, next) = unsafe {
-                (
-                    _mm256_i32gather_epi32::<4>(self.0.first.as_ptr().cast(), bucket),
-                    _mm256_i32gather_ps::<4>(self.0.next.as_ptr(), bucket),
-                )
-            };
-            // All ones (-1) where `c` reached the next code.
-            let up = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GE_OQ>(c, next));
-            _mm256_sub_epi32(first, up)
-        };
-        let whole = n / 8 * 8;
-        for x in (0..whole).step_by(8) {
-            // SAFETY: `x + 8 <= n`, the length of every slice.
-            unsafe {
-                let cr = code(_mm256_loadu_ps(r.as_ptr().add(x)));
-                let cg = code(_mm256_loadu_ps(g.as_ptr().add(x)));
-                let cb = code(_mm256_loadu_ps(b.as_ptr().add(x)));
-                let p = _mm256_or_si256(
-                    _mm256_or_si256(cr, _mm256_slli_epi32::<8>(cg)),
-                    _mm256_or_si256(_mm256_slli_epi32::<16>(cb), _mm256_set1_epi32(-0x0100_0000)),
-                );
-                _mm256_storeu_si256(px.as_mut_ptr().add(x).cast(), p);
-            }
-        }
-        whole
+    /// One opaque RGBA8 pixel.
+    #[inline(always)]
+    pub fn encode_rgb(self, r: f32, g: f32, b: f32) -> [u8; 4] {
+        let (cr, cg, cb) = (self.code(r), self.code(g), self.code(b));
+        (cr | (cg << 8) | (cb << 16) | 0xFF00_0000).to_le_bytes()
     }
 }
 
@@ -232,18 +169,6 @@ mod tests {
         }
     }
 
-    struct Encode<'a> {
-        rgb: [&'a [f32]; 3],
-        px: &'a mut [[u8; 4]],
-    }
-
-    impl kinetrace_engine::simd::SimdTask for Encode<'_> {
-        type Out = ();
-        fn run<S: Isa>(self) {
-            Srgb8::new().encode_row::<S>(self.rgb, self.px);
-        }
-    }
-
     #[test]
     fn a_row_encodes_each_component_by_the_curve() {
         let n = 1000;
@@ -251,7 +176,7 @@ mod tests {
         let g: Vec<f32> = r.iter().map(|v| (v.abs() * 0.37).sqrt()).collect();
         let b: Vec<f32> = r.iter().map(|v| 1.0 - v).collect();
         let mut px = vec![[0u8; 4]; n];
-        // Every instruction set this CPU has, and odd values in the lanes.
+        // Odd values among them.
         let (mut r, mut g, mut b) = (r, g, b);
         for (i, odd) in [f32::NAN, -0.0, -1.0, 2.0, f32::INFINITY, 1.0, 0.0]
             .into_iter()
@@ -261,18 +186,10 @@ mod tests {
             g[i * 5 + 1] = odd;
             b[i * 7 + 2] = odd;
         }
-        for level in [SimdLevel::Baseline, SimdLevel::Avx2, SimdLevel::Avx512] {
-            kinetrace_engine::simd::set_simd_level(Some(level));
-            px.fill([0; 4]);
-            kinetrace_engine::simd::dispatch(Encode {
-                rgb: [&r, &g, &b],
-                px: &mut px,
-            });
-            for i in 0..n {
-                let want = [r[i], g[i], b[i]].map(linear_to_srgb8);
-                assert_eq!(px[i], [want[0], want[1], want[2], 255], "pixel {i} at {level:?}");
-            }
+        Srgb8::new().encode_row([&r, &g, &b], &mut px);
+        for i in 0..n {
+            let want = [r[i], g[i], b[i]].map(linear_to_srgb8);
+            assert_eq!(px[i], [want[0], want[1], want[2], 255], "pixel {i}");
         }
-        kinetrace_engine::simd::set_simd_level(None);
     }
 }
