@@ -11,7 +11,7 @@ use bevy_ecs::prelude::*;
 use glam::{Affine2, Vec2, Vec3, Vec4};
 
 pub use mask::AlphaMask;
-pub use texture::{Filter, Sampler, Texture, UvTransform, Wrap};
+pub use texture::{Filter, Sampler, Texture, UvTransform, Wrap, srgb_to_linear};
 
 /// A texture as a material uses it: the image, how it is sampled, which texture
 /// coordinate set of the mesh it reads (`TEXCOORD_n`) and how those coordinates are

@@ -1,10 +1,14 @@
-//! Textures as glTF samples them: linear RGBA texels, a sampler's wrap modes and filters, and
-//! the `KHR_texture_transform` of the texture coordinates.
+//! Textures as glTF samples them: RGBA texels (8-bit sRGB images kept as their bytes and
+//! decoded exactly on lookup, others as linear floats), a sampler's wrap modes and filters,
+//! and the `KHR_texture_transform` of the texture coordinates.
+
+use std::sync::LazyLock;
 
 use glam::{Affine2, Mat2, Vec2, Vec4};
 
-/// An image decoded to linear RGBA (colour channels of sRGB images already converted), row 0
-/// at the top: texture coordinate `(0, 0)` is the first texel's outer corner.
+/// An image, row 0 at the top: texture coordinate `(0, 0)` is the first texel's outer
+/// corner. Lookups give linear RGBA (colour channels of sRGB images converted by the exact
+/// curve).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Texture {
     /// What it is called in messages (the glTF image's name, URI or index).
@@ -13,13 +17,42 @@ pub struct Texture {
     pub width: u32,
     /// Height in texels, at least 1.
     pub height: u32,
-    /// `width * height` texels, row-major.
-    pub texels: Vec<Vec4>,
+    texels: Texels,
+}
+
+/// How a texture's texels are stored.
+#[derive(Debug, Clone, PartialEq)]
+enum Texels {
+    /// Linear RGBA, row-major.
+    Linear(Vec<Vec4>),
+    /// 8-bit RGBA, colour sRGB-encoded and alpha linear, in blocks of 4 x 4 texels (a
+    /// block is one 64-byte cache line, so a bilinear lookup's four texels are mostly one
+    /// line), blocks row-major, `blocks_wide` to a row.
+    ///
+    /// PERF: a quarter of the linear floats' memory, and the blocks' locality: an image as
+    /// large as the fox's made the float texels' cache misses most of its shading (measured
+    /// in this commit's parent).
+    Srgb8 { blocks: Vec<[u8; 4]>, blocks_wide: u32 },
+}
+
+/// An 8-bit sRGB code as linear light, by the exact curve (IEC 61966-2-1), for every code.
+static SRGB8_LINEAR: LazyLock<[f32; 256]> =
+    LazyLock::new(|| std::array::from_fn(|c| srgb_to_linear(c as f64 / 255.0)));
+
+/// An sRGB-encoded value in `[0, 1]` as linear light (IEC 61966-2-1's exact curve, in
+/// `f64`, rounded once to `f32`).
+pub fn srgb_to_linear(c: f64) -> f32 {
+    let linear = if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    };
+    linear as f32
 }
 
 impl Texture {
-    /// A texture of `width x height` texels, or `None` when the counts do not match or a side
-    /// is zero.
+    /// A texture of `width x height` linear texels (row-major), or `None` when the counts
+    /// do not match or a side is zero.
     pub fn new(
         name: impl Into<String>,
         width: u32,
@@ -31,16 +64,76 @@ impl Texture {
                 name: name.into(),
                 width,
                 height,
-                texels,
+                texels: Texels::Linear(texels),
             }
         })
     }
 
-    /// The texel at column `x`, row `y` (both in range).
-    #[inline(always)]
-    fn texel(&self, x: u32, y: u32) -> Vec4 {
-        self.texels[(y * self.width + x) as usize]
+    /// A texture of `width x height` 8-bit texels (row-major; red, green and blue
+    /// sRGB-encoded, alpha linear, as glTF's colour textures are), or `None` when the counts
+    /// do not match or a side is zero. Lookups give what decoding each texel to linear
+    /// first would (`srgb_to_linear(code / 255)`, alpha `code / 255`), with a quarter of
+    /// the memory.
+    pub fn from_srgb8(
+        name: impl Into<String>,
+        width: u32,
+        height: u32,
+        texels: &[[u8; 4]],
+    ) -> Option<Self> {
+        if width == 0 || height == 0 || texels.len() != width as usize * height as usize {
+            return None;
+        }
+        let blocks_wide = width.div_ceil(4);
+        let mut blocks = vec![[0u8; 4]; blocks_wide as usize * height.div_ceil(4) as usize * 16];
+        for (y, row) in texels.chunks_exact(width as usize).enumerate() {
+            for (x, &t) in row.iter().enumerate() {
+                blocks[block_index(blocks_wide, x as u32, y as u32)] = t;
+            }
+        }
+        Some(Self {
+            name: name.into(),
+            width,
+            height,
+            texels: Texels::Srgb8 {
+                blocks,
+                blocks_wide,
+            },
+        })
     }
+
+    /// The linear RGBA texel at column `x`, row `y` (both in range).
+    #[inline(always)]
+    pub fn texel(&self, x: u32, y: u32) -> Vec4 {
+        match &self.texels {
+            Texels::Linear(t) => t[(y * self.width + x) as usize],
+            Texels::Srgb8 {
+                blocks,
+                blocks_wide,
+            } => {
+                let [r, g, b, a] = blocks[block_index(*blocks_wide, x, y)];
+                let lin = &*SRGB8_LINEAR;
+                Vec4::new(
+                    lin[usize::from(r)],
+                    lin[usize::from(g)],
+                    lin[usize::from(b)],
+                    f32::from(a) / 255.0,
+                )
+            }
+        }
+    }
+
+    /// Every texel as linear RGBA, row-major.
+    pub fn to_linear(&self) -> Vec<Vec4> {
+        (0..self.height)
+            .flat_map(|y| (0..self.width).map(move |x| self.texel(x, y)))
+            .collect()
+    }
+}
+
+/// Where texel `(x, y)` sits in 4 x 4 blocks, `blocks_wide` blocks to a row.
+#[inline(always)]
+fn block_index(blocks_wide: u32, x: u32, y: u32) -> usize {
+    (((y >> 2) * blocks_wide + (x >> 2)) * 16 + ((y & 3) << 2) + (x & 3)) as usize
 }
 
 /// How texture coordinates outside `[0, 1]` map back into the image.
@@ -326,6 +419,44 @@ mod tests {
             }
         }
         assert!(Texture::new("x", 0, 1, vec![]).is_none());
+        assert!(Texture::from_srgb8("x", 1, 0, &[]).is_none());
+        assert!(Texture::from_srgb8("x", 2, 1, &[[0; 4]]).is_none());
         assert!(Texture::new("x", 2, 1, vec![Vec4::ONE]).is_none());
+    }
+
+    #[test]
+    fn srgb8_texels_sample_as_their_linear_decoding() {
+        // 7 x 5: blocks cut at both edges; every code in some channel.
+        let (w, h) = (7u32, 5u32);
+        let bytes: Vec<[u8; 4]> = (0..w * h)
+            .map(|i| {
+                let i = i as usize;
+                [(i * 37 % 256) as u8, (i * 91 + 3) as u8, (255 - i * 7) as u8, (i * 53) as u8]
+            })
+            .collect();
+        let linear: Vec<Vec4> = bytes
+            .iter()
+            .map(|&[r, g, b, a]| {
+                let c = |v: u8| srgb_to_linear(f64::from(v) / 255.0);
+                Vec4::new(c(r), c(g), c(b), f32::from(a) / 255.0)
+            })
+            .collect();
+        let packed = Texture::from_srgb8("s", w, h, &bytes).unwrap();
+        let floats = Texture::new("f", w, h, linear.clone()).unwrap();
+        assert_eq!(packed.to_linear(), linear);
+        for code in 0..=255u8 {
+            let t = Texture::from_srgb8("c", 1, 1, &[[code, code, code, code]]).unwrap();
+            let want = srgb_to_linear(f64::from(code) / 255.0);
+            assert_eq!(t.texel(0, 0), Vec4::new(want, want, want, f32::from(code) / 255.0));
+        }
+        for filter in [Filter::Nearest, Filter::Linear] {
+            for wrap in [Wrap::Repeat, Wrap::ClampToEdge, Wrap::MirroredRepeat] {
+                let s = sampler(wrap, filter);
+                for i in 0..400 {
+                    let uv = Vec2::new(i as f32 * 0.0137 - 1.3, i as f32 * 0.0291 - 2.1);
+                    assert_eq!(s.sample(&packed, uv), s.sample(&floats, uv), "{uv}");
+                }
+            }
+        }
     }
 }

@@ -20,7 +20,7 @@ use std::sync::Arc;
 use glam::Vec4;
 use gltf::{Document, buffer, json};
 use image::{ColorType, DynamicImage, ImageDecoder, ImageError, ImageFormat, ImageReader, Limits};
-use kinetrace_engine::material::Texture;
+use kinetrace_engine::material::{Texture, srgb_to_linear};
 
 use crate::document::percent_decode;
 
@@ -168,8 +168,7 @@ pub(crate) fn decode(name: &str, bytes: &[u8]) -> Result<Texture, String> {
     let (width, height) = decoder.dimensions();
     check_size(width, height)?;
     let image = DynamicImage::from_decoder(decoder).map_err(decode_problem)?;
-    Texture::new(name, width, height, linear_texels(&image))
-        .ok_or_else(|| format!("has no texels ({width} x {height})"))
+    texture(name, &image).ok_or_else(|| format!("has no texels ({width} x {height})"))
 }
 
 fn limits() -> Limits {
@@ -198,15 +197,17 @@ fn decode_problem(error: ImageError) -> String {
     }
 }
 
-/// The image's texels as linear RGBA, row 0 at the top.
-fn linear_texels(image: &DynamicImage) -> Vec<Vec4> {
+/// The image as a texture: 16-bit images as linear floats (keeping their precision), others
+/// as their 8-bit sRGB texels (decoded exactly on lookup), row 0 at the top.
+fn texture(name: &str, image: &DynamicImage) -> Option<Texture> {
+    let (width, height) = (image.width(), image.height());
     let wide = matches!(
         image.color(),
         ColorType::L16 | ColorType::La16 | ColorType::Rgb16 | ColorType::Rgba16
     );
     if wide {
         let linear = |c: u16| srgb_to_linear(f64::from(c) / 65535.0);
-        return image
+        let texels = image
             .to_rgba16()
             .pixels()
             .map(|p| {
@@ -214,28 +215,14 @@ fn linear_texels(image: &DynamicImage) -> Vec<Vec4> {
                 Vec4::new(linear(r), linear(g), linear(b), f32::from(a) / 65535.0)
             })
             .collect();
+        return Texture::new(name, width, height, texels);
     }
-    let table: [f32; 256] = std::array::from_fn(|c| srgb_to_linear(c as f64 / 255.0));
     let rgba = match image.as_rgba8() {
         Some(rgba) => Cow::Borrowed(rgba),
         None => Cow::Owned(image.to_rgba8()),
     };
-    rgba.pixels()
-        .map(|p| {
-            let [r, g, b, a] = p.0.map(usize::from);
-            Vec4::new(table[r], table[g], table[b], a as f32 / 255.0)
-        })
-        .collect()
-}
-
-/// An sRGB-encoded channel in `[0, 1]` as linear light (IEC 61966-2-1's exact curve).
-fn srgb_to_linear(c: f64) -> f32 {
-    let linear = if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    };
-    linear as f32
+    let (texels, _) = rgba.as_raw().as_chunks::<4>();
+    Texture::from_srgb8(name, width, height, texels)
 }
 
 #[cfg(test)]
@@ -263,7 +250,7 @@ mod tests {
     fn sixteen_bit_pngs_keep_their_precision() {
         let image = ImageBuffer::from_pixel(2, 1, Rgba([32768u16, 0, 65535, 32768]));
         let texture = decode("wide", &png(&DynamicImage::ImageRgba16(image))).unwrap();
-        let t = texture.texels[1];
+        let t = texture.texel(1, 0);
         assert!(
             (t.x - srgb_to_linear(32768.0 / 65535.0)).abs() < 1e-7,
             "{t}"
@@ -276,7 +263,7 @@ mod tests {
         let image = DynamicImage::ImageLuma8(ImageBuffer::from_pixel(1, 2, image::Luma([128u8])));
         let texture = decode("grey", &png(&image)).unwrap();
         let v = srgb_to_linear(128.0 / 255.0);
-        assert_eq!(texture.texels, vec![Vec4::new(v, v, v, 1.0); 2]);
+        assert_eq!(texture.to_linear(), vec![Vec4::new(v, v, v, 1.0); 2]);
     }
 
     #[test]

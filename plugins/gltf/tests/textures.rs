@@ -51,7 +51,7 @@ fn assert_test_texels(texture: &TextureRef) {
     let t = &texture.texture;
     assert_eq!((t.width, t.height), (2, 2));
     assert_eq!(
-        t.texels,
+        t.to_linear(),
         vec![
             Vec4::new(SRGB_128, 0.0, 1.0, 128.0 / 255.0),
             Vec4::ONE,
@@ -120,7 +120,7 @@ fn jpeg_in_a_buffer_view() {
     let scene = doc.load();
     let t = &base_texture(&scene).texture;
     assert_eq!((t.width, t.height), (16, 8));
-    for texel in &t.texels {
+    for texel in &t.to_linear() {
         // JPEG is lossy: within a code value of 128 (linear 0.2122..0.2195).
         assert!((texel.x - SRGB_128).abs() < 0.004, "{texel}");
         assert_eq!(texel.w, 1.0);
@@ -591,8 +591,8 @@ fn cesium_man_has_its_jpeg_texture() {
     );
     assert_eq!(man.mesh.tex_coords[0].len(), man.mesh.positions.len());
     // A JPEG has no alpha; its colours are not all black.
-    assert!(texture.texture.texels.iter().all(|t| t.w == 1.0));
-    assert!(texture.texture.texels.iter().any(|t| t.x > 0.1));
+    assert!(texture.texture.to_linear().iter().all(|t| t.w == 1.0));
+    assert!(texture.texture.to_linear().iter().any(|t| t.x > 0.1));
     let s = scene.summary();
     assert_eq!(
         (s.skins, s.clips.len()),
