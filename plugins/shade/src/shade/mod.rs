@@ -359,12 +359,10 @@ impl Shader<'_, '_> {
             {
                 Some((hit, obj)) => {
                     let (p, n) = lookup.surface(obj, hit);
-                    let albedo = obj.albedo(hit).truncate();
-                    let emission = if obj.emits() {
-                        obj.emission(hit)
-                    } else {
-                        Vec3::ZERO
-                    };
+                    let albedo = obj
+                        .flat_albedo()
+                        .unwrap_or_else(|| obj.albedo(hit).truncate());
+                    let emission = obj.flat_emission().unwrap_or_else(|| obj.emission(hit));
                     [p, n, albedo, emission]
                 }
                 None => [Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, sky],
