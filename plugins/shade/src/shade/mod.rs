@@ -363,7 +363,7 @@ impl Shader<'_, '_> {
                         .flat_albedo()
                         .unwrap_or_else(|| obj.albedo(hit).truncate());
                     let emission = obj.flat_emission().unwrap_or_else(|| obj.emission(hit));
-                    [p, n, albedo, emission]
+                    [p.into(), n.into(), albedo, emission]
                 }
                 None => [Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, sky],
             };

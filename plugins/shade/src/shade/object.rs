@@ -2,7 +2,7 @@
 //! the lookup from a hit's entity to it.
 
 use bevy_ecs::entity::{Entity, EntityHashMap};
-use glam::{Affine3A, Mat3, Vec2, Vec3, Vec4};
+use glam::{Affine3A, Mat3, Vec2, Vec3, Vec3A, Vec4};
 use kinetrace_engine::{Hit, PosedVertices, TextureRef, TraceMaterial, TriangleMesh};
 
 /// A texture with the mesh's coordinate set it reads.
@@ -51,6 +51,10 @@ pub struct ShadeObject<'a> {
     emissive: Vec3,
     /// The emissive texture.
     emissive_texture: Option<Textured<'a>>,
+    /// [`Self::flat_albedo`], worked out once.
+    flat_albedo: Option<Vec3>,
+    /// [`Self::flat_emission`], worked out once.
+    flat_emission: Option<Vec3>,
 }
 
 impl<'a> ShadeObject<'a> {
@@ -71,7 +75,7 @@ impl<'a> ShadeObject<'a> {
             .colors
             .as_deref()
             .filter(|c| c.len() == mesh.positions.len());
-        Self {
+        let mut object = Self {
             indices: &mesh.indices,
             positions,
             normals,
@@ -83,12 +87,22 @@ impl<'a> ShadeObject<'a> {
             emissive: material.map_or(Vec3::ZERO, |m| m.emissive),
             emissive_texture: material
                 .and_then(|m| Textured::of(m.emissive_texture.as_ref(), mesh)),
-        }
+            flat_albedo: None,
+            flat_emission: None,
+        };
+        object.flat_albedo = (object.colors.is_none() && object.base_texture.is_none())
+            .then(|| object.base_color.truncate());
+        object.flat_emission = match object.emissive_texture {
+            _ if !object.emits() => Some(Vec3::ZERO),
+            None => Some(object.emissive),
+            Some(_) => None,
+        };
+        object
     }
 
     /// Triangle `prim`'s corners and corner normals in world space (the geometric normal at
     /// every corner when the mesh has none), for [`Corners::surface`].
-    #[inline]
+    #[inline(always)]
     pub(crate) fn corners(&self, prim: u32) -> Corners {
         let idx = self.indices[prim as usize];
         let [a, b, c] = idx.map(|i| self.positions[i as usize]);
@@ -97,8 +111,8 @@ impl<'a> ShadeObject<'a> {
             None => [self.normal_matrix * (b - a).cross(c - a); 3],
         };
         Corners {
-            points: [a, b, c].map(|p| self.world_from_object.transform_point3(p)),
-            normals,
+            points: [a, b, c].map(|p| self.world_from_object.transform_point3(p).into()),
+            normals: normals.map(Vec3A::from),
         }
     }
 
@@ -137,19 +151,15 @@ impl<'a> ShadeObject<'a> {
     }
 
     /// The albedo when it is the same at every hit (no vertex colours, no texture).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn flat_albedo(&self) -> Option<Vec3> {
-        (self.colors.is_none() && self.base_texture.is_none()).then(|| self.base_color.truncate())
+        self.flat_albedo
     }
 
     /// The emission when it is the same at every hit (no emissive texture, or none emitted).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn flat_emission(&self) -> Option<Vec3> {
-        match self.emissive_texture {
-            _ if !self.emits() => Some(Vec3::ZERO),
-            None => Some(self.emissive),
-            Some(_) => None,
-        }
+        self.flat_emission
     }
 
     /// True when the object emits light.
@@ -164,14 +174,14 @@ impl<'a> ShadeObject<'a> {
 /// again.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Corners {
-    pub points: [Vec3; 3],
-    pub normals: [Vec3; 3],
+    pub points: [Vec3A; 3],
+    pub normals: [Vec3A; 3],
 }
 
 impl Corners {
     /// World position and shading normal (not unit) at barycentrics `(u, v)`.
     #[inline(always)]
-    pub(crate) fn surface(&self, u: f32, v: f32) -> (Vec3, Vec3) {
+    pub(crate) fn surface(&self, u: f32, v: f32) -> (Vec3A, Vec3A) {
         let w = 1.0 - u - v;
         let [a, b, c] = self.points;
         let [i, j, k] = self.normals;
@@ -236,7 +246,7 @@ impl<'o, 'a> Lookup<'o, 'a> {
 
     /// The world position and normal (not unit) of `hit` on `obj` (its entity's object).
     #[inline(always)]
-    pub(crate) fn surface(&mut self, obj: &ShadeObject<'_>, hit: &Hit) -> (Vec3, Vec3) {
+    pub(crate) fn surface(&mut self, obj: &ShadeObject<'_>, hit: &Hit) -> (Vec3A, Vec3A) {
         self.corners(obj, hit.entity, hit.prim).surface(hit.u, hit.v)
     }
 
