@@ -334,8 +334,13 @@ impl Shader<'_, '_> {
             match obj.flat_albedo() {
                 Some(a) => chunk.splat_albedo(a),
                 None => {
+                    // Every lane is a hit here; `match`, not `map_or`, whose closure was
+                    // compiled out of line in the baseline build.
                     for (l, h) in hits.iter().enumerate().take(LANES) {
-                        let a = h.as_ref().map_or(Vec4::ZERO, |h| obj.albedo(h));
+                        let a = match h {
+                            Some(h) => obj.albedo(h),
+                            None => Vec4::ZERO,
+                        };
                         (chunk.albedo[0][l], chunk.albedo[1][l], chunk.albedo[2][l]) =
                             (a.x, a.y, a.z);
                     }
@@ -345,7 +350,10 @@ impl Shader<'_, '_> {
                 Some(e) => chunk.splat_add(e),
                 None => {
                     for (l, h) in hits.iter().enumerate().take(LANES) {
-                        let e = h.as_ref().map_or(Vec3::ZERO, |h| obj.emission(h));
+                        let e = match h {
+                            Some(h) => obj.emission(h),
+                            None => Vec3::ZERO,
+                        };
                         (chunk.add[0][l], chunk.add[1][l], chunk.add[2][l]) = (e.x, e.y, e.z);
                     }
                 }

@@ -117,7 +117,11 @@ impl<'a> ShadeObject<'a> {
     }
 
     /// Linear RGBA albedo at a hit: the factor times the vertex colour times the texture.
-    #[inline]
+    ///
+    /// PERF: inlined into the shading's per-instruction-set copies: out of line it is the
+    /// baseline build, where every `floor` of the texture lookup is a call to libm's
+    /// `floorf` (measured in this commit's parent).
+    #[inline(always)]
     pub fn albedo(&self, hit: &Hit) -> Vec4 {
         let mut c = self.base_color;
         if self.colors.is_none() && self.base_texture.is_none() {
@@ -135,8 +139,8 @@ impl<'a> ShadeObject<'a> {
         c
     }
 
-    /// Linear RGB emission at a hit.
-    #[inline]
+    /// Linear RGB emission at a hit (inlined as [`Self::albedo`] is).
+    #[inline(always)]
     pub fn emission(&self, hit: &Hit) -> Vec3 {
         match &self.emissive_texture {
             None => self.emissive,
