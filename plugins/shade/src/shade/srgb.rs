@@ -28,11 +28,13 @@ const BUCKETS: usize = ((1.0f32.to_bits() >> SHIFT) - FIRST_BUCKET + 1) as usize
 /// The encoding table, per bucket: the code of its lowest value, and the least value of the
 /// next code (`+inf` past code 255), so that a value's code is the first plus one when it
 /// reaches the second.
+///
+/// PERF: both in one 64-bit entry, one load a value: two tables' loads made the encoding
+/// the shading's largest single cost (measured in this commit's parent).
 struct Table {
-    /// The code of each bucket's lowest value.
-    first: [u32; BUCKETS],
-    /// The least linear value whose code is one more than `first`.
-    next: [f32; BUCKETS],
+    /// Per bucket: the code of its lowest value in the low half, and in the high half the
+    /// bits of the least linear value whose code is one more.
+    entries: [u64; BUCKETS],
 }
 
 /// The least value in `[0, 1]` whose code is at least `k`, by bisection on the float's bits
@@ -63,8 +65,7 @@ static TABLE: LazyLock<Box<Table>> = LazyLock::new(|| {
         "every value below the first bucket has code 0"
     );
     let mut t = Box::new(Table {
-        first: [0; BUCKETS],
-        next: [0.0; BUCKETS],
+        entries: [0; BUCKETS],
     });
     for b in 0..BUCKETS {
         let lowest = if b == 0 {
@@ -73,8 +74,7 @@ static TABLE: LazyLock<Box<Table>> = LazyLock::new(|| {
             f32::from_bits((FIRST_BUCKET + b as u32) << SHIFT)
         };
         let k = linear_to_srgb8(lowest);
-        t.first[b] = u32::from(k);
-        t.next[b] = starts[usize::from(k) + 1];
+        t.entries[b] = u64::from(k) | (u64::from(starts[usize::from(k) + 1].to_bits()) << 32);
     }
     t
 });
@@ -105,7 +105,8 @@ impl Srgb8 {
         let c = c.max(0.0).min(1.0);
         let b = ((c.to_bits() & 0x7FFF_FFFF) >> SHIFT).max(FIRST_BUCKET) - FIRST_BUCKET;
         let b = (b as usize).min(BUCKETS - 1);
-        self.0.first[b] + u32::from(c >= self.0.next[b])
+        let e = self.0.entries[b];
+        e as u32 + u32::from(c >= f32::from_bits((e >> 32) as u32))
     }
 
     /// Encodes a row of linear colours, by component, into opaque RGBA8 pixels.
