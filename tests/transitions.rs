@@ -51,6 +51,7 @@ fn bent(mesh: &TraceMesh, amount: f32) -> PosedVertices {
             .map(|p| *p + Vec3::Z * amount * (1.0 - 4.0 * p.x * p.x))
             .collect(),
         normals: None,
+        tex_coords: Vec::new(),
     }
 }
 

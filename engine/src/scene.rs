@@ -74,14 +74,18 @@ impl TraceMesh {
 /// An entity's deformed geometry this frame (skinned and/or morphed), in the entity's own
 /// object space (the space its `GlobalTransform` maps to world), with the topology of its
 /// [`TraceMesh`]. Present only on deforming entities; where present it replaces the mesh's
-/// positions (and normals) for tracing and shading. Written in `Stage::Animate`, only when
-/// the pose changed, so `Changed<PosedVertices>` says what to refit.
+/// positions (and normals, and the texture coordinate sets a morph moves) for tracing and
+/// shading. Written in `Stage::Animate`, only when the pose changed, so
+/// `Changed<PosedVertices>` says what to refit.
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct PosedVertices {
     /// Posed vertex positions, one per mesh vertex.
     pub positions: Vec<Vec3>,
     /// Posed normals, when the mesh has normals.
     pub normals: Option<Vec<Vec3>>,
+    /// Posed texture coordinates by set (`TEXCOORD_n` at index `n`), for the sets a morph
+    /// target moves; `None` (or past the end) for a set left as the mesh's.
+    pub tex_coords: Vec<Option<Vec<Vec2>>>,
 }
 
 impl PosedVertices {
@@ -92,6 +96,21 @@ impl PosedVertices {
     pub fn of<'a>(posed: Option<&'a Self>, mesh: &TriangleMesh) -> Option<&'a Self> {
         let n = mesh.positions.len();
         posed.filter(|p| p.positions.len() == n && p.normals.as_ref().is_none_or(|v| v.len() == n))
+    }
+
+    /// Texture coordinate set `set` as `mesh` is drawn with: the pose's when it moved the
+    /// set (and has one per vertex), else the mesh's own; `None` when the mesh lacks the set.
+    #[inline]
+    pub fn tex_coords_of<'a>(
+        posed: Option<&'a Self>,
+        mesh: &'a TriangleMesh,
+        set: usize,
+    ) -> Option<&'a [Vec2]> {
+        let own = mesh.tex_coords.get(set)?;
+        let posed = Self::of(posed, mesh)
+            .and_then(|p| p.tex_coords.get(set)?.as_deref())
+            .filter(|uvs| uvs.len() == own.len());
+        Some(posed.unwrap_or(own))
     }
 
     /// The positions `mesh` is traced with: [`Self::of`]'s pose, else its own.

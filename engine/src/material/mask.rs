@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::Vec2;
 
 use crate::material::{AlphaMode, TextureRef, TraceMaterial};
-use crate::scene::TriangleMesh;
+use crate::scene::{PosedVertices, TriangleMesh};
 
 /// Where a masked mesh has holes: its alpha (the base colour factor's, times its texture's
 /// at the point, times the vertex colours') compared with the material's cutoff, at any
@@ -22,6 +22,8 @@ pub struct AlphaMask {
     texture: Option<(TextureRef, Arc<[[Vec2; 3]]>)>,
     /// Each triangle's corners' vertex colour alpha (`COLOR_0`), when the mesh has colours.
     vertex_alpha: Option<Arc<[[f32; 3]]>>,
+    /// Made from a pose's texture coordinates rather than the mesh's.
+    from_pose: bool,
 }
 
 impl AlphaMask {
@@ -29,11 +31,21 @@ impl AlphaMask {
     /// A texture whose coordinate set the mesh lacks is left out (sampled as opaque), as the
     /// shading leaves it out.
     pub fn new(mesh: &TriangleMesh, material: &TraceMaterial) -> Option<Self> {
+        Self::posed(mesh, None, material)
+    }
+
+    /// [`Self::new`] with the texture coordinates as `posed` has them (a morph target may
+    /// move them), as the shading samples them.
+    pub fn posed(
+        mesh: &TriangleMesh,
+        posed: Option<&PosedVertices>,
+        material: &TraceMaterial,
+    ) -> Option<Self> {
         let AlphaMode::Mask { cutoff } = material.alpha else {
             return None;
         };
         let texture = material.base_color_texture.as_ref().and_then(|t| {
-            let set = mesh.tex_coords.get(t.tex_coord as usize)?;
+            let set = PosedVertices::tex_coords_of(posed, mesh, t.tex_coord as usize)?;
             let corners = mesh
                 .indices
                 .iter()
@@ -47,12 +59,25 @@ impl AlphaMask {
                 .map(|tri| tri.map(|k| c[k as usize].w))
                 .collect()
         });
+        let from_pose = texture.is_some()
+            && material.base_color_texture.as_ref().is_some_and(|t| {
+                PosedVertices::of(posed, mesh)
+                    .and_then(|p| p.tex_coords.get(t.tex_coord as usize)?.as_ref())
+                    .is_some()
+            });
         Some(Self {
             cutoff,
             factor: material.base_color.w,
             texture,
             vertex_alpha,
+            from_pose,
         })
+    }
+
+    /// True when the mask was made from a pose's texture coordinates (so a pose that stops
+    /// moving them makes it stale).
+    pub fn from_pose(&self) -> bool {
+        self.from_pose
     }
 
     /// The alpha at barycentrics `(u, v)` of triangle `prim` (of the mesh's own order).

@@ -120,31 +120,45 @@ impl TraceMaterial {
 #[derive(Component, Debug, Clone)]
 pub struct AlphaMasked(pub Arc<AlphaMask>);
 
-/// Mesh entities whose mesh or material changed, with what a mask is made from.
+/// Mesh entities whose mesh, material or pose changed, with what a mask is made from.
 type MaskInputs = (
     Entity,
-    &'static crate::TraceMesh,
-    Option<&'static TraceMaterial>,
-    Has<AlphaMasked>,
+    Ref<'static, crate::TraceMesh>,
+    Option<Ref<'static, TraceMaterial>>,
+    Option<&'static crate::PosedVertices>,
+    Option<&'static AlphaMasked>,
 );
 
-/// What makes a mask stale: a new mesh or material.
-type MaskChanged = Or<(Changed<crate::TraceMesh>, Changed<TraceMaterial>)>;
+/// What may make a mask stale: a new mesh, material or pose (a morph may move the texture
+/// coordinates).
+type MaskChanged = Or<(
+    Changed<crate::TraceMesh>,
+    Changed<TraceMaterial>,
+    Changed<crate::PosedVertices>,
+)>;
 
-/// Keeps [`AlphaMasked`] in step with each mesh entity's material and mesh: inserted when a
-/// masked material or a new mesh appears, removed when the material turns opaque or goes.
+/// Keeps [`AlphaMasked`] in step with each mesh entity's material, mesh and posed texture
+/// coordinates: inserted when a masked material or a new mesh appears, rebuilt when a pose
+/// moves the texture coordinates (or stops moving them), removed when the material turns
+/// opaque or goes. A pose that leaves the texture coordinates alone changes nothing.
 pub fn update_alpha_masks(
     mut commands: Commands,
     changed: Query<MaskInputs, MaskChanged>,
     mut lost_material: RemovedComponents<TraceMaterial>,
     masked: Query<(), With<AlphaMasked>>,
 ) {
-    for (entity, mesh, material, has) in &changed {
-        match material.and_then(|m| AlphaMask::new(&mesh.0, m)) {
+    for (entity, mesh, material, posed, has) in &changed {
+        let uv_posed = posed.filter(|p| p.tex_coords.iter().any(Option::is_some));
+        let inputs = mesh.is_changed() || material.as_ref().is_some_and(|m| m.is_changed());
+        let was_posed = has.is_some_and(|m| m.0.from_pose());
+        if !inputs && uv_posed.is_none() && !was_posed {
+            continue;
+        }
+        match material.and_then(|m| AlphaMask::posed(&mesh.0, uv_posed, &m)) {
             Some(mask) => {
                 commands.entity(entity).insert(AlphaMasked(Arc::new(mask)));
             }
-            None if has => {
+            None if has.is_some() => {
                 commands.entity(entity).remove::<AlphaMasked>();
             }
             None => {}

@@ -32,7 +32,10 @@ enum Texels {
     /// PERF: a quarter of the linear floats' memory, and the blocks' locality: an image as
     /// large as the fox's made the float texels' cache misses most of its shading (measured
     /// in this commit's parent).
-    Srgb8 { blocks: Vec<[u8; 4]>, blocks_wide: u32 },
+    Srgb8 {
+        blocks: Vec<[u8; 4]>,
+        blocks_wide: u32,
+    },
 }
 
 /// An 8-bit sRGB code as linear light, by the exact curve (IEC 61966-2-1), for every code.
@@ -431,7 +434,12 @@ mod tests {
         let bytes: Vec<[u8; 4]> = (0..w * h)
             .map(|i| {
                 let i = i as usize;
-                [(i * 37 % 256) as u8, (i * 91 + 3) as u8, (255 - i * 7) as u8, (i * 53) as u8]
+                [
+                    (i * 37 % 256) as u8,
+                    (i * 91 + 3) as u8,
+                    (255 - i * 7) as u8,
+                    (i * 53) as u8,
+                ]
             })
             .collect();
         let linear: Vec<Vec4> = bytes
@@ -447,7 +455,10 @@ mod tests {
         for code in 0..=255u8 {
             let t = Texture::from_srgb8("c", 1, 1, &[[code, code, code, code]]).unwrap();
             let want = srgb_to_linear(f64::from(code) / 255.0);
-            assert_eq!(t.texel(0, 0), Vec4::new(want, want, want, f32::from(code) / 255.0));
+            assert_eq!(
+                t.texel(0, 0),
+                Vec4::new(want, want, want, f32::from(code) / 255.0)
+            );
         }
         for filter in [Filter::Nearest, Filter::Linear] {
             for wrap in [Wrap::Repeat, Wrap::ClampToEdge, Wrap::MirroredRepeat] {

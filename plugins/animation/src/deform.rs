@@ -15,7 +15,7 @@
 //! Per-vertex arithmetic is `f32` (the reference harness's too); the callers compute the joint
 //! matrices in `f64`. Large meshes are split into chunks posed in parallel with rayon.
 
-use glam::{Affine3A, Mat3A, Vec3, Vec3A};
+use glam::{Affine3A, Mat3A, Vec2, Vec3, Vec3A};
 use kinetrace_engine::{PosedVertices, TriangleMesh};
 use rayon::prelude::*;
 
@@ -124,6 +124,9 @@ pub struct MorphTarget {
     pub positions: Option<Vec<Vec3>>,
     /// `NORMAL` displacements, one per vertex, when the target bends normals.
     pub normals: Option<Vec<Vec3>>,
+    /// `TEXCOORD_n` displacements by set (`n` at index `n`), one per vertex, for the sets
+    /// the target moves (`None` for the others).
+    pub tex_coords: Vec<Option<Vec<Vec2>>>,
 }
 
 impl MorphTarget {
@@ -133,23 +136,59 @@ impl MorphTarget {
         let lists = [("POSITION", &self.positions), ("NORMAL", &self.normals)];
         for (attribute, deltas) in lists {
             let Some(deltas) = deltas else { continue };
-            if deltas.len() != vertices {
-                return Err(AnimationError::MorphTargetCount {
-                    target,
-                    attribute,
-                    count: deltas.len(),
-                    vertices,
-                });
-            }
-            if let Some(vertex) = deltas.iter().position(|d| !d.is_finite()) {
-                return Err(AnimationError::NonFiniteDelta {
-                    target,
-                    attribute,
-                    vertex,
-                });
-            }
+            let finite = deltas.iter().position(|d| !d.is_finite());
+            check_deltas(target, attribute, deltas.len(), finite, vertices)?;
+        }
+        for deltas in self.tex_coords.iter().flatten() {
+            let finite = deltas.iter().position(|d| !d.is_finite());
+            check_deltas(target, "TEXCOORD", deltas.len(), finite, vertices)?;
         }
         Ok(())
+    }
+
+    /// The delta lists' lengths only (what [`Deformation::check`] checks each frame).
+    fn check_counts(&self, target: usize, vertices: usize) -> Result<(), AnimationError> {
+        let lists = [("POSITION", &self.positions), ("NORMAL", &self.normals)];
+        let counts = lists
+            .into_iter()
+            .filter_map(|(a, d)| Some((a, d.as_ref()?.len())))
+            .chain(
+                self.tex_coords
+                    .iter()
+                    .flatten()
+                    .map(|d| ("TEXCOORD", d.len())),
+            );
+        for (attribute, count) in counts {
+            check_deltas(target, attribute, count, None, vertices)?;
+        }
+        Ok(())
+    }
+}
+
+/// A delta list of `count` entries (the first non-finite one at `non_finite`) fits a mesh of
+/// `vertices` vertices.
+fn check_deltas(
+    target: usize,
+    attribute: &'static str,
+    count: usize,
+    non_finite: Option<usize>,
+    vertices: usize,
+) -> Result<(), AnimationError> {
+    if count != vertices {
+        return Err(AnimationError::MorphTargetCount {
+            target,
+            attribute,
+            count,
+            vertices,
+        });
+    }
+    match non_finite {
+        Some(vertex) => Err(AnimationError::NonFiniteDelta {
+            target,
+            attribute,
+            vertex,
+        }),
+        None => Ok(()),
     }
 }
 
@@ -212,17 +251,7 @@ impl<'a> Deformation<'a> {
             }
         }
         for (target, t) in self.morph.iter().flat_map(|m| m.targets.iter()).enumerate() {
-            let lists = [("POSITION", &t.positions), ("NORMAL", &t.normals)];
-            for (attribute, deltas) in lists {
-                if let Some(count) = deltas.as_ref().map(Vec::len).filter(|&c| c != vertices) {
-                    return Err(AnimationError::MorphTargetCount {
-                        target,
-                        attribute,
-                        count,
-                        vertices,
-                    });
-                }
-            }
+            t.check_counts(target, vertices)?;
         }
         Ok(())
     }
@@ -259,7 +288,44 @@ impl<'a> Deformation<'a> {
         for_chunks(&mut out.positions, normals, |start, p, n| {
             chunk.pose(start, p, n)
         });
+        self.pose_tex_coords(base, &mut out.tex_coords);
         Ok(())
+    }
+
+    /// Each texture coordinate set some active target moves: the mesh's plus each target's
+    /// weighted deltas, target by target (skins do not move texture coordinates); `None`
+    /// for the others.
+    fn pose_tex_coords(&self, base: &TriangleMesh, out: &mut Vec<Option<Vec<Vec2>>>) {
+        let targets: Vec<(&MorphTarget, f32)> = self
+            .morph
+            .iter()
+            .flat_map(|m| {
+                m.targets
+                    .iter()
+                    .zip(m.weights)
+                    .filter(|&(_, &w)| w != 0.0)
+                    .map(|(t, &w)| (t, w))
+            })
+            .collect();
+        out.resize(base.tex_coords.len(), None);
+        for (set, (posed, own)) in out.iter_mut().zip(&base.tex_coords).enumerate() {
+            let deltas: Vec<(&[Vec2], f32)> = targets
+                .iter()
+                .filter_map(|&(t, w)| Some((t.tex_coords.get(set)?.as_deref()?, w)))
+                .collect();
+            if deltas.is_empty() {
+                *posed = None;
+                continue;
+            }
+            let uvs = posed.get_or_insert_with(Vec::new);
+            uvs.clear();
+            uvs.extend_from_slice(own);
+            for (d, w) in deltas {
+                for (uv, d) in uvs.iter_mut().zip(d) {
+                    *uv += *d * w;
+                }
+            }
+        }
     }
 
     fn active_targets(&self) -> Vec<ActiveTarget<'a>> {
@@ -404,7 +470,7 @@ fn transform_normal(m: &Mat3A, n: Vec3A) -> Vec3A {
 /// use kinetrace_engine::{PosedVertices, TriangleMesh};
 ///
 /// let base = TriangleMesh { positions: vec![Vec3::ZERO], ..Default::default() };
-/// let up = MorphTarget { positions: Some(vec![Vec3::Y]), normals: None };
+/// let up = MorphTarget { positions: Some(vec![Vec3::Y]), ..Default::default() };
 /// let mut out = PosedVertices::default();
 /// morph_vertices(&base, &[up], &[0.5], &mut out).unwrap();
 /// assert_eq!(out.positions, [Vec3::new(0.0, 0.5, 0.0)]);

@@ -62,6 +62,8 @@ pub fn morph_targets(mesh: &Mesh, vertices: usize) -> Result<Option<Vec<MorphTar
             .map(|target| MorphTarget {
                 positions: nonzero(target.iter().map(|a| a.position).collect()),
                 normals: nonzero(target.iter().map(|a| a.normal).collect()),
+                // Bevy's morph attributes are positions, normals and tangents only.
+                tex_coords: Vec::new(),
             })
             .collect(),
     ))
@@ -134,6 +136,7 @@ pub(crate) fn sync_morph_targets(
                     e.insert(PosedVertices {
                         positions: mesh.0.positions.clone(),
                         normals: mesh.0.normals.clone(),
+                        tex_coords: Vec::new(),
                     });
                 }
             }

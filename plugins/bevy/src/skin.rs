@@ -109,6 +109,7 @@ pub(crate) fn sync_skins(
             PosedVertices {
                 positions: mesh.0.positions.clone(),
                 normals: mesh.0.normals.clone(),
+                tex_coords: Vec::new(),
             },
         ));
     }

@@ -148,6 +148,30 @@ impl<'s> Reader<'s> {
         })
     }
 
+    /// `VEC2` texture coordinate displacements (a morph target's `TEXCOORD_n`): floats, or
+    /// normalised signed or unsigned bytes or shorts (glTF 2.0 §3.7.2.2; signed as
+    /// `max(c / 127, -1)` and `max(c / 32767, -1)`).
+    pub fn tex_coord_deltas(
+        &self,
+        accessor: Accessor<'_>,
+        used_as: &str,
+    ) -> Result<Vec<Vec2>, GltfError> {
+        self.check(&accessor, used_as, Dimensions::Vec2, &NORMALIZED_OR_FLOAT)?;
+        self.check_normalized(&accessor, used_as)?;
+        let a = &accessor;
+        Ok(match accessor.data_type() {
+            DataType::I8 => self
+                .items::<[i8; 2]>(a, used_as)?
+                .map(|c| Vec2::from(c.map(|c| (f32::from(c) / 127.0).max(-1.0))))
+                .collect(),
+            DataType::I16 => self
+                .items::<[i16; 2]>(a, used_as)?
+                .map(|c| Vec2::from(c.map(|c| (f32::from(c) / 32767.0).max(-1.0))))
+                .collect(),
+            _ => self.tex_coords(accessor, used_as)?,
+        })
+    }
+
     /// `VEC3` or `VEC4` vertex colours (`COLOR_n`): floats, or normalised unsigned bytes or
     /// shorts, as RGBA (a `VEC3` colour gets alpha 1).
     pub fn colors(&self, accessor: Accessor<'_>, used_as: &str) -> Result<Vec<Vec4>, GltfError> {

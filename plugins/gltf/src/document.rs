@@ -7,6 +7,7 @@
 //! percent-decodes to invalid UTF-8. Those are checked here first. Only buffers are loaded
 //! here; the images that materials use are read and decoded later (`image`).
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use gltf::json::validation::{Error as SchemaError, Validate};
@@ -18,6 +19,65 @@ use crate::GltfError;
 pub(crate) struct Source {
     pub document: Document,
     pub buffers: Vec<buffer::Data>,
+    /// The morph targets' `TEXCOORD_n` accessors, which the gltf crate's JSON model drops.
+    pub tex_coord_targets: TexCoordTargets,
+}
+
+/// Per mesh and primitive, per morph target, its `TEXCOORD_n` attributes as `(n, accessor
+/// index)` (indices not checked yet).
+#[derive(Debug, Default)]
+pub(crate) struct TexCoordTargets(HashMap<(usize, usize), Vec<TargetTexCoords>>);
+
+/// One morph target's `TEXCOORD_n` attributes as `(n, accessor index)`, by `n`.
+type TargetTexCoords = Vec<(u32, usize)>;
+
+impl TexCoordTargets {
+    /// Read from the file's JSON (the GLB's JSON chunk or the whole `.gltf`); anything not
+    /// shaped as glTF says is skipped (the schema check has already passed the rest).
+    fn read(bytes: &[u8]) -> Self {
+        let json = match gltf::Glb::from_slice(bytes) {
+            Ok(glb) => serde_json::from_slice::<serde_json::Value>(&glb.json),
+            Err(_) => serde_json::from_slice::<serde_json::Value>(bytes),
+        };
+        let mut out = HashMap::new();
+        let Ok(json) = json else {
+            return Self(out);
+        };
+        let meshes = json.get("meshes").and_then(|m| m.as_array());
+        for (m, mesh) in meshes.into_iter().flatten().enumerate() {
+            let primitives = mesh.get("primitives").and_then(|p| p.as_array());
+            for (p, primitive) in primitives.into_iter().flatten().enumerate() {
+                let targets = primitive.get("targets").and_then(|t| t.as_array());
+                let per_target: Vec<TargetTexCoords> = targets
+                    .into_iter()
+                    .flatten()
+                    .map(|target| {
+                        let attributes = target.as_object().into_iter().flatten();
+                        let mut sets: Vec<(u32, usize)> = attributes
+                            .filter_map(|(name, index)| {
+                                let set = name.strip_prefix("TEXCOORD_")?.parse().ok()?;
+                                Some((set, usize::try_from(index.as_u64()?).ok()?))
+                            })
+                            .collect();
+                        sets.sort_unstable();
+                        sets
+                    })
+                    .collect();
+                if per_target.iter().any(|t| !t.is_empty()) {
+                    out.insert((m, p), per_target);
+                }
+            }
+        }
+        Self(out)
+    }
+
+    /// Target `k`'s `TEXCOORD_n` accessors for primitive `p` of mesh `m`.
+    pub fn of(&self, m: usize, p: usize, k: usize) -> &[(u32, usize)] {
+        self.0
+            .get(&(m, p))
+            .and_then(|t| t.get(k))
+            .map_or(&[], Vec::as_slice)
+    }
 }
 
 /// Reads, parses and validates `path`, and loads its buffers.
@@ -38,7 +98,12 @@ pub(crate) fn open(path: &Path) -> Result<Source, GltfError> {
     let document = Document::from_json_without_validation(root);
     check_buffer_uris(path, &document)?;
     let buffers = load_buffers(path, &document, blob)?;
-    Ok(Source { document, buffers })
+    let tex_coord_targets = TexCoordTargets::read(&bytes);
+    Ok(Source {
+        document,
+        buffers,
+        tex_coord_targets,
+    })
 }
 
 /// Each buffer's bytes: the GLB's BIN chunk, a data URI, or a file beside `path`.

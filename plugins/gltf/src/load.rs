@@ -17,6 +17,7 @@ use crate::animation::load_animations;
 use crate::document::{Source, open};
 use crate::material::Materials;
 use crate::mesh::load_mesh;
+use crate::skins_morphs::TargetSource;
 use crate::skins_morphs::{check_joint_indices, load_skins};
 use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
 
@@ -29,7 +30,11 @@ use crate::{GltfError, GltfScene, NodeData, PrimitiveData};
 /// deltas or inverse bind matrices). It never panics. A texture whose image is missing or
 /// cannot be decoded is left out, with a warning (its material keeps its factors).
 pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
-    let Source { document, buffers } = open(path)?;
+    let Source {
+        document,
+        buffers,
+        tex_coord_targets,
+    } = open(path)?;
     let reader = Reader {
         path,
         buffers: &buffers,
@@ -38,7 +43,13 @@ pub fn load(path: &Path) -> Result<GltfScene, GltfError> {
     let mut materials = Materials::new(path, &document, &buffers);
     let meshes = document
         .meshes()
-        .map(|mesh| load_mesh(reader, mesh, &mut materials, &mut warnings))
+        .map(|mesh| {
+            let targets = TargetSource {
+                document: &document,
+                tex_coords: &tex_coord_targets,
+            };
+            load_mesh(reader, mesh, &mut materials, targets, &mut warnings)
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let mut nodes = document
         .nodes()

@@ -5,7 +5,8 @@
 //! (glTF 2.0 §3.7.2.1 winding: strip triangle `k` is `(k, k+1, k+2)` for even `k`,
 //! `(k+1, k, k+2)` for odd, fan triangle `k` is `(0, k+1, k+2)`). Texture coordinates are
 //! floats or normalised unsigned bytes or shorts; colours `VEC3` or `VEC4` of the same.
-//! Morph targets' `TEXCOORD_n` and `COLOR_n` deltas are not read.
+//! Morph targets' `TEXCOORD_n` deltas are read (for the sets the primitive has); their
+//! `COLOR_n` and `TANGENT` deltas are not.
 
 use std::sync::Arc;
 
@@ -18,7 +19,7 @@ use kinetrace_engine::{TraceMaterial, TriangleMesh};
 use crate::GltfError;
 use crate::accessor::Reader;
 use crate::material::{self, Materials};
-use crate::skins_morphs::{At, load_influences, load_targets};
+use crate::skins_morphs::{At, TargetSource, load_influences, load_targets};
 
 /// One drawable primitive of a glTF mesh. Every node that uses the mesh shares `mesh`,
 /// `influences` and `targets`.
@@ -57,6 +58,7 @@ pub(crate) fn load_mesh(
     reader: Reader<'_>,
     mesh: GltfMesh<'_>,
     materials: &mut Materials<'_>,
+    targets: TargetSource<'_>,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<PrimitiveData>, GltfError> {
     let count = mesh.primitives().len();
@@ -70,7 +72,15 @@ pub(crate) fn load_mesh(
             } else {
                 base_name.clone()
             };
-            load_primitive(reader, mesh.index(), &primitive, name, materials, warnings)
+            load_primitive(
+                reader,
+                mesh.index(),
+                &primitive,
+                name,
+                materials,
+                targets,
+                warnings,
+            )
         })
         .collect()
 }
@@ -81,6 +91,7 @@ fn load_primitive(
     primitive: &Primitive<'_>,
     name: String,
     materials: &mut Materials<'_>,
+    targets: TargetSource<'_>,
     warnings: &mut Vec<String>,
 ) -> Result<PrimitiveData, GltfError> {
     let p = primitive.index();
@@ -153,7 +164,15 @@ fn load_primitive(
         primitive: p,
     };
     let influences = load_influences(reader, place, primitive, positions.len())?;
-    let targets = load_targets(reader, place, primitive, positions.len())?;
+    let targets = load_targets(
+        reader,
+        place,
+        primitive,
+        positions.len(),
+        &tex_coords,
+        targets,
+        warnings,
+    )?;
     Ok(PrimitiveData {
         mesh: Arc::new(TriangleMesh {
             name,

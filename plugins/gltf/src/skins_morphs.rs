@@ -1,17 +1,18 @@
 //! Skins and morph targets into the animation crate's data: glTF 2.0 §3.7.3 ("Skins":
 //! `JOINTS_n`/`WEIGHTS_n` of every set, joints as unsigned bytes or shorts, weights as floats
 //! or normalised unsigned bytes or shorts, `inverseBindMatrices` or identities) and §3.7.2.2
-//! ("Morph Targets": `POSITION` and `NORMAL` deltas, sparse accessors included; tangents are
-//! not used). Counts that do not match the primitive's vertices, non-finite weights, deltas
+//! ("Morph Targets": `POSITION`, `NORMAL` and `TEXCOORD_n` deltas, sparse accessors included;
+//! tangents and colours are not used). Counts that do not match the primitive's vertices, non-finite weights, deltas
 //! or matrices, and joint indices past the skin are errors that name the place.
 
 use std::path::Path;
 
-use glam::Mat4;
+use glam::{Mat4, Vec2};
 use gltf::{Document, Primitive, Semantic};
 use kinetrace_animation::{AnimationError, JointInfluences, MorphTarget};
 
 use crate::accessor::Reader;
+use crate::document::TexCoordTargets;
 use crate::{GltfError, NodeData, PrimitiveData, SkinData};
 
 /// Where a primitive is, for errors.
@@ -76,12 +77,24 @@ pub(crate) fn load_influences(
     JointInfluences::new(sets).map(Some).map_err(|e| at.fail(e))
 }
 
-/// The primitive's morph targets, in order, each checked against `vertices`.
+/// What morph targets are read from beyond the primitive: the document (for accessors by
+/// index) and the targets' `TEXCOORD_n` attributes, which the gltf crate's model drops.
+#[derive(Clone, Copy)]
+pub(crate) struct TargetSource<'a> {
+    pub document: &'a Document,
+    pub tex_coords: &'a TexCoordTargets,
+}
+
+/// The primitive's morph targets, in order, each checked against `vertices`: `POSITION`, `NORMAL`, and `TEXCOORD_n` for each set `n` the primitive has
+/// (`tex_coords`; a target's set the primitive lacks is skipped with a warning).
 pub(crate) fn load_targets(
     reader: Reader<'_>,
     at: At<'_>,
     primitive: &Primitive<'_>,
     vertices: usize,
+    tex_coords: &[Vec<Vec2>],
+    source: TargetSource<'_>,
+    warnings: &mut Vec<String>,
 ) -> Result<Vec<MorphTarget>, GltfError> {
     primitive
         .morph_targets()
@@ -92,9 +105,33 @@ pub(crate) fn load_targets(
                     .map(|a| reader.vec3(a, &at.used_as(&format!("target {k} {what}"))))
                     .transpose()
             };
+            let mut uv_deltas = vec![None; tex_coords.len()];
+            for &(set, index) in source.tex_coords.of(at.mesh, at.primitive, k) {
+                let used_as = at.used_as(&format!("target {k} TEXCOORD_{set}"));
+                let Some(accessor) = source.document.accessors().nth(index) else {
+                    return Err(GltfError::Accessor {
+                        path: at.path.to_owned(),
+                        accessor: index,
+                        used_as,
+                        problem: format!(
+                            "does not exist (the file has {} accessors)",
+                            source.document.accessors().len()
+                        ),
+                    });
+                };
+                let deltas = reader.tex_coord_deltas(accessor, &used_as)?;
+                match uv_deltas.get_mut(set as usize) {
+                    Some(slot) => *slot = Some(deltas),
+                    None => warnings.push(format!(
+                        "{}: {used_as}: ignored: the primitive has no TEXCOORD_{set}",
+                        at.path.display()
+                    )),
+                }
+            }
             let target = MorphTarget {
                 positions: read(target.positions(), "POSITION")?,
                 normals: read(target.normals(), "NORMAL")?,
+                tex_coords: uv_deltas,
             };
             target.check(k, vertices).map_err(|e| at.fail(e))?;
             Ok(target)

@@ -228,6 +228,7 @@ impl GltfScene {
         e.insert(PosedVertices {
             positions: primitive.mesh.positions.clone(),
             normals: primitive.mesh.normals.clone(),
+            tex_coords: Vec::new(),
         });
     }
 

@@ -601,3 +601,105 @@ fn cesium_man_has_its_jpeg_texture() {
     );
     assert!(s.camera.is_none() && s.lights.is_empty());
 }
+
+/// `doc` as a binary glTF (its buffer the BIN chunk), written into `dir`.
+fn write_glb(doc: &Doc, dir: &std::path::Path) -> std::path::PathBuf {
+    let mut root = doc.root.clone();
+    root["buffers"] = json!([{ "byteLength": doc.bin.len() }]);
+    let mut json = serde_json::to_vec(&root).unwrap();
+    while !json.len().is_multiple_of(4) {
+        json.push(b' ');
+    }
+    let mut bin = doc.bin.clone();
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    let path = dir.join("targets.glb");
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// `BYTE` (signed) accessor components.
+const BYTE: u32 = 5120;
+
+#[test]
+fn morph_targets_texture_coordinate_deltas_are_read() {
+    let mut doc = Doc::quad();
+    let shift = doc.accessor(&floats(&[0.25, 0.0].repeat(4)), FLOAT, false, 4, "VEC2");
+    let signed: Vec<u8> = [127i8, -127, 0, 64, -128, 0, 0, 0]
+        .iter()
+        .map(|&b| b as u8)
+        .collect();
+    let snorm = doc.accessor(&signed, BYTE, true, 4, "VEC2");
+    doc.root["meshes"][0]["primitives"][0]["targets"] = json!([
+        { "TEXCOORD_0": shift },
+        { "TEXCOORD_0": snorm, "TEXCOORD_1": shift }
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let from_json = doc.load_in(dir.path());
+    let from_glb = load(&write_glb(&doc, dir.path())).unwrap_or_else(|e| panic!("{e}"));
+    for scene in [&from_json, &from_glb] {
+        let targets = &scene.meshes[0][0].targets;
+        assert_eq!(targets.len(), 2);
+        assert_eq!(
+            targets[0].tex_coords,
+            vec![Some(vec![Vec2::new(0.25, 0.0); 4])]
+        );
+        assert_eq!(
+            targets[1].tex_coords,
+            vec![Some(vec![
+                Vec2::new(1.0, -1.0),
+                Vec2::new(0.0, 64.0 / 127.0),
+                Vec2::new(-1.0, 0.0),
+                Vec2::ZERO,
+            ])],
+            "normalised signed bytes, -128 clamped to -1"
+        );
+        // The quad has no TEXCOORD_1: that delta is left out, with a warning.
+        assert!(
+            scene
+                .warnings
+                .iter()
+                .any(|w| w.contains("target 1 TEXCOORD_1") && w.contains("no TEXCOORD_1")),
+            "{:?}",
+            scene.warnings
+        );
+    }
+}
+
+#[test]
+fn a_morph_targets_texture_coordinates_at_a_missing_accessor_are_an_error() {
+    let mut doc = Doc::quad();
+    doc.root["meshes"][0]["primitives"][0]["targets"] = json!([{ "TEXCOORD_0": 99 }]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = doc.write(dir.path());
+    let error = load(&path).unwrap_err().to_string();
+    for part in [
+        "textures.gltf",
+        "accessor 99",
+        "target 0 TEXCOORD_0",
+        "does not exist",
+    ] {
+        assert!(error.contains(part), "{part:?} not in {error}");
+    }
+    // A delta list of the wrong length names the target too.
+    let mut doc = Doc::quad();
+    let short = doc.accessor(&floats(&[0.0; 4]), FLOAT, false, 2, "VEC2");
+    doc.root["meshes"][0]["primitives"][0]["targets"] = json!([{ "TEXCOORD_0": short }]);
+    let error = load(&doc.write(dir.path())).unwrap_err().to_string();
+    assert!(
+        error.contains("target 0") && error.contains("TEXCOORD"),
+        "{error}"
+    );
+}

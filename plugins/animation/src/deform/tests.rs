@@ -103,10 +103,12 @@ fn morph_with_two_targets() {
         MorphTarget {
             positions: Some(vec![Vec3::X]),
             normals: Some(vec![Vec3::new(1.0, 0.0, -1.0)]),
+            ..Default::default()
         },
         MorphTarget {
             positions: Some(vec![Vec3::new(0.0, 2.0, 0.0)]),
             normals: None,
+            ..Default::default()
         },
     ];
     let mut out = PosedVertices::default();
@@ -128,6 +130,7 @@ fn morph_then_skin() {
     let targets = [MorphTarget {
         positions: Some(vec![Vec3::X]),
         normals: None,
+        ..Default::default()
     }];
     let influences = one_set(vec![[1, 0, 0, 0]], vec![[1.0, 0.0, 0.0, 0.0]]);
     let joints = two_joints();
@@ -193,6 +196,7 @@ fn inputs_that_do_not_fit_are_errors() {
     let target = MorphTarget {
         positions: None,
         normals: Some(vec![Vec3::X; 3]),
+        ..Default::default()
     };
     let error = morph_vertices(&base, &[target], &[1.0], &mut out).unwrap_err();
     assert!(matches!(
@@ -227,6 +231,7 @@ fn influences_and_targets_validate_their_data() {
     let target = MorphTarget {
         positions: Some(vec![Vec3::ZERO, Vec3::INFINITY]),
         normals: None,
+        ..Default::default()
     };
     assert_eq!(
         target.check(3, 2),
@@ -237,4 +242,64 @@ fn influences_and_targets_validate_their_data() {
         })
     );
     assert_eq!(JointInfluences::default().max_joint(), None);
+}
+
+#[test]
+fn morphs_move_the_texture_coordinate_sets_they_have_deltas_for() {
+    use glam::Vec2;
+    let mut base = mesh(vec![Vec3::ZERO, Vec3::X], None);
+    base.tex_coords = vec![
+        vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)],
+        vec![Vec2::new(0.5, 0.5), Vec2::new(0.25, 1.0)],
+    ];
+    // Target 0 moves set 1 and the positions; target 1 moves set 1 again.
+    let targets = [
+        MorphTarget {
+            positions: Some(vec![Vec3::Y; 2]),
+            tex_coords: vec![None, Some(vec![Vec2::new(0.5, 0.0), Vec2::new(0.0, -1.0)])],
+            ..Default::default()
+        },
+        MorphTarget {
+            tex_coords: vec![None, Some(vec![Vec2::new(0.0, 0.25); 2])],
+            ..Default::default()
+        },
+    ];
+    let mut out = PosedVertices::default();
+    morph_vertices(&base, &targets, &[0.5, 2.0], &mut out).unwrap();
+    assert_eq!(out.tex_coords.len(), 2);
+    assert_eq!(
+        out.tex_coords[0], None,
+        "a set no target moves stays the mesh's"
+    );
+    assert_eq!(
+        out.tex_coords[1].as_deref(),
+        Some(&[Vec2::new(0.75, 1.0), Vec2::new(0.25, 1.0)][..]),
+        "base + 0.5 d0 + 2 d1"
+    );
+    assert_eq!(
+        PosedVertices::tex_coords_of(Some(&out), &base, 0),
+        Some(&base.tex_coords[0][..])
+    );
+    assert_eq!(
+        PosedVertices::tex_coords_of(Some(&out), &base, 1),
+        out.tex_coords[1].as_deref()
+    );
+    assert_eq!(PosedVertices::tex_coords_of(Some(&out), &base, 2), None);
+    // Weights at zero: nothing moved, the mesh's sets again.
+    morph_vertices(&base, &targets, &[0.0, 0.0], &mut out).unwrap();
+    assert_eq!(out.tex_coords, vec![None, None]);
+    // Deltas that do not fit are errors naming the attribute.
+    let short = MorphTarget {
+        tex_coords: vec![Some(vec![Vec2::ZERO])],
+        ..Default::default()
+    };
+    let e = short.check(3, 2).unwrap_err().to_string();
+    assert!(e.contains("target 3") && e.contains("TEXCOORD"), "{e}");
+    let nan = MorphTarget {
+        tex_coords: vec![Some(vec![Vec2::ZERO, Vec2::NAN])],
+        ..Default::default()
+    };
+    let e = nan.check(0, 2).unwrap_err().to_string();
+    assert!(e.contains("TEXCOORD") && e.contains("vertex 1"), "{e}");
+    assert!(morph_vertices(&base, &[short], &[1.0], &mut out).is_err());
 }

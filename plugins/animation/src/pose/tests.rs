@@ -181,10 +181,12 @@ fn morph_weights_come_from_the_parent_node() {
         MorphTarget {
             positions: Some(vec![Vec3::X, Vec3::X]),
             normals: None,
+            ..Default::default()
         },
         MorphTarget {
             positions: Some(vec![Vec3::Z, Vec3::ZERO]),
             normals: Some(vec![Vec3::new(0.0, -1.0, 1.0), Vec3::ZERO]),
+            ..Default::default()
         },
     ]);
     primitive.insert(MorphTargets(targets));
@@ -306,6 +308,7 @@ fn removing_the_own_weights_poses_with_the_parents_that_frame() {
     primitive.insert(MorphTargets(Arc::new([MorphTarget {
         positions: Some(vec![Vec3::X, Vec3::X]),
         normals: None,
+        ..Default::default()
     }])));
     primitive.insert(MorphWeights(vec![1.0]));
     let node = primitive.get::<ChildOf>().unwrap().parent();
@@ -335,6 +338,7 @@ fn removing_the_skin_poses_the_morph_alone_that_frame() {
         MorphTargets(Arc::new([MorphTarget {
             positions: Some(vec![Vec3::Z, Vec3::Z]),
             normals: None,
+            ..Default::default()
         }])),
         MorphWeights(vec![1.0]),
     ));

@@ -36,6 +36,7 @@ fn posed(mesh: &TraceMesh, mut f: impl FnMut(Vec3) -> Vec3) -> PosedVertices {
     PosedVertices {
         positions: mesh.0.positions.iter().map(|&p| f(p)).collect(),
         normals: None,
+        tex_coords: Vec::new(),
     }
 }
 

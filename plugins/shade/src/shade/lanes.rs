@@ -212,8 +212,7 @@ pub(crate) fn light_chunk(
                 }
                 if let Some((axis, cos_outer, scale)) = cone {
                     for x in 0..LANES {
-                        let a = ((-(axis.x * tx[x] + axis.y * ty[x] + axis.z * tz[x])
-                            - cos_outer)
+                        let a = ((-(axis.x * tx[x] + axis.y * ty[x] + axis.z * tz[x]) - cos_outer)
                             * scale)
                             .clamp(0.0, 1.0);
                         e[x] *= a * a;

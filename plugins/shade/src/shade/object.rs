@@ -13,10 +13,15 @@ struct Textured<'a> {
 }
 
 impl<'a> Textured<'a> {
-    /// `texture` over `mesh`'s set, or `None` when the mesh lacks the set.
-    fn of(texture: Option<&'a TextureRef>, mesh: &'a TriangleMesh) -> Option<Self> {
+    /// `texture` over its coordinate set as `mesh` is drawn (posed by a morph when `posed`
+    /// moved it), or `None` when the mesh lacks the set.
+    fn of(
+        texture: Option<&'a TextureRef>,
+        mesh: &'a TriangleMesh,
+        posed: Option<&'a PosedVertices>,
+    ) -> Option<Self> {
         let texture = texture?;
-        let uvs = mesh.tex_coords.get(texture.tex_coord as usize)?;
+        let uvs = PosedVertices::tex_coords_of(posed, mesh, texture.tex_coord as usize)?;
         (uvs.len() == mesh.positions.len()).then_some(Self { texture, uvs })
     }
 
@@ -83,10 +88,11 @@ impl<'a> ShadeObject<'a> {
             normal_matrix,
             base_color: material.map_or(Vec4::ONE, |m| m.base_color),
             colors,
-            base_texture: material.and_then(|m| Textured::of(m.base_color_texture.as_ref(), mesh)),
+            base_texture: material
+                .and_then(|m| Textured::of(m.base_color_texture.as_ref(), mesh, posed)),
             emissive: material.map_or(Vec3::ZERO, |m| m.emissive),
             emissive_texture: material
-                .and_then(|m| Textured::of(m.emissive_texture.as_ref(), mesh)),
+                .and_then(|m| Textured::of(m.emissive_texture.as_ref(), mesh, posed)),
             flat_albedo: None,
             flat_emission: None,
         };
@@ -251,7 +257,8 @@ impl<'o, 'a> Lookup<'o, 'a> {
     /// The world position and normal (not unit) of `hit` on `obj` (its entity's object).
     #[inline(always)]
     pub(crate) fn surface(&mut self, obj: &ShadeObject<'_>, hit: &Hit) -> (Vec3A, Vec3A) {
-        self.corners(obj, hit.entity, hit.prim).surface(hit.u, hit.v)
+        self.corners(obj, hit.entity, hit.prim)
+            .surface(hit.u, hit.v)
     }
 
     /// The world corners of triangle `prim` of `obj` (`entity`'s object).
