@@ -149,6 +149,39 @@ impl Doc {
         path
     }
 
+    /// Writes `textures.glb` into `dir`: the same document as a binary glTF, its buffer the
+    /// BIN chunk.
+    pub fn write_glb(&self, dir: &Path) -> PathBuf {
+        let mut root = self.root.clone();
+        root["buffers"] = json!([{ "byteLength": self.bin.len() }]);
+        let mut json = serde_json::to_vec(&root).unwrap();
+        while !json.len().is_multiple_of(4) {
+            json.push(b' ');
+        }
+        let mut bin = self.bin.clone();
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+        let total = 12 + 8 + json.len() + 8 + bin.len();
+        let mut out = Vec::with_capacity(total);
+        for chunk in [
+            &b"glTF"[..],
+            &2u32.to_le_bytes(),
+            &(total as u32).to_le_bytes(),
+            &(json.len() as u32).to_le_bytes(),
+            b"JSON",
+            &json,
+            &(bin.len() as u32).to_le_bytes(),
+            b"BIN\0",
+            &bin,
+        ] {
+            out.extend_from_slice(chunk);
+        }
+        let path = dir.join("textures.glb");
+        std::fs::write(&path, out).unwrap();
+        path
+    }
+
     /// Writes the file into `dir` and loads it.
     pub fn load_in(&self, dir: &Path) -> GltfScene {
         load(&self.write(dir)).unwrap_or_else(|e| panic!("{e}"))

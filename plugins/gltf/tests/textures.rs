@@ -602,34 +602,6 @@ fn cesium_man_has_its_jpeg_texture() {
     assert!(s.camera.is_none() && s.lights.is_empty());
 }
 
-/// `doc` as a binary glTF (its buffer the BIN chunk), written into `dir`.
-fn write_glb(doc: &Doc, dir: &std::path::Path) -> std::path::PathBuf {
-    let mut root = doc.root.clone();
-    root["buffers"] = json!([{ "byteLength": doc.bin.len() }]);
-    let mut json = serde_json::to_vec(&root).unwrap();
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let mut bin = doc.bin.clone();
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    let path = dir.join("targets.glb");
-    std::fs::write(&path, out).unwrap();
-    path
-}
-
 /// `BYTE` (signed) accessor components.
 const BYTE: u32 = 5120;
 
@@ -648,7 +620,7 @@ fn morph_targets_texture_coordinate_deltas_are_read() {
     ]);
     let dir = tempfile::tempdir().unwrap();
     let from_json = doc.load_in(dir.path());
-    let from_glb = load(&write_glb(&doc, dir.path())).unwrap_or_else(|e| panic!("{e}"));
+    let from_glb = load(&doc.write_glb(dir.path())).unwrap_or_else(|e| panic!("{e}"));
     for scene in [&from_json, &from_glb] {
         let targets = &scene.meshes[0][0].targets;
         assert_eq!(targets.len(), 2);
