@@ -4,6 +4,8 @@
 
 mod common;
 
+use common::text;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -14,14 +16,6 @@ fn kinetrace(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("run kinetrace")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 /// Renders `scene` to a PNG in `dir` and asserts failure with a message naming the file and

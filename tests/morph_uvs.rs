@@ -10,7 +10,7 @@ use std::sync::Arc;
 use bevy_app::App;
 use bevy_ecs::entity::Entity;
 use bevy_transform::components::Transform;
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec4};
 use kinetrace::animation::{MorphTarget, MorphTargets, MorphWeights};
 use kinetrace::engine::material::{Filter, Sampler, Texture, Wrap};
 use kinetrace::prelude::*;
@@ -39,25 +39,12 @@ fn texture() -> TextureRef {
 /// The morph's displacement of every texture coordinate (three texels right, one down).
 const SHIFT: Vec2 = Vec2::new(3.0 / 8.0, 1.0 / 8.0);
 
-/// A quad over `[-1, 1]^2` at z = 0 whose texture coordinates span the image once, moved by
+/// The quad of `common::quad` with texture coordinates spanning the image once, moved by
 /// `shift`.
 fn quad(shift: Vec2) -> TriangleMesh {
-    TriangleMesh {
-        name: "quad".into(),
-        positions: vec![
-            Vec3::new(-1.0, 1.0, 0.0),
-            Vec3::new(1.0, 1.0, 0.0),
-            Vec3::new(1.0, -1.0, 0.0),
-            Vec3::new(-1.0, -1.0, 0.0),
-        ],
-        indices: vec![[0, 3, 2], [0, 2, 1]],
-        tex_coords: vec![
-            [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
-                .map(|(u, v)| Vec2::new(u, v) + shift)
-                .to_vec(),
-        ],
-        ..Default::default()
-    }
+    common::quad(
+        [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].map(|(u, v)| Vec2::new(u, v) + shift),
+    )
 }
 
 fn material(masked: bool) -> TraceMaterial {

@@ -3,6 +3,10 @@
 //! frame per rendered frame, `.png` without `{frame}` over several frames as an APNG, an
 //! OpenEXR of float pixels; an unknown extension fails naming the file and writes nothing.
 
+mod common;
+
+use common::{files_in, text};
+
 use std::io::BufReader;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -22,26 +26,9 @@ fn render(out: &Path, frames: &str) -> Output {
         .expect("run kinetrace")
 }
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
 fn render_ok(out: &Path, frames: &str) {
     let o = render(out, frames);
     assert!(o.status.success(), "render {}: {}", out.display(), text(&o));
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 /// The frames of the APNG at `path` (failing if it is not an APNG), RGBA8.

@@ -36,23 +36,10 @@ fn texel(x: u32, y: u32) -> Vec3 {
 /// A quad over `[-1, 1]^2` at z = 0, with texture coordinates `(0, 0)` at its top left and
 /// `(2, 2)` at its bottom right (two tiles each way), and vertex colours.
 fn quad(colors: Option<Vec<Vec4>>) -> TraceMesh {
+    let uvs = [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)].map(|(u, v)| Vec2::new(u, v));
     TraceMesh::new(TriangleMesh {
-        name: "quad".into(),
-        positions: vec![
-            Vec3::new(-1.0, 1.0, 0.0),
-            Vec3::new(1.0, 1.0, 0.0),
-            Vec3::new(1.0, -1.0, 0.0),
-            Vec3::new(-1.0, -1.0, 0.0),
-        ],
-        indices: vec![[0, 3, 2], [0, 2, 1]],
-        tex_coords: vec![vec![
-            Vec2::new(0.0, 0.0),
-            Vec2::new(2.0, 0.0),
-            Vec2::new(2.0, 2.0),
-            Vec2::new(0.0, 2.0),
-        ]],
         colors,
-        ..Default::default()
+        ..common::quad(uvs)
     })
 }
 

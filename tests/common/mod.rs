@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use bevy_app::App;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec2, Vec3};
 use kinetrace::prelude::*;
 
 /// A file in the repository's `assets/`.
@@ -31,6 +31,23 @@ pub fn square() -> TraceMesh {
         indices: vec![[0, 1, 2], [0, 2, 3]],
         ..Default::default()
     })
+}
+
+/// A quad over `[-1, 1]^2` at z = 0 facing +Z, corners top left, top right, bottom right,
+/// bottom left, with texture coordinate set 0 `uvs` at those corners.
+pub fn quad(uvs: [Vec2; 4]) -> TriangleMesh {
+    TriangleMesh {
+        name: "quad".into(),
+        positions: vec![
+            Vec3::new(-1.0, 1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(-1.0, -1.0, 0.0),
+        ],
+        indices: vec![[0, 3, 2], [0, 2, 1]],
+        tex_coords: vec![uvs.to_vec()],
+        ..Default::default()
+    }
 }
 
 /// Every ordered pair of structure kinds once, on consecutive frames, from the BVH back to it.
@@ -366,4 +383,23 @@ pub fn brute_force_frame(app: &mut App) -> TraceResult {
         }
     }
     out
+}
+
+/// The names of the files in `dir`, sorted.
+pub fn files_in(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// A command's standard output and error, together.
+pub fn text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }

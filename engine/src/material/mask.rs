@@ -44,8 +44,11 @@ impl AlphaMask {
         let AlphaMode::Mask { cutoff } = material.alpha else {
             return None;
         };
+        let mut from_pose = false;
         let texture = material.base_color_texture.as_ref().and_then(|t| {
             let set = PosedVertices::tex_coords_of(posed, mesh, t.tex_coord as usize)?;
+            // The pose's set unless it is the mesh's own.
+            from_pose = !std::ptr::eq(set, mesh.tex_coords[t.tex_coord as usize].as_slice());
             let corners = mesh
                 .indices
                 .iter()
@@ -59,12 +62,6 @@ impl AlphaMask {
                 .map(|tri| tri.map(|k| c[k as usize].w))
                 .collect()
         });
-        let from_pose = texture.is_some()
-            && material.base_color_texture.as_ref().is_some_and(|t| {
-                PosedVertices::of(posed, mesh)
-                    .and_then(|p| p.tex_coords.get(t.tex_coord as usize)?.as_ref())
-                    .is_some()
-            });
         Some(Self {
             cutoff,
             factor: material.base_color.w,

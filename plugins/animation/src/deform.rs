@@ -226,6 +226,7 @@ struct ActiveTarget<'a> {
     weight: f32,
     positions: Option<&'a [Vec3]>,
     normals: Option<&'a [Vec3]>,
+    tex_coords: &'a [Option<Vec<Vec2>>],
 }
 
 impl<'a> Deformation<'a> {
@@ -288,44 +289,8 @@ impl<'a> Deformation<'a> {
         for_chunks(&mut out.positions, normals, |start, p, n| {
             chunk.pose(start, p, n)
         });
-        self.pose_tex_coords(base, &mut out.tex_coords);
+        pose_tex_coords(&active, base, &mut out.tex_coords);
         Ok(())
-    }
-
-    /// Each texture coordinate set some active target moves: the mesh's plus each target's
-    /// weighted deltas, target by target (skins do not move texture coordinates); `None`
-    /// for the others.
-    fn pose_tex_coords(&self, base: &TriangleMesh, out: &mut Vec<Option<Vec<Vec2>>>) {
-        let targets: Vec<(&MorphTarget, f32)> = self
-            .morph
-            .iter()
-            .flat_map(|m| {
-                m.targets
-                    .iter()
-                    .zip(m.weights)
-                    .filter(|&(_, &w)| w != 0.0)
-                    .map(|(t, &w)| (t, w))
-            })
-            .collect();
-        out.resize(base.tex_coords.len(), None);
-        for (set, (posed, own)) in out.iter_mut().zip(&base.tex_coords).enumerate() {
-            let deltas: Vec<(&[Vec2], f32)> = targets
-                .iter()
-                .filter_map(|&(t, w)| Some((t.tex_coords.get(set)?.as_deref()?, w)))
-                .collect();
-            if deltas.is_empty() {
-                *posed = None;
-                continue;
-            }
-            let uvs = posed.get_or_insert_with(Vec::new);
-            uvs.clear();
-            uvs.extend_from_slice(own);
-            for (d, w) in deltas {
-                for (uv, d) in uvs.iter_mut().zip(d) {
-                    *uv += *d * w;
-                }
-            }
-        }
     }
 
     fn active_targets(&self) -> Vec<ActiveTarget<'a>> {
@@ -336,13 +301,46 @@ impl<'a> Deformation<'a> {
             .targets
             .iter()
             .zip(morph.weights)
-            .filter(|&(t, &w)| w != 0.0 && (t.positions.is_some() || t.normals.is_some()))
+            .filter(|&(t, &w)| {
+                w != 0.0
+                    && (t.positions.is_some() || t.normals.is_some() || !t.tex_coords.is_empty())
+            })
             .map(|(t, &weight)| ActiveTarget {
                 weight,
                 positions: t.positions.as_deref(),
                 normals: t.normals.as_deref(),
+                tex_coords: &t.tex_coords,
             })
             .collect()
+    }
+}
+
+/// Each texture coordinate set some active target moves: the mesh's plus each target's
+/// weighted deltas, target by target (skins do not move texture coordinates); `None` for the
+/// others.
+fn pose_tex_coords(
+    active: &[ActiveTarget<'_>],
+    base: &TriangleMesh,
+    out: &mut Vec<Option<Vec<Vec2>>>,
+) {
+    out.resize(base.tex_coords.len(), None);
+    for (set, (posed, own)) in out.iter_mut().zip(&base.tex_coords).enumerate() {
+        let mut moving = active
+            .iter()
+            .filter_map(|t| Some((t.tex_coords.get(set)?.as_deref()?, t.weight)))
+            .peekable();
+        if moving.peek().is_none() {
+            *posed = None;
+            continue;
+        }
+        let uvs = posed.get_or_insert_with(Vec::new);
+        uvs.clear();
+        uvs.extend_from_slice(own);
+        for (d, w) in moving {
+            for (uv, d) in uvs.iter_mut().zip(d) {
+                *uv += *d * w;
+            }
+        }
     }
 }
 

@@ -35,12 +35,14 @@ impl TexCoordTargets {
     /// Read from the file's JSON (the GLB's JSON chunk or the whole `.gltf`); anything not
     /// shaped as glTF says is skipped (the schema check has already passed the rest).
     fn read(bytes: &[u8]) -> Self {
-        let json = match gltf::Glb::from_slice(bytes) {
-            Ok(glb) => serde_json::from_slice::<serde_json::Value>(&glb.json),
-            Err(_) => serde_json::from_slice::<serde_json::Value>(bytes),
-        };
+        let glb = gltf::Glb::from_slice(bytes).ok();
+        let text = glb.as_ref().map_or(bytes, |g| &g.json);
         let mut out = HashMap::new();
-        let Ok(json) = json else {
+        // A second parse of the JSON only for a file that has morph targets.
+        if !text.windows(9).any(|w| w == b"\"targets\"") {
+            return Self(out);
+        }
+        let Ok(json) = serde_json::from_slice::<serde_json::Value>(text) else {
             return Self(out);
         };
         let meshes = json.get("meshes").and_then(|m| m.as_array());

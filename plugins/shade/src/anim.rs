@@ -276,6 +276,7 @@ mod tests {
     use image::codecs::gif::GifDecoder;
 
     use super::*;
+    use crate::output::tests::files_in;
 
     /// Two 3x2 frames: a few flat colours, then the same shifted.
     fn frames() -> [Framebuffer; 2] {
@@ -311,13 +312,14 @@ mod tests {
         }
     }
 
-    fn files_in(dir: &Path) -> Vec<String> {
-        let mut names: Vec<_> = std::fs::read_dir(dir)
+    /// Every frame of the GIF at `path`.
+    fn gif_frames(path: &Path) -> Vec<image::Frame> {
+        let file = BufReader::new(std::fs::File::open(path).unwrap());
+        GifDecoder::new(file)
             .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
+            .into_frames()
+            .collect_frames()
+            .unwrap()
     }
 
     fn record(format: AnimationFormat, path: &Path, fbs: &[Framebuffer]) -> Animation {
@@ -339,12 +341,7 @@ mod tests {
         anim.finish().unwrap();
         assert_eq!(files_in(dir.path()), ["a.gif"], "no temporary file left");
 
-        let file = BufReader::new(std::fs::File::open(&path).unwrap());
-        let decoded = GifDecoder::new(file)
-            .unwrap()
-            .into_frames()
-            .collect_frames()
-            .unwrap();
+        let decoded = gif_frames(&path);
         assert_eq!(decoded.len(), 2);
         for (frame, fb) in decoded.iter().zip(&fbs) {
             // Six colours fit the palette: exact.
@@ -362,12 +359,7 @@ mod tests {
         let path = dir.path().join("g.gif");
         let fbs = [gradient(256, 128), gradient(256, 128)];
         record(AnimationFormat::Gif, &path, &fbs).finish().unwrap();
-        let file = BufReader::new(std::fs::File::open(&path).unwrap());
-        let decoded = GifDecoder::new(file)
-            .unwrap()
-            .into_frames()
-            .collect_frames()
-            .unwrap();
+        let decoded = gif_frames(&path);
         assert_eq!(decoded.len(), 2);
         let first = decoded[0].buffer();
         assert_eq!(first.dimensions(), (256, 128));

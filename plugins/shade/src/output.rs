@@ -281,7 +281,7 @@ pub(crate) fn write_atomically(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn fb(shade: u8) -> Framebuffer {
@@ -293,7 +293,8 @@ mod tests {
         }
     }
 
-    fn files_in(dir: &Path) -> Vec<String> {
+    /// The names of the files in `dir`, sorted.
+    pub(crate) fn files_in(dir: &Path) -> Vec<String> {
         let mut names: Vec<_> = std::fs::read_dir(dir)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
