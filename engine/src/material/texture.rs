@@ -2,6 +2,8 @@
 //! decoded exactly on lookup, others as linear floats), a sampler's wrap modes and filters,
 //! and the `KHR_texture_transform` of the texture coordinates.
 
+mod lanes;
+
 use std::sync::LazyLock;
 
 use glam::{Affine2, Mat2, Vec2, Vec4};

@@ -3,8 +3,8 @@
 //! shadow answers) run as loops over sixteen lanes that LLVM vectorises, compiled per
 //! instruction set through the row's `simd::dispatch`.
 
-use glam::Vec3;
-use kinetrace_engine::{LightKind, PlacedLight};
+use glam::{Vec2, Vec3};
+use kinetrace_engine::{LightKind, PlacedLight, TextureRef};
 
 use super::object::Corners;
 
@@ -88,6 +88,49 @@ impl Chunk {
     pub fn splat_add(&mut self, add: Vec3) {
         for (lane, v) in self.add.iter_mut().zip(add.to_array()) {
             *lane = [v; LANES];
+        }
+    }
+}
+
+/// The lanes of a chunk still to be multiplied by their base colour texture: the texture
+/// each reads (none for the others) and where.
+pub(crate) struct Textures<'t> {
+    texture: [Option<&'t TextureRef>; LANES],
+    u: Lane,
+    v: Lane,
+}
+
+impl<'t> Textures<'t> {
+    pub fn new() -> Self {
+        Self {
+            texture: [None; LANES],
+            u: [0.0; LANES],
+            v: [0.0; LANES],
+        }
+    }
+
+    /// Lane `l` reads `texture` at the (transformed) coordinate `uv`.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, texture: &'t TextureRef, uv: Vec2) {
+        self.texture[l] = Some(texture);
+        (self.u[l], self.v[l]) = (uv.x, uv.y);
+    }
+
+    /// Multiplies each waiting lane's `albedo` by its texture's colour, one lane-wise
+    /// lookup per texture the chunk reads (as [`TextureRef::sample`] would, bit for bit),
+    /// and forgets the lanes.
+    #[inline(always)]
+    pub fn apply(&mut self, albedo: &mut [Lane; 3]) {
+        while let Some(t) = self.texture.iter().flatten().next().copied() {
+            let c = t.sampler.sample_rgb_lanes(&t.texture, &self.u, &self.v);
+            for l in 0..LANES {
+                if self.texture[l].is_some_and(|x| std::ptr::eq(x, t)) {
+                    for (a, c) in albedo.iter_mut().zip(&c) {
+                        a[l] *= c[l];
+                    }
+                    self.texture[l] = None;
+                }
+            }
         }
     }
 }

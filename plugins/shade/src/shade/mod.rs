@@ -8,12 +8,12 @@ mod lanes;
 mod object;
 mod srgb;
 
-use glam::{Vec3, Vec4};
+use glam::Vec3;
 use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{Framebuffer, Hit, TraceResult};
 use rayon::prelude::*;
 
-use lanes::{Chunk, LANES, LitBy, light_chunk};
+use lanes::{Chunk, LANES, LitBy, Textures, light_chunk};
 use object::Lookup;
 pub use object::{ShadeObject, ShadeObjects};
 pub use srgb::{Srgb8, linear_to_srgb8};
@@ -336,14 +336,22 @@ impl Shader<'_, '_> {
                 None => {
                     // Every lane is a hit here; `match`, not `map_or`, whose closure was
                     // compiled out of line in the baseline build.
+                    let mut textures = Textures::new();
                     for (l, h) in hits.iter().enumerate().take(LANES) {
                         let a = match h {
-                            Some(h) => obj.albedo(h),
-                            None => Vec4::ZERO,
+                            Some(h) => {
+                                let (a, texture) = obj.albedo_parts(h);
+                                if let Some((t, uv)) = texture {
+                                    textures.set(l, t, uv);
+                                }
+                                a
+                            }
+                            None => Vec3::ZERO,
                         };
                         (chunk.albedo[0][l], chunk.albedo[1][l], chunk.albedo[2][l]) =
                             (a.x, a.y, a.z);
                     }
+                    textures.apply(&mut chunk.albedo);
                 }
             }
             match obj.flat_emission() {
@@ -360,6 +368,10 @@ impl Shader<'_, '_> {
             }
             return;
         }
+        // PERF: the textures looked up after the loop, lane-wise: one lookup at a time,
+        // each lane's texel cache misses waited on the one before (measured in this
+        // commit's parent).
+        let mut textures = Textures::new();
         for (l, hit) in hits.iter().enumerate() {
             let sample = match hit
                 .as_ref()
@@ -367,9 +379,16 @@ impl Shader<'_, '_> {
             {
                 Some((hit, obj)) => {
                     let (p, n) = lookup.surface(obj, hit);
-                    let albedo = obj
-                        .flat_albedo()
-                        .unwrap_or_else(|| obj.albedo(hit).truncate());
+                    let albedo = match obj.flat_albedo() {
+                        Some(a) => a,
+                        None => {
+                            let (a, texture) = obj.albedo_parts(hit);
+                            if let Some((t, uv)) = texture {
+                                textures.set(l, t, uv);
+                            }
+                            a
+                        }
+                    };
                     let emission = obj.flat_emission().unwrap_or_else(|| obj.emission(hit));
                     [p.into(), n.into(), albedo, emission]
                 }
@@ -377,6 +396,7 @@ impl Shader<'_, '_> {
             };
             chunk.set(l, sample);
         }
+        textures.apply(&mut chunk.albedo);
     }
 }
 

@@ -31,6 +31,16 @@ impl<'a> Textured<'a> {
         let [a, b, c] = idx.map(|i| self.uvs[i as usize]);
         self.texture.sample(a * w + b * u + c * v)
     }
+
+    /// Where [`Self::sample`] reads the image: the texture coordinate at barycentrics
+    /// `(w, u, v)` of corners `idx`, transformed.
+    #[inline(always)]
+    fn at(&self, idx: [u32; 3], [w, u, v]: [f32; 3]) -> Vec2 {
+        let [a, b, c] = idx.map(|i| self.uvs[i as usize]);
+        self.texture
+            .transform
+            .transform_point2(a * w + b * u + c * v)
+    }
 }
 
 /// What shading needs to know of a hit entity, borrowed from the world for one frame.
@@ -143,6 +153,26 @@ impl<'a> ShadeObject<'a> {
             c *= t.sample(idx, bary);
         }
         c
+    }
+
+    /// [`Self::albedo`]'s red, green and blue in two parts: the factor times the vertex
+    /// colour, and the base colour texture with the (transformed) coordinate it is read at,
+    /// whose colour there multiplies the first (so that a chunk's texture lookups can run
+    /// lane-wise, [`super::lanes::Textures`]).
+    #[inline(always)]
+    pub(crate) fn albedo_parts(&self, hit: &Hit) -> (Vec3, Option<(&'a TextureRef, Vec2)>) {
+        let mut c = self.base_color;
+        if self.colors.is_none() && self.base_texture.is_none() {
+            return (c.truncate(), None);
+        }
+        let idx = self.indices[hit.prim as usize];
+        let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
+        if let Some(colors) = self.colors {
+            let [a, b, d] = idx.map(|i| colors[i as usize]);
+            c *= a * bary[0] + b * bary[1] + d * bary[2];
+        }
+        let texture = self.base_texture.map(|t| (t.texture, t.at(idx, bary)));
+        (c.truncate(), texture)
     }
 
     /// Linear RGB emission at a hit (inlined as [`Self::albedo`] is).
