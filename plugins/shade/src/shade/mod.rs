@@ -84,14 +84,20 @@ pub fn shade_pixels(
     };
     fb.width = w as u32;
     fb.height = h as u32;
-    fb.pixels.clear();
-    fb.pixels.resize(w * h, [0, 0, 0, 255]);
-    fb.hdr.clear();
     if w == 0 || h == 0 || result.primary.len() != samples {
+        fb.pixels.clear();
+        fb.pixels.resize(w * h, [0, 0, 0, 255]);
+        fb.hdr.clear();
         return;
     }
+    // PERF: every pixel is written below, so a framebuffer of the right size is not
+    // cleared first: clearing it was a single-threaded pass over the whole image before
+    // the parallel one (measured in this commit's parent).
+    fb.pixels.resize(w * h, [0, 0, 0, 255]);
+    fb.pixels.truncate(w * h);
     if params.hdr {
         fb.hdr.resize(w * h, [0.0; 3]);
+        fb.hdr.truncate(w * h);
         fb.pixels
             .par_chunks_mut(w)
             .zip(fb.hdr.par_chunks_mut(w))
@@ -106,6 +112,7 @@ pub fn shade_pixels(
                 });
             });
     } else {
+        fb.hdr.clear();
         fb.pixels.par_chunks_mut(w).enumerate().for_each_init(
             Scratch::default,
             |scratch, (y, px)| {
@@ -320,13 +327,17 @@ impl Shader<'_, '_> {
         let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
         let mut one_triangle = true;
         for (h, (u, v)) in hits.iter().zip(u.iter_mut().zip(v.iter_mut())) {
-            match h {
-                Some(h) => {
-                    (*u, *v) = (h.u, h.v);
-                    one_triangle &= h.entity == first.entity && h.prim == first.prim;
-                }
-                None => one_triangle = false,
-            }
+            // `&`, not `&&`, and both arms values: no branch a lane.
+            let (hu, hv, same) = match h {
+                Some(h) => (
+                    h.u,
+                    h.v,
+                    (h.entity == first.entity) & (h.prim == first.prim),
+                ),
+                None => (0.0, 0.0, false),
+            };
+            (*u, *v) = (hu, hv);
+            one_triangle &= same;
         }
         if one_triangle && let Some(obj) = lookup.get(first.entity) {
             let corners = lookup.corners(obj, first.entity, first.prim);
