@@ -25,16 +25,18 @@ const FLOOR: f32 = 1.0e-4;
 const FIRST_BUCKET: u32 = FLOOR.to_bits() >> SHIFT;
 const BUCKETS: usize = ((1.0f32.to_bits() >> SHIFT) - FIRST_BUCKET + 1) as usize;
 
-/// The encoding table, per bucket: the code of its lowest value, and the least value of the
-/// next code (`+inf` past code 255), so that a value's code is the first plus one when it
-/// reaches the second.
+/// The encoding table, per bucket: the code of its lowest value, and where in the bucket
+/// the next code starts (the low 16 bits of that value, the bits above being the bucket's;
+/// `0x1_0000`, past every value of the bucket, when it starts in a later bucket), so that a
+/// value's code is the first plus one when its low bits reach the second.
 ///
-/// PERF: both in one 64-bit entry, one load a value: two tables' loads made the encoding
-/// the shading's largest single cost (measured in this commit's parent).
+/// PERF: both in one 32-bit entry, one load a value (two tables' loads made the encoding
+/// the shading's largest single cost), and half the bytes of a 64-bit entry holding the
+/// whole value (measured in this commit's parent).
 struct Table {
-    /// Per bucket: the code of its lowest value in the low half, and in the high half the
-    /// bits of the least linear value whose code is one more.
-    entries: [u64; BUCKETS],
+    /// Per bucket: the code of its lowest value above bit 17, the next code's start in the
+    /// bucket in the low 17 bits.
+    entries: [u32; BUCKETS],
 }
 
 /// The least value in `[0, 1]` whose code is at least `k`, by bisection on the float's bits
@@ -74,7 +76,22 @@ static TABLE: LazyLock<Box<Table>> = LazyLock::new(|| {
             f32::from_bits((FIRST_BUCKET + b as u32) << SHIFT)
         };
         let k = linear_to_srgb8(lowest);
-        t.entries[b] = u64::from(k) | (u64::from(starts[usize::from(k) + 1].to_bits()) << 32);
+        let next = starts[usize::from(k) + 1].to_bits();
+        let bucket = FIRST_BUCKET + b as u32;
+        assert!(
+            b == 0 || next >> SHIFT >= bucket,
+            "the next code starts above the bucket's lowest value"
+        );
+        assert!(
+            next >> SHIFT > bucket || starts[usize::from(k) + 2].to_bits() >> SHIFT > bucket,
+            "a bucket holds at most one code boundary"
+        );
+        let at = if next >> SHIFT == bucket {
+            next & 0xFFFF
+        } else {
+            0x1_0000
+        };
+        t.entries[b] = (u32::from(k) << 17) | at;
     }
     t
 });
@@ -96,23 +113,26 @@ impl Srgb8 {
         self.code(c) as u8
     }
 
-    /// [`Self::encode`] as a `u32`: two table loads by one index.
+    /// [`Self::encode`] as a `u32`: one table load.
     #[inline(always)]
     fn code(self, c: f32) -> u32 {
         // `max` maps NaN to 0, as the curve's clamp and cast do (`clamp` would keep NaN);
         // the sign bit is dropped so that -0 lands in the first bucket.
         #[allow(clippy::manual_clamp, reason = "clamp keeps NaN; max maps it to 0")]
         let c = c.max(0.0).min(1.0);
-        let b = ((c.to_bits() & 0x7FFF_FFFF) >> SHIFT).max(FIRST_BUCKET) - FIRST_BUCKET;
+        let bits = c.to_bits() & 0x7FFF_FFFF;
+        let b = (bits >> SHIFT).max(FIRST_BUCKET) - FIRST_BUCKET;
         let b = (b as usize).min(BUCKETS - 1);
         let e = self.0.entries[b];
-        e as u32 + u32::from(c >= f32::from_bits((e >> 32) as u32))
+        // Below the first bucket (clamped into it) nothing reaches its `0x1_0000`.
+        (e >> 17) + u32::from(bits & 0xFFFF >= e & 0x1_FFFF)
     }
 
     /// Encodes a row of linear colours, by component, into opaque RGBA8 pixels.
     ///
-    /// PERF: the table read value by value; AVX2 gathers of the same loads were slower
-    /// (measured in this commit's parent, on an AVX2-only EPYC).
+    /// PERF: the table read value by value; AVX2 gathers of the same loads were slower, of
+    /// the 64-bit entries and of the 32-bit ones (measured in this commit's parent, on an
+    /// AVX2-only EPYC).
     #[inline(always)]
     pub fn encode_row(self, [r, g, b]: [&[f32]; 3], px: &mut [[u8; 4]]) {
         let n = px.len();
