@@ -9,7 +9,7 @@ mod object;
 mod srgb;
 
 use glam::Vec3;
-use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
+use kinetrace_engine::simd::{Isa, SimdTask, dispatch, prefetch_read};
 use kinetrace_engine::{Framebuffer, Hit, TraceResult};
 use rayon::prelude::*;
 
@@ -17,6 +17,9 @@ use lanes::{Chunk, LANES, LitBy, Textures, light_chunk};
 use object::Lookup;
 pub use object::{ShadeObject, ShadeObjects};
 pub use srgb::{Srgb8, linear_to_srgb8};
+
+/// How many chunks ahead of the one being shaded its hits are prefetched.
+const PREFETCH_CHUNKS: usize = 4;
 
 /// How much of the shading runs: the seed's two columns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -267,7 +270,18 @@ impl Shader<'_, '_> {
             .iter()
             .map(|&(l, _)| (l, [false; LANES]))
             .collect();
+        let all = &self.result.primary[..];
         for x0 in (0..sw).step_by(LANES) {
+            // PERF: the hits a few chunks ahead (into the next row at the end of this one)
+            // asked for now: their first reads here waited on memory (measured in this
+            // commit's parent).
+            let ahead = sy * sw + x0 + PREFETCH_CHUNKS * LANES;
+            if let Some(Ok(h)) = all
+                .get(ahead..ahead + LANES)
+                .map(<&[Option<Hit>; LANES]>::try_from)
+            {
+                prefetch_read(h);
+            }
             let n = LANES.min(sw - x0);
             let hits = &hits[x0..x0 + n];
             let all_sky = hits.iter().all(Option::is_none);
