@@ -2,7 +2,7 @@
 //! `kinetrace_gltf`, as the product loads them) and the protocol's primary rays.
 //!
 //! ```text
-//! cargo bench -p kinetrace_benches                 # build, refit, traverse, frame
+//! cargo bench -p kinetrace_benches                 # build, refit, traverse, frame, shade
 //! cargo bench -p kinetrace_benches --bench traverse -- bunny
 //! ```
 //!
