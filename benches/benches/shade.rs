@@ -12,27 +12,15 @@
 use bevy_ecs::prelude::*;
 use bevy_transform::components::GlobalTransform;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use kinetrace::engine::{
-    ClockSource, FrameClock, Framebuffer, PosedVertices, RenderSettings, TraceMaterial, TraceMesh,
-    TraceResult,
-};
+use kinetrace::engine::{Framebuffer, PosedVertices, TraceMaterial, TraceMesh, TraceResult};
 use kinetrace::shade::{ShadeMode, ShadeObject, ShadeObjects, ShadingParams, shade_pixels};
-use kinetrace::{Stages, scene_app};
-use kinetrace_benches::asset;
+use kinetrace_benches::traced_app;
 
 fn shade(c: &mut Criterion) {
     let mut g = c.benchmark_group("shade");
     g.sample_size(30);
     for name in ["fox", "bunny", "marbles"] {
-        let path = asset(&format!("{name}.glb"));
-        let settings = RenderSettings {
-            shadows: true,
-            ..RenderSettings::default()
-        };
-        let mut sa = scene_app(&path, settings, Stages::TraceOnly)
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        sa.app.world_mut().resource_mut::<FrameClock>().source = ClockSource::Fixed;
-        sa.app.update();
+        let mut sa = traced_app(name);
         let world = sa.app.world_mut();
         let mut query = world.query::<(
             Entity,

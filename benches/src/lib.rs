@@ -23,6 +23,26 @@ pub fn asset(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// An app over the bundled scene `name` (`name.glb`) with every plugin up to tracing,
+/// shadows on and the clock fixed, its first frame (which builds every structure) done.
+///
+/// # Panics
+///
+/// If the file does not load.
+pub fn traced_app(name: &str) -> kinetrace::SceneApp {
+    use kinetrace::engine::{ClockSource, FrameClock, RenderSettings};
+    let path = asset(&format!("{name}.glb"));
+    let settings = RenderSettings {
+        shadows: true,
+        ..RenderSettings::default()
+    };
+    let mut sa = kinetrace::scene_app(&path, settings, kinetrace::Stages::TraceOnly)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    sa.app.world_mut().resource_mut::<FrameClock>().source = ClockSource::Fixed;
+    sa.app.update();
+    sa
+}
+
 /// A bundled scene, loaded.
 ///
 /// # Panics

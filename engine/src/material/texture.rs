@@ -429,11 +429,9 @@ mod tests {
         assert!(Texture::new("x", 2, 1, vec![Vec4::ONE]).is_none());
     }
 
-    #[test]
-    fn srgb8_texels_sample_as_their_linear_decoding() {
-        // 7 x 5: blocks cut at both edges; every code in some channel.
-        let (w, h) = (7u32, 5u32);
-        let bytes: Vec<[u8; 4]> = (0..w * h)
+    /// 8-bit texels of a `w x h` image, each channel's codes spread over the range.
+    pub(super) fn coded_bytes(w: u32, h: u32) -> Vec<[u8; 4]> {
+        (0..w * h)
             .map(|i| {
                 let i = i as usize;
                 [
@@ -443,7 +441,14 @@ mod tests {
                     (i * 53) as u8,
                 ]
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn srgb8_texels_sample_as_their_linear_decoding() {
+        // 7 x 5: blocks cut at both edges; every code in some channel.
+        let (w, h) = (7u32, 5u32);
+        let bytes = coded_bytes(w, h);
         let linear: Vec<Vec4> = bytes
             .iter()
             .map(|&[r, g, b, a]| {

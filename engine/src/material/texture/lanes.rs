@@ -173,17 +173,7 @@ mod tests {
     fn textures() -> [Texture; 2] {
         // 7 x 5: 4 x 4 blocks cut at both edges.
         let (w, h) = (7u32, 5u32);
-        let bytes: Vec<[u8; 4]> = (0..w * h)
-            .map(|i| {
-                let i = i as usize;
-                [
-                    (i * 37 % 256) as u8,
-                    (i * 91 + 3) as u8,
-                    (255 - i * 7) as u8,
-                    (i * 53) as u8,
-                ]
-            })
-            .collect();
+        let bytes = super::super::tests::coded_bytes(w, h);
         let floats = (0..w * h)
             .map(|i| Vec4::new(i as f32 * 0.03, 1.0 - i as f32 * 0.02, (i % 3) as f32, 1.0))
             .collect();

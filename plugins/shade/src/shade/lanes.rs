@@ -4,9 +4,9 @@
 //! instruction set through the row's `simd::dispatch`.
 
 use glam::{Vec2, Vec3};
-use kinetrace_engine::{LightKind, PlacedLight, TextureRef};
+use kinetrace_engine::{Hit, LightKind, PlacedLight, TextureRef};
 
-use super::object::Corners;
+use super::object::{Corners, ShadeObject};
 
 /// Samples in one chunk.
 pub(crate) const LANES: usize = 16;
@@ -111,9 +111,20 @@ impl<'t> Textures<'t> {
 
     /// Lane `l` reads `texture` at the (transformed) coordinate `uv`.
     #[inline(always)]
-    pub fn set(&mut self, l: usize, texture: &'t TextureRef, uv: Vec2) {
+    fn set(&mut self, l: usize, texture: &'t TextureRef, uv: Vec2) {
         self.texture[l] = Some(texture);
         (self.u[l], self.v[l]) = (uv.x, uv.y);
+    }
+
+    /// Lane `l`'s albedo at `hit` on `obj` before its texture, the texture's lookup left
+    /// here for [`Self::apply`].
+    #[inline(always)]
+    pub fn albedo(&mut self, l: usize, obj: &ShadeObject<'t>, hit: &Hit) -> Vec3 {
+        let (a, texture) = obj.albedo_parts(hit);
+        if let Some((t, uv)) = texture {
+            self.set(l, t, uv);
+        }
+        a
     }
 
     /// Multiplies each waiting lane's `albedo` by its texture's colour, one lane-wise

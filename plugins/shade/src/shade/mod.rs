@@ -364,13 +364,7 @@ impl Shader<'_, '_> {
                     let mut textures = Textures::new();
                     for (l, h) in hits.iter().enumerate().take(LANES) {
                         let a = match h {
-                            Some(h) => {
-                                let (a, texture) = obj.albedo_parts(h);
-                                if let Some((t, uv)) = texture {
-                                    textures.set(l, t, uv);
-                                }
-                                a
-                            }
+                            Some(h) => textures.albedo(l, obj, h),
                             None => Vec3::ZERO,
                         };
                         (chunk.albedo[0][l], chunk.albedo[1][l], chunk.albedo[2][l]) =
@@ -406,13 +400,7 @@ impl Shader<'_, '_> {
                     let (p, n) = lookup.surface(obj, hit);
                     let albedo = match obj.flat_albedo() {
                         Some(a) => a,
-                        None => {
-                            let (a, texture) = obj.albedo_parts(hit);
-                            if let Some((t, uv)) = texture {
-                                textures.set(l, t, uv);
-                            }
-                            a
-                        }
+                        None => textures.albedo(l, obj, hit),
                     };
                     let emission = obj.flat_emission().unwrap_or_else(|| obj.emission(hit));
                     [p.into(), n.into(), albedo, emission]

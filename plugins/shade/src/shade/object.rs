@@ -27,9 +27,10 @@ impl<'a> Textured<'a> {
 
     /// The texture at barycentrics `(w, u, v)` of corners `idx`.
     #[inline(always)]
-    fn sample(&self, idx: [u32; 3], [w, u, v]: [f32; 3]) -> Vec4 {
-        let [a, b, c] = idx.map(|i| self.uvs[i as usize]);
-        self.texture.sample(a * w + b * u + c * v)
+    fn sample(&self, idx: [u32; 3], bary: [f32; 3]) -> Vec4 {
+        self.texture
+            .sampler
+            .sample(&self.texture.texture, self.at(idx, bary))
     }
 
     /// Where [`Self::sample`] reads the image: the texture coordinate at barycentrics
@@ -42,6 +43,9 @@ impl<'a> Textured<'a> {
             .transform_point2(a * w + b * u + c * v)
     }
 }
+
+/// A hit's triangle as its corners' vertex indices and its barycentrics `(w, u, v)`.
+type SurfacePoint = ([u32; 3], [f32; 3]);
 
 /// What shading needs to know of a hit entity, borrowed from the world for one frame.
 #[derive(Clone, Debug)]
@@ -139,9 +143,20 @@ impl<'a> ShadeObject<'a> {
     /// `floorf` (measured in this commit's parent).
     #[inline(always)]
     pub fn albedo(&self, hit: &Hit) -> Vec4 {
+        let (c, at) = self.factor_at(hit);
+        match (&self.base_texture, at) {
+            (Some(t), Some((idx, bary))) => c * t.sample(idx, bary),
+            _ => c,
+        }
+    }
+
+    /// The factor times the vertex colour at a hit, and the hit's corners and barycentrics
+    /// when anything varies over the surface (vertex colours or a texture).
+    #[inline(always)]
+    fn factor_at(&self, hit: &Hit) -> (Vec4, Option<SurfacePoint>) {
         let mut c = self.base_color;
         if self.colors.is_none() && self.base_texture.is_none() {
-            return c;
+            return (c, None);
         }
         let idx = self.indices[hit.prim as usize];
         let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
@@ -149,10 +164,7 @@ impl<'a> ShadeObject<'a> {
             let [a, b, d] = idx.map(|i| colors[i as usize]);
             c *= a * bary[0] + b * bary[1] + d * bary[2];
         }
-        if let Some(t) = &self.base_texture {
-            c *= t.sample(idx, bary);
-        }
-        c
+        (c, Some((idx, bary)))
     }
 
     /// [`Self::albedo`]'s red, green and blue in two parts: the factor times the vertex
@@ -161,17 +173,11 @@ impl<'a> ShadeObject<'a> {
     /// lane-wise, [`super::lanes::Textures`]).
     #[inline(always)]
     pub(crate) fn albedo_parts(&self, hit: &Hit) -> (Vec3, Option<(&'a TextureRef, Vec2)>) {
-        let mut c = self.base_color;
-        if self.colors.is_none() && self.base_texture.is_none() {
-            return (c.truncate(), None);
-        }
-        let idx = self.indices[hit.prim as usize];
-        let bary = [1.0 - hit.u - hit.v, hit.u, hit.v];
-        if let Some(colors) = self.colors {
-            let [a, b, d] = idx.map(|i| colors[i as usize]);
-            c *= a * bary[0] + b * bary[1] + d * bary[2];
-        }
-        let texture = self.base_texture.map(|t| (t.texture, t.at(idx, bary)));
+        let (c, at) = self.factor_at(hit);
+        let texture = match (self.base_texture, at) {
+            (Some(t), Some((idx, bary))) => Some((t.texture, t.at(idx, bary))),
+            _ => None,
+        };
         (c.truncate(), texture)
     }
 
