@@ -187,7 +187,8 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
             c.resize(w.next_multiple_of(LANES), 0.0);
         }
         if k == 1 {
-            shader.sample_row(y, pixels, sky);
+            // The sky chunks' colours are needed only for the HDR output.
+            shader.sample_row(y, pixels, sky, hdr.is_some());
         } else {
             for c in samples.iter_mut() {
                 c.resize(sw.next_multiple_of(LANES), 0.0);
@@ -196,7 +197,7 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
                 c[..w].fill(0.0);
             }
             for sy in y * k..(y + 1) * k {
-                shader.sample_row(sy, samples, sky);
+                shader.sample_row(sy, samples, sky, true);
                 for (o, s) in pixels.iter_mut().zip(samples.iter()) {
                     for (x, o) in o[..w].iter_mut().enumerate() {
                         // In the order a `Vec3` sum of the pixel's samples in this row
@@ -256,9 +257,16 @@ impl Shader<'_, '_> {
 
     /// The linear colours of sample row `sy` into `out` (one per sample of the row, by
     /// component; `out`'s lengths a whole number of chunks at least the row's), and into
-    /// `sky_chunks` whether each chunk is all sky.
+    /// `sky_chunks` whether each chunk is all sky; the sky chunks' colours only when
+    /// `fill_sky` (otherwise left as they were).
     #[inline(always)]
-    fn sample_row(&self, sy: usize, out: &mut [Vec<f32>; 3], sky_chunks: &mut Vec<bool>) {
+    fn sample_row(
+        &self,
+        sy: usize,
+        out: &mut [Vec<f32>; 3],
+        sky_chunks: &mut Vec<bool>,
+        fill_sky: bool,
+    ) {
         let sw = self.result.width as usize;
         let sky = self.sky(sy);
         sky_chunks.clear();
@@ -287,10 +295,13 @@ impl Shader<'_, '_> {
             let all_sky = hits.iter().all(Option::is_none);
             sky_chunks.push(all_sky);
             if all_sky {
-                // Written for the samples' mean and the HDR output; one sample per pixel
-                // encodes the chunk from `sky_chunks`.
-                for (o, c) in out.iter_mut().zip(sky.to_array()) {
-                    o[x0..x0 + n].fill(c);
+                // PERF: written only for the samples' mean and the HDR output; one sample
+                // per pixel encodes the chunk from `sky_chunks` (measured in this commit's
+                // parent).
+                if fill_sky {
+                    for (o, c) in out.iter_mut().zip(sky.to_array()) {
+                        o[x0..x0 + n].fill(c);
+                    }
                 }
                 continue;
             }
