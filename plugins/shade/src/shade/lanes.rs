@@ -83,6 +83,16 @@ impl Chunk {
         }
     }
 
+    /// Every sample's albedo `factor` times the texture's colour `texture`, by component.
+    #[inline(always)]
+    pub fn textured_albedo(&mut self, factor: Vec3, texture: &[Lane; 3]) {
+        for ((lane, f), t) in self.albedo.iter_mut().zip(factor.to_array()).zip(texture) {
+            for l in 0..LANES {
+                lane[l] = f * t[l];
+            }
+        }
+    }
+
     /// Every sample's added colour `add`.
     #[inline(always)]
     pub fn splat_add(&mut self, add: Vec3) {

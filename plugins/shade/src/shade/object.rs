@@ -5,6 +5,8 @@ use bevy_ecs::entity::{Entity, EntityHashMap};
 use glam::{Affine3A, Mat3, Vec2, Vec3, Vec3A, Vec4};
 use kinetrace_engine::{Hit, PosedVertices, TextureRef, TraceMaterial, TriangleMesh};
 
+use super::lanes::{LANES, Lane};
+
 /// A texture with the mesh's coordinate set it reads.
 #[derive(Clone, Copy, Debug)]
 struct Textured<'a> {
@@ -31,6 +33,27 @@ impl<'a> Textured<'a> {
         self.texture
             .sampler
             .sample(&self.texture.texture, self.at(idx, bary))
+    }
+
+    /// [`Self::at`] at every lane's barycentrics `(1 - u[l] - v[l], u[l], v[l])` of corners
+    /// `idx`, by component (the same operations in the same order, lane by lane).
+    #[inline(always)]
+    fn at_lanes(&self, idx: [u32; 3], u: &Lane, v: &Lane) -> [Lane; 2] {
+        let [a, b, c] = idx.map(|i| self.uvs[i as usize]);
+        let m = self.texture.transform;
+        let (x, y) = (m.matrix2.x_axis, m.matrix2.y_axis);
+        let mut out = [[0.0; LANES]; 2];
+        for l in 0..LANES {
+            let w = 1.0 - u[l] - v[l];
+            let p = [
+                a.x * w + b.x * u[l] + c.x * v[l],
+                a.y * w + b.y * u[l] + c.y * v[l],
+            ];
+            // `Affine2::transform_point2`: `matrix2 * p + translation`.
+            out[0][l] = (x.x * p[0] + y.x * p[1]) + m.translation.x;
+            out[1][l] = (x.y * p[0] + y.y * p[1]) + m.translation.y;
+        }
+        out
     }
 
     /// Where [`Self::sample`] reads the image: the texture coordinate at barycentrics
@@ -179,6 +202,22 @@ impl<'a> ShadeObject<'a> {
             _ => None,
         };
         (c.truncate(), texture)
+    }
+
+    /// When the albedo on triangle `prim` is the base colour factor times its texture alone
+    /// (no vertex colours): the texture, and where each lane at barycentrics `(u[l], v[l])`
+    /// reads it, as [`Self::albedo_parts`] finds it for one hit.
+    #[inline(always)]
+    pub(crate) fn texture_lanes(
+        &self,
+        prim: u32,
+        u: &Lane,
+        v: &Lane,
+    ) -> Option<(&'a TextureRef, [Lane; 2])> {
+        match (self.colors, self.base_texture) {
+            (None, Some(t)) => Some((t.texture, t.at_lanes(self.indices[prim as usize], u, v))),
+            _ => None,
+        }
     }
 
     /// Linear RGB emission at a hit (inlined as [`Self::albedo`] is).
