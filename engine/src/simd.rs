@@ -252,13 +252,17 @@ pub fn dispatch<K: SimdTask>(task: K) -> K::Out {
     task.run::<Baseline>()
 }
 
+// Never inlined: a task dispatched from inside another (already compiled for the level)
+// stays one copy out of line rather than being inlined at every call site.
 #[cfg(target_arch = "x86_64")]
+#[inline(never)]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 fn run_avx512<K: SimdTask>(task: K) -> K::Out {
     task.run::<Avx512>()
 }
 
 #[cfg(target_arch = "x86_64")]
+#[inline(never)]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 fn run_avx2<K: SimdTask>(task: K) -> K::Out {
     task.run::<Avx2>()

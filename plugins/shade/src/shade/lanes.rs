@@ -4,6 +4,7 @@
 //! instruction set through the row's `simd::dispatch`.
 
 use glam::{Vec2, Vec3};
+use kinetrace_engine::simd::{Isa, SimdTask, dispatch};
 use kinetrace_engine::{Hit, LightKind, PlacedLight, TextureRef};
 
 use super::object::{Corners, ShadeObject};
@@ -143,7 +144,7 @@ impl<'t> Textures<'t> {
     #[inline(always)]
     pub fn apply(&mut self, albedo: &mut [Lane; 3]) {
         while let Some(t) = self.texture.iter().flatten().next().copied() {
-            let c = t.sampler.sample_rgb_lanes(&t.texture, &self.u, &self.v);
+            let c = sample_lanes(t, &self.u, &self.v);
             for l in 0..LANES {
                 if self.texture[l].is_some_and(|x| std::ptr::eq(x, t)) {
                     for (a, c) in albedo.iter_mut().zip(&c) {
@@ -154,6 +155,27 @@ impl<'t> Textures<'t> {
             }
         }
     }
+}
+
+/// [`kinetrace_engine::Sampler::sample_rgb_lanes`] of `t` at every lane's `(u[l], v[l])`.
+///
+/// Compiled once, out of line (a task of its own, dispatched from the row's): inlined at
+/// each call site with every wrap and filter, it made most of the row's code.
+#[inline(always)]
+pub(crate) fn sample_lanes(t: &TextureRef, u: &Lane, v: &Lane) -> [Lane; 3] {
+    struct Sample<'a> {
+        t: &'a TextureRef,
+        u: &'a Lane,
+        v: &'a Lane,
+    }
+    impl SimdTask for Sample<'_> {
+        type Out = [Lane; 3];
+        #[inline(always)]
+        fn run<S: Isa>(self) -> [Lane; 3] {
+            self.t.sampler.sample_rgb_lanes(&self.t.texture, self.u, self.v)
+        }
+    }
+    dispatch(Sample { t, u, v })
 }
 
 /// A light's constants for [`light_chunk`], worked out once a frame.

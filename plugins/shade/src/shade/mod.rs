@@ -220,19 +220,22 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
             // A chunk of sky is one colour: encoded once.
             let c = shader.sky(y);
             let sky_px = shader.encoder.encode_rgb(c.x, c.y, c.z);
-            for (c, px) in px.chunks_mut(LANES).enumerate() {
-                let x0 = c * LANES;
+            // By runs of sky chunks and of others: the fast encoder gains on long runs.
+            let mut c = 0;
+            while c < sky.len() {
+                let run = sky[c..].iter().take_while(|&&s| s == sky[c]).count();
+                let (x0, x1) = (c * LANES, ((c + run) * LANES).min(w));
                 if sky[c] {
-                    px.fill(sky_px);
+                    px[x0..x1].fill(sky_px);
                 } else {
-                    let x1 = x0 + px.len();
                     shader
                         .encoder
-                        .encode_row([&r[x0..x1], &g[x0..x1], &b[x0..x1]], px);
+                        .encode_row_fast([&r[x0..x1], &g[x0..x1], &b[x0..x1]], &mut px[x0..x1]);
                 }
+                c += run;
             }
         } else {
-            shader.encoder.encode_row([&r[..w], &g[..w], &b[..w]], px);
+            shader.encoder.encode_row_fast([&r[..w], &g[..w], &b[..w]], px);
         }
         if let Some(hdr) = hdr {
             for (x, o) in hdr.iter_mut().enumerate() {
@@ -372,7 +375,7 @@ impl Shader<'_, '_> {
                 // The texture coordinates interpolated and the albedo written lane-wise, as
                 // the positions are, not one lane at a time.
                 (None, Some((t, [tu, tv]))) => {
-                    let c = t.sampler.sample_rgb_lanes(&t.texture, &tu, &tv);
+                    let c = lanes::sample_lanes(t, &tu, &tv);
                     chunk.textured_albedo(obj.base_color.truncate(), &c);
                 }
                 (None, None) => {
