@@ -260,6 +260,11 @@ pub(crate) fn light_chunk(
     }
     let (mut dr, mut dg, mut db) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for (light, occluded) in lights {
+        // PERF: a light every sample's shadow ray found blocked adds nothing (measured in
+        // this commit's parent).
+        if occluded.iter().all(|&o| o) {
+            continue;
+        }
         let color = light.color;
         let mut c = [0.0f32; LANES];
         match light.kind {
