@@ -13,7 +13,7 @@ mod shadow;
 mod tiles;
 mod view;
 
-pub use bounds::{VertexBounds, shadow_tnear};
+pub use bounds::{VertexBounds, shadow_tnear, shadow_tnear_toward};
 pub use choice::{AutoTrial, Candidate, TrialState, decide, is_candidate};
 pub use plugin::TracePlugin;
 pub use raycast::{RayCast, RayFilter, RayHit};

@@ -12,7 +12,7 @@ use kinetrace_engine::{
 
 use crate::bounds::{VertexBounds, insert_vertex_bounds, update_vertex_bounds};
 use crate::choice::{AutoTrial, choose_structures, record_rebuilds, record_trial};
-use crate::{ShadowSource, View, shadow_tnear, summarize, trace_primary, trace_shadow};
+use crate::{ShadowSource, View, shadow_tnear_toward, summarize, trace_primary, trace_shadow};
 
 /// Traces the protocol's primary rays from the first camera and shadow rays toward every
 /// light (in entity order; the first light's are the protocol's), into [`TraceResult`], recording counts and times in [`FrameStats`];
@@ -91,13 +91,13 @@ fn trace_frame(
     }
     if settings.shadows && !result.lights.is_empty() {
         let scene = bounds.iter().fold(Aabb::EMPTY, |b, v| b.union(v.0));
-        let tnear = shadow_tnear(&scene);
         let start = Instant::now();
         let result = &mut *result;
         let outs = std::iter::once(&mut result.occluded).chain(&mut result.occluded_more);
         let mut shadow = kinetrace_engine::TraversalStats::default();
         for (light, out) in result.lights.iter().zip(outs) {
             let source = ShadowSource::of(light, &scene);
+            let tnear = shadow_tnear_toward(&scene, &source);
             let s = trace_shadow(accel, &view, &result.primary, source, tnear, &settings, out);
             shadow.add(&s);
         }
