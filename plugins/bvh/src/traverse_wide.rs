@@ -15,7 +15,7 @@ use kinetrace_engine::{Ray, TraversalStats};
 use crate::build_binned::MAX_DEPTH;
 use crate::traverse::{EXIT_PAD, back_slack, cull_bound};
 use crate::tri4::BlockTest;
-use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, child_bits, leaf_ref};
+use crate::wide::{EMPTY_CHILD, LEAF_BIT, WIDTH, WideBvh, WideNode, child_bits, leaf_ref};
 
 /// Entries a traversal stack may need: each level pushes at most `WIDTH - 1`.
 const STACK: usize = (WIDTH - 1) * MAX_DEPTH;
@@ -165,7 +165,9 @@ impl Entered {
     fn gather(&mut self, node: &WideNode, tmin: &[f32; WIDTH], bits: u32) {
         self.n = 0;
         for (i, (&ti, &ci)) in tmin.iter().zip(&node.child).enumerate() {
-            if bits & (1 << i) != 0 {
+            // An empty slot's box (+inf to -inf) lets no finite ray in; a ray made NaN
+            // (by a transform that overflows) may pass it, and must not walk into it.
+            if bits & (1 << i) != 0 && ci != EMPTY_CHILD {
                 self.dist[self.n] = ti;
                 self.child[self.n] = ci;
                 self.n += 1;

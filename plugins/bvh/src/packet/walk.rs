@@ -17,7 +17,7 @@ use crate::build_binned::MAX_DEPTH;
 use crate::traverse::CULL_PAD;
 use crate::traverse_wide::WideSlab;
 use crate::tri4::{BlockTest, MollerTrumbore4, Tri4, WatertightRay4};
-use crate::wide::{LEAF_BIT, WIDTH, WideBvh, WideNode, leaf_ref};
+use crate::wide::{EMPTY_CHILD, LEAF_BIT, WIDTH, WideBvh, WideNode, leaf_ref};
 
 /// A traversal stack entry: child reference, the frustum's entry bound, the rays.
 pub(crate) type Entry = (u32, f32, Mask);
@@ -225,7 +225,8 @@ pub(crate) fn walk<V: Visitor>(
                         child_rays(p, nc, &m, &bx, &mut boxes, box_chunk)
                     }
                 };
-                if any != 0 {
+                // An empty slot only when the rays are NaN (see `traverse_wide`'s gather).
+                if any != 0 && node.child[i] != EMPTY_CHILD {
                     // PERF: the child's node or leaf block asked into the cache as it goes
                     // onto the stack (forest's BVHs are some 60 MB); nodes alone gained less
                     // (measured in 31f9b72).
