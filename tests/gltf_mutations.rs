@@ -317,6 +317,14 @@ fn mutated_gltf_files_load_or_are_refused_naming_the_file_without_panic() {
         }
         LARGEST.fetch_max(before, Ordering::Relaxed);
         std::fs::remove_file(&path).unwrap();
+        if (case + 1) % 10_000 == 0 {
+            // A long run's progress, should it be stopped before the end.
+            eprintln!(
+                "{} cases: {loaded} loaded and ran, {refused} refused, {} failed",
+                case + 1,
+                failures.len()
+            );
+        }
     }
     eprintln!(
         "{cases} mutated files from seed {seed}: {loaded} loaded and ran, {refused} refused, \
