@@ -23,8 +23,9 @@ pub struct TradeoffArgs {
     /// Frames N (0..N), A..B (B excluded) or A..=B.
     #[arg(long, default_value = "60", value_parser = super::parse_frames)]
     pub frames: std::ops::Range<u64>,
-    /// Rebuild thresholds of the auto configurations, as fractions.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.10, 0.20, 0.35, 0.50])]
+    /// Rebuild thresholds of the auto configurations, as fractions (default: 0.01, the
+    /// shipped default, 0.1, 0.2, 0.35 and 0.5).
+    #[arg(long, value_delimiter = ',')]
     pub thresholds: Vec<f32>,
     /// Image size, N or WxH.
     #[arg(long, default_value = "1024", value_parser = super::parse_size)]
@@ -114,14 +115,23 @@ pub fn run(args: &TradeoffArgs) -> Result<(), Error> {
             "--thresholds: {t} is not a positive fraction"
         )));
     }
-    let restructure = kinetrace::bvh::UpdateSettings::auto().restructure_tolerance;
+    let shipped = kinetrace::bvh::UpdateSettings::auto();
+    let restructure = shipped.restructure_tolerance;
+    let thresholds = if args.thresholds.is_empty() {
+        let mut t = vec![0.01, shipped.rebuild_threshold, 0.10, 0.20, 0.35, 0.50];
+        t.sort_by(f32::total_cmp);
+        t.dedup();
+        t
+    } else {
+        args.thresholds.clone()
+    };
     let mut choices = vec![UpdateChoice::Refit, UpdateChoice::Rebuild];
-    choices.extend(args.thresholds.iter().map(|&threshold| UpdateChoice::Auto {
+    choices.extend(thresholds.iter().map(|&threshold| UpdateChoice::Auto {
         threshold,
         restructure,
     }));
     if args.full_rebuilds {
-        choices.extend(args.thresholds.iter().map(|&threshold| UpdateChoice::Auto {
+        choices.extend(thresholds.iter().map(|&threshold| UpdateChoice::Auto {
             threshold,
             restructure: 0.0,
         }));
