@@ -58,7 +58,10 @@ fn args() -> Result<Args, String> {
         }
     }
     if a.scene.as_os_str().is_empty() {
-        return Err("usage: soak SCENE.glb [--frames N] [--size PX] [--sample N] [--check N] [--out F]".into());
+        return Err(
+            "usage: soak SCENE.glb [--frames N] [--size PX] [--sample N] [--check N] [--out F]"
+                .into(),
+        );
     }
     Ok(a)
 }

@@ -226,8 +226,16 @@ mod shadow_far {
         let at_origin = frame(scene, 1.0, Vec3::ZERO);
         let d = diagonal(scene);
         let cases = [
-            ("moved 1e3 diagonals", 1.0, Vec3::new(0.6, -0.48, 0.64) * (1e3 * d)),
-            ("moved 1e2 diagonals", 1.0, Vec3::new(-0.8, 0.0, 0.6) * (1e2 * d)),
+            (
+                "moved 1e3 diagonals",
+                1.0,
+                Vec3::new(0.6, -0.48, 0.64) * (1e3 * d),
+            ),
+            (
+                "moved 1e2 diagonals",
+                1.0,
+                Vec3::new(-0.8, 0.0, 0.6) * (1e2 * d),
+            ),
             ("scaled 1e-4", 1e-4, Vec3::ZERO),
             ("scaled 1e4", 1e4, Vec3::ZERO),
             (
@@ -240,7 +248,10 @@ mod shadow_far {
             let got = frame(scene, scale, shift);
             let (n, more, less) = compare(&at_origin, &got);
             eprintln!("{scene} {what}: {n} pixels compared, {more} more shadowed, {less} less");
-            assert!(n > (SIZE * SIZE / 4) as usize, "{scene} {what}: {n} pixels compared");
+            assert!(
+                n > (SIZE * SIZE / 4) as usize,
+                "{scene} {what}: {n} pixels compared"
+            );
             // Scaled about the origin, only rounding at the shadows' edges, either way. Far from
             // it, f32 leaves no offset that is right everywhere: below about an ulp of the
             // coordinates over the cosine to the light a surface shadows itself (the protocol's
@@ -249,7 +260,11 @@ mod shadow_far {
             // leaks past its contact. The scale-aware offset keeps both to a few pixels in a
             // thousand.
             let far = shift != Vec3::ZERO;
-            let (acne, leaks) = if far { (n / 500, n / 125) } else { (n / 10_000, n / 10_000) };
+            let (acne, leaks) = if far {
+                (n / 500, n / 125)
+            } else {
+                (n / 10_000, n / 10_000)
+            };
             assert!(
                 more <= acne && less <= leaks,
                 "{scene} {what}: {more} pixels more shadowed (bound {acne}) and {less} less \

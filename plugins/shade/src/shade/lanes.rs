@@ -172,7 +172,9 @@ pub(crate) fn sample_lanes(t: &TextureRef, u: &Lane, v: &Lane) -> [Lane; 3] {
         type Out = [Lane; 3];
         #[inline(always)]
         fn run<S: Isa>(self) -> [Lane; 3] {
-            self.t.sampler.sample_rgb_lanes(&self.t.texture, self.u, self.v)
+            self.t
+                .sampler
+                .sample_rgb_lanes(&self.t.texture, self.u, self.v)
         }
     }
     dispatch(Sample { t, u, v })

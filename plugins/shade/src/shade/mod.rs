@@ -235,7 +235,9 @@ impl SimdTask for ShadeRow<'_, '_, '_> {
                 c += run;
             }
         } else {
-            shader.encoder.encode_row_fast([&r[..w], &g[..w], &b[..w]], px);
+            shader
+                .encoder
+                .encode_row_fast([&r[..w], &g[..w], &b[..w]], px);
         }
         if let Some(hdr) = hdr {
             for (x, o) in hdr.iter_mut().enumerate() {

@@ -310,7 +310,6 @@ mod tests {
         }
     }
 
-
     /// `rgb` encoded by the table, then by the fast encoder; panics on the first difference.
     fn same_as_table(rgb: [&[f32]; 3]) {
         let enc = Srgb8::new();
