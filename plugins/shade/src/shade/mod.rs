@@ -372,15 +372,17 @@ impl Shader<'_, '_> {
         if one_triangle && let Some(obj) = lookup.get(first.entity) {
             let corners = lookup.corners(obj, first.entity, first.prim);
             chunk.surface(&corners, &u, &v);
-            match (obj.flat_albedo(), obj.texture_lanes(first.prim, &u, &v)) {
-                (Some(a), _) => chunk.splat_albedo(a),
+            // The texture's coordinates are worked out only when the albedo is not flat.
+            let textured = || obj.texture_lanes(first.prim, &u, &v);
+            match obj.flat_albedo().ok_or_else(textured) {
+                Ok(a) => chunk.splat_albedo(a),
                 // The texture coordinates interpolated and the albedo written lane-wise, as
                 // the positions are, not one lane at a time.
-                (None, Some((t, [tu, tv]))) => {
+                Err(Some((t, [tu, tv]))) => {
                     let c = lanes::sample_lanes(t, &tu, &tv);
                     chunk.textured_albedo(obj.base_color.truncate(), &c);
                 }
-                (None, None) => {
+                Err(None) => {
                     // Every lane is a hit here; `match`, not `map_or`, whose closure was
                     // compiled out of line in the baseline build.
                     let mut textures = Textures::new();
